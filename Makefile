@@ -1,11 +1,12 @@
 # make demo: create .venv, install, start the app and print its URL.
-# make test: create .venv, install, run every test.
+# make test: create .venv, install, lint, run every test (CI runs this).
+# make test-fast: lint and the tests without closed-loop runs or the browser (about a minute).
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench install browser clean
+.PHONY: demo test test-fast lint bench install browser clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -27,11 +28,18 @@ browser:
 demo: $(STAMP)
 	$(VENV)/bin/evservo app --host 127.0.0.1 --port 8080
 
-test: $(STAMP) browser
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+test: lint browser
 	$(PY) -m pytest -q
 
+test-fast: lint
+	$(PY) -m pytest -q -m "not slow and not browser"
+
 bench: $(STAMP)
-	$(PY) -m evservo.bench all
+	$(VENV)/bin/evservo bench all
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -23,10 +23,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from evservo.desired import SD_PATHS, default_sd_path, sd_to_json  # noqa: E402
-from evservo.loop import DVS, ClosedLoop  # noqa: E402
+from evservo.control.desired import SD_PATHS, default_sd_path, sd_to_json  # noqa: E402
+from evservo.loop import DVS, DVS_HOME_VIEW_XY_M, ClosedLoop, LoopSettings, Scenario  # noqa: E402
 from evservo.world.paths import Accelerate, Cruise, RobotPath  # noqa: E402
-from evservo.world.scenarios import DVS_HOME_VIEW_XY_M, Scenario  # noqa: E402
 
 SPEED_M_S = 0.3
 START_OFFSET_M = 0.25  # start this far to the image's left of the centre (world +y)
@@ -35,7 +34,9 @@ START_OFFSET_M = 0.25  # start this far to the image's left of the centre (world
 def capture(robot_top: str = "two_tone") -> tuple[dict, dict]:
     x, y = DVS_HOME_VIEW_XY_M
     path = RobotPath(x, y + START_OFFSET_M, -90.0, (Accelerate(SPEED_M_S, 5.0), Cruise(distance_m=0.6)))
-    sc = Scenario("capture-sd", (path,), duration_s=2.0, forced_stage=1, seed=0, robot_top=robot_top)
+    sc = Scenario(
+        "capture-sd", (path,), duration_s=2.0, seed=0, robot_top=robot_top, settings=LoopSettings(forced_stage=1)
+    )
     loop = ClosedLoop(sc, sd={})
     cx = loop.world.intrinsics(DVS)[0, 2]
     snap = loop.snapshot

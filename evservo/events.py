@@ -17,8 +17,8 @@ here and nowhere else: :func:`seconds_to_us`, :func:`us_to_seconds`.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 import numpy as np
 

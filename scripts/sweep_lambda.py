@@ -4,7 +4,8 @@
     .venv/bin/python scripts/sweep_lambda.py [--speed 0.3] [--jobs 2] [--scenario sudden-start]
 
 Stable = the target is never lost and the camera's velocity turns round
-at most four times (evservo.run.velocity_reversals: overshoots at the start and the stop are allowed, a sustained oscillation is not).
+at most four times (evservo.runs.run.velocity_reversals: overshoots at the start and the stop are
+allowed, a sustained oscillation is not).
 Each mode runs with its own sensor rate and latency: classical on the 30 Hz frame camera with
 one frame of latency; events/auto on the DVS packets (125 Hz), auto with the classical stage
 at the classical mode's best gain. Prints one line per run and the chosen gains.
@@ -20,8 +21,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from evservo.run import run_scenario  # noqa: E402
-from evservo.world.scenarios import builtin  # noqa: E402
+from evservo.loop import builtin  # noqa: E402
+from evservo.runs.run import run_scenario  # noqa: E402
 
 GRID = (4, 8, 12, 16, 20, 25, 30, 40, 60)
 MAX_REVERSALS = 4
@@ -32,9 +33,16 @@ def one(job):
     sc = builtin(scenario).with_overrides(mode=mode, speed_m_s=speed, lambda_per_s=lam, lambda_classical_per_s=lam_c)
     s = run_scenario(sc, speed_m_s=speed).summary
     stable = (not s["lost"]) and s["camera_reversals"] <= MAX_REVERSALS
-    return {"mode": mode, "lambda": lam if mode != "classical" else lam_c, "stable": stable, "lost": s["lost"],
-            "reversals": s["camera_reversals"], "max_error_px": round(s["max_error_px"], 1),
-            "rms_error_px": round(s["rms_error_px"], 1), "latency_s": s["response_latency_s"]}
+    return {
+        "mode": mode,
+        "lambda": lam if mode != "classical" else lam_c,
+        "stable": stable,
+        "lost": s["lost"],
+        "reversals": s["camera_reversals"],
+        "max_error_px": round(s["max_error_px"], 1),
+        "rms_error_px": round(s["rms_error_px"], 1),
+        "latency_s": s["response_latency_s"],
+    }
 
 
 def highest_stable(rows):

@@ -17,8 +17,15 @@ from evservo.pipeline.config import PipelineConfig
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = [
-    "--no-sandbox", "--disable-gpu", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-gl=angle",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
 ]
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
 
@@ -33,7 +40,9 @@ def chromium_or_skip() -> Path:
     """Debian's chromium; in CI (CI=true) its absence fails the test instead of skipping it."""
     path = CHROMIUM if CHROMIUM.is_file() else (Path(p) if (p := shutil.which("chromium")) else None)
     if path is None:
-        reason = "Debian chromium not installed at /usr/bin/chromium (run `make test` as root, or apt-get install chromium)"
+        reason = (
+            "Debian chromium not installed at /usr/bin/chromium (run `make test` as root, or apt-get install chromium)"
+        )
         if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
             pytest.fail(f"CI=true but {reason}")
         pytest.skip(reason)
@@ -68,7 +77,9 @@ class FakeSnapshot:
 class FakeLoop:
     """A loop whose events are a bright square sliding right; ``fail_at`` makes step k raise."""
 
-    def __init__(self, settings: FakeSettings = FakeSettings(), dt_s: float = 0.005, fail_at: int | None = None) -> None:
+    def __init__(
+        self, settings: FakeSettings = FakeSettings(), dt_s: float = 0.005, fail_at: int | None = None
+    ) -> None:
         self.settings = settings
         self.dt_s = dt_s
         self.fail_at = fail_at
@@ -105,6 +116,13 @@ class FakeLoop:
         ev["x"] = x0 + np.arange(64) % 8
         ev["y"] = 60 + np.arange(64) // 8
         ev["p"] = np.arange(64) % 2
-        self.snapshot = replace(self.snapshot, sim_time_s=self.t, stage=self.stage, stage_reason=self.reason, events=ev,
-                                s_d=self.sd, mode=self.settings.mode)
+        self.snapshot = replace(
+            self.snapshot,
+            sim_time_s=self.t,
+            stage=self.stage,
+            stage_reason=self.reason,
+            events=ev,
+            s_d=self.sd,
+            mode=self.settings.mode,
+        )
         return self.snapshot

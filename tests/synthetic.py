@@ -79,7 +79,9 @@ class TwoToneObject:
             tau = self.t_start_us + distance[ok] / self.speed_px_s * 1e6
             keep = tau <= t_end_us
             n = int(keep.sum())
-            out.append((tau[keep], xs.ravel()[ok][keep], ys.ravel()[ok][keep], np.full(n, polarity), np.full(n, edge_index)))
+            out.append(
+                (tau[keep], xs.ravel()[ok][keep], ys.ravel()[ok][keep], np.full(n, polarity), np.full(n, edge_index))
+            )
         return tuple(np.concatenate(col) for col in zip(*out))
 
     def events(self, sensor_size: SensorSize, t_end_us: int) -> np.ndarray:
@@ -96,7 +98,9 @@ class TwoToneObject:
         return ev[ev["t"] <= t_end_us]
 
 
-def noise_events(sensor_size: SensorSize, rate_hz_per_px: float, t_start_us: int, t_end_us: int, seed: int) -> np.ndarray:
+def noise_events(
+    sensor_size: SensorSize, rate_hz_per_px: float, t_start_us: int, t_end_us: int, seed: int
+) -> np.ndarray:
     """Background activity: Poisson events per pixel at ``rate_hz_per_px``, random polarity (unsorted)."""
     rng = np.random.default_rng(seed)
     n_px = sensor_size.width * sensor_size.height
@@ -130,6 +134,8 @@ def expected_transitions(obj: TwoToneObject, sensor_size: SensorSize, t_end_us: 
     key = y.astype(np.int64) * sensor_size.width + x
     front = set(key[edge == 0].tolist())
     middle = set(key[edge == 1].tolist())
-    want = np.array([(e == 1 and k in front) or (e == 2 and k in middle) for k, e in zip(key.tolist(), edge.tolist())], dtype=bool)
+    want = np.array(
+        [(e == 1 and k in front) or (e == 2 and k in middle) for k, e in zip(key.tolist(), edge.tolist())], dtype=bool
+    )
     dp = np.where(edge == 1, -1, 1)
     return tau[want], x[want], y[want], dp[want]

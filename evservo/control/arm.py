@@ -52,9 +52,14 @@ class ArmControllerConfig:
             if not getattr(self, name) >= 0:
                 raise ValueError(f"ArmControllerConfig.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.posture_q_rad is not None and len(self.posture_q_rad) != 7:
-            raise ValueError(f"ArmControllerConfig.posture_q_rad must hold 7 joint angles (rad) or be None, got {self.posture_q_rad!r}")
+            raise ValueError(
+                f"ArmControllerConfig.posture_q_rad must hold 7 joint angles (rad) or be None, "
+                f"got {self.posture_q_rad!r}"
+            )
         if self.desired_height_m is not None and not self.desired_height_m > 0:
-            raise ValueError(f"ArmControllerConfig.desired_height_m must be > 0 (m) or None, got {self.desired_height_m!r}")
+            raise ValueError(
+                f"ArmControllerConfig.desired_height_m must be > 0 (m) or None, got {self.desired_height_m!r}"
+            )
         if not 0 < self.speed_limit_scale <= 1:
             raise ValueError(f"ArmControllerConfig.speed_limit_scale must be in (0, 1], got {self.speed_limit_scale!r}")
 

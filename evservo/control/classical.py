@@ -60,7 +60,9 @@ class ClassicalConfig:
         if not 0.0 < self.threshold < 1.0:
             raise ValueError(f"ClassicalConfig.threshold must be in (0, 1), got {self.threshold!r}")
         if self.close_kernel_px < 0:
-            raise ValueError(f"ClassicalConfig.close_kernel_px must be >= 0 (0 = no close), got {self.close_kernel_px!r}")
+            raise ValueError(
+                f"ClassicalConfig.close_kernel_px must be >= 0 (0 = no close), got {self.close_kernel_px!r}"
+            )
         if self.min_area_px < 1:
             raise ValueError(f"ClassicalConfig.min_area_px must be >= 1, got {self.min_area_px!r}")
         if not 0.0 < self.max_area_fraction <= 1.0:

@@ -17,8 +17,9 @@ the law of section III). :class:`IBVSConfig` picks ``L̂``:
 - ``"desired"``: ``L_s*`` at ``s_d`` (constant; cheaper, the camera path is less direct).
 - ``"mean"``: ``½ (L_s + L_s*)`` (Malis' choice; a compromise between the two).
 
-With ``planar=True`` (the paper's setting) only the columns for ``(vx, vy, wz)`` are
-kept; the other three twist components are returned as zero.
+:attr:`IBVSConfig.dofs` picks the twist components the law may use: ``"planar"`` (the paper's
+setting) keeps the columns for ``(vx, vy, wz)``, ``"translation"`` only ``(vx, vy)``, ``"full"``
+all six; the components left out are returned as zero.
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ import numpy as np
 
 #: Columns of the interaction matrix kept by the planar restriction: vx, vy, wz.
 PLANAR_COLUMNS = (0, 1, 5)
+
+DOF_COLUMNS = {"full": (0, 1, 2, 3, 4, 5), "planar": PLANAR_COLUMNS, "translation": (0, 1)}
+"""The twist components (columns of L) each choice of :attr:`IBVSConfig.dofs` commands."""
 
 INTERACTION_CHOICES = ("current", "desired", "mean")
 
@@ -120,14 +124,15 @@ def planar_to_twist(v_planar) -> np.ndarray:
 class IBVSConfig:
     """The IBVS law ``v = −λ L̂⁺ e``.
 
-    ``lambda_per_s``: gain λ (1/s), > 0. ``planar``: command only (vx, vy, wz).
+    ``lambda_per_s``: gain λ (1/s), > 0. ``dofs``: the twist components commanded, a key of
+    :data:`DOF_COLUMNS` (``"planar"``: (vx, vy, wz), the paper's; ``"translation"``: (vx, vy)).
     ``interaction``: which ``L̂`` — ``"current"``, ``"desired"`` or ``"mean"`` (module doc).
     ``max_linear_speed_m_s`` / ``max_angular_speed_rad_s``: the whole twist is scaled down
     by one factor so that ‖(vx,vy,vz)‖ and ‖(wx,wy,wz)‖ stay within them (direction kept).
     """
 
     lambda_per_s: float = 1.0
-    planar: bool = True
+    dofs: str = "planar"
     interaction: str = "current"
     max_linear_speed_m_s: float = 0.5
     max_angular_speed_rad_s: float = 1.5
@@ -135,6 +140,8 @@ class IBVSConfig:
     def __post_init__(self) -> None:
         if not self.lambda_per_s > 0:
             raise ValueError(f"IBVSConfig.lambda_per_s (λ) must be > 0, got {self.lambda_per_s!r}")
+        if self.dofs not in DOF_COLUMNS:
+            raise ValueError(f"IBVSConfig.dofs must be one of {tuple(DOF_COLUMNS)}, got {self.dofs!r}")
         if self.interaction not in INTERACTION_CHOICES:
             raise ValueError(f"IBVSConfig.interaction must be one of {INTERACTION_CHOICES}, got {self.interaction!r}")
         if not self.max_linear_speed_m_s > 0:
@@ -184,14 +191,14 @@ def ibvs_twist(s, s_d, Z, cfg: IBVSConfig, s_dot_target=None, Z_desired=None) ->
         L = interaction_matrix(s_d.reshape(-1, 2), Z_desired)
     else:
         L = 0.5 * (interaction_matrix(s.reshape(-1, 2), Z) + interaction_matrix(s_d.reshape(-1, 2), Z_desired))
-    if cfg.planar:
-        L = planar_interaction(L)
-    L_pinv = np.linalg.pinv(L)
+    columns = list(DOF_COLUMNS[cfg.dofs])
+    L_pinv = np.linalg.pinv(L[:, columns])
     v = -cfg.lambda_per_s * (L_pinv @ (s - s_d))
     if s_dot_target is not None:
         s_dot_target = _features("s_dot_target", s_dot_target)
         if s_dot_target.shape != s.shape:
             raise ValueError(f"s_dot_target must have the shape of s {s.shape}, got {s_dot_target.shape}")
         v = v - L_pinv @ s_dot_target
-    twist = planar_to_twist(v) if cfg.planar else v
+    twist = np.zeros(6)
+    twist[columns] = v
     return limit_twist(twist, cfg.max_linear_speed_m_s, cfg.max_angular_speed_rad_s)

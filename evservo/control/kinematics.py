@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from ..world import assets
 
-__all__ = ["ArmKinematics"]
+__all__ = ["ArmKinematics", "view_pose_q"]
 
 
 class ArmKinematics:
@@ -28,15 +28,19 @@ class ArmKinematics:
     def __init__(self, urdf_path: Path | str | None = None) -> None:
         path = Path(urdf_path) if urdf_path is not None else assets.pa10_urdf()
         if not path.is_file():
-            raise FileNotFoundError(f"PA10 URDF not found at {path}; pass an existing file or use the default "
-                                    f"(assets/urdf/pa10.urdf, regenerate with `python assets/urdf/make_urdf.py`)")
+            raise FileNotFoundError(
+                f"PA10 URDF not found at {path}; pass an existing file or use the default "
+                f"(assets/urdf/pa10.urdf, regenerate with `python assets/urdf/make_urdf.py`)"
+            )
         self.urdf_path = path
         self.model = pin.buildModelFromUrdf(str(path))
         self.data = self.model.createData()
         names = tuple(self.model.names[1:])
         if self.model.nq != 7 or self.model.nv != 7 or names != assets.ARM_JOINT_NAMES:
-            raise ValueError(f"{path} must describe 7 revolute joints {assets.ARM_JOINT_NAMES}; "
-                             f"got nq={self.model.nq}, joints {names}")
+            raise ValueError(
+                f"{path} must describe 7 revolute joints {assets.ARM_JOINT_NAMES}; "
+                f"got nq={self.model.nq}, joints {names}"
+            )
         self._frame_ids: dict[str, int] = {}
         self._lower = np.array(self.model.lowerPositionLimit, dtype=np.float64)
         self._upper = np.array(self.model.upperPositionLimit, dtype=np.float64)
@@ -87,3 +91,26 @@ class ArmKinematics:
         """The (6, 7) Jacobian from q̇ (rad/s) to ``frame``'s twist (v, ω) expressed in ``frame`` (LOCAL)."""
         fid = self._frame_id(frame)
         return pin.computeFrameJacobian(self.model, self.data, self._q(q), fid, pin.LOCAL).copy()
+
+
+def view_pose_q(kin: ArmKinematics, view_xy_m, iterations: int = 200) -> np.ndarray:
+    """Joint positions (7, rad) that put the DVS straight above ``view_xy_m`` (world, m) at the home
+    height and orientation: damped least squares on the camera pose error, from the home pose."""
+    q = kin.home_q
+    T_goal = kin.camera_pose(q, assets.DVS_FRAME)
+    T_goal[0, 3], T_goal[1, 3] = view_xy_m
+    for _ in range(iterations):
+        T = kin.camera_pose(q, assets.DVS_FRAME)
+        R = T[:3, :3]
+        err = np.concatenate((R.T @ (T_goal[:3, 3] - T[:3, 3]), pin.log3(R.T @ T_goal[:3, :3])))
+        if np.linalg.norm(err) < 1e-10:
+            break
+        J = kin.camera_jacobian(q, assets.DVS_FRAME)
+        q = q + J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), err)
+    lower, upper = kin.joint_limits
+    if np.linalg.norm(err) > 1e-6 or np.any(q < lower) or np.any(q > upper):
+        raise ValueError(
+            f"camera_start_xy_m {tuple(view_xy_m)} cannot be reached by the arm at the home height "
+            f"(pose error {np.linalg.norm(err):.2e}); choose a point nearer (0.65, -0.03)"
+        )
+    return q

@@ -39,9 +39,8 @@ _TIME_TOL_S = 1e-9  # float sums of packet periods: 40 × 0.005 is 0.19999…
 
 @dataclass(frozen=True)
 class StageConfig:
-    """Parameters of the stage machine (times in s, Δt in µs)."""
+    """Parameters of the stage machine (times in s, Δt in µs); the mode is the machine's own argument."""
 
-    mode: str = "auto"
     band_factor: float = 3.0
     """Band placed around τ_b: [τ_b / band_factor, τ_b · band_factor] (> 1)."""
     band_fixed_by_user: bool = False
@@ -55,12 +54,12 @@ class StageConfig:
     reacquire_hold_s: float = 0.05
 
     def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise ValueError(f"StageConfig.mode must be one of {MODES}, got {self.mode!r}")
         if not (math.isfinite(self.band_factor) and self.band_factor > 1):
             raise ValueError(f"StageConfig.band_factor must be > 1, got {self.band_factor!r}")
         if not (isinstance(self.min_band_transitions, int) and self.min_band_transitions >= 0):
-            raise ValueError(f"StageConfig.min_band_transitions must be an integer >= 0, got {self.min_band_transitions!r}")
+            raise ValueError(
+                f"StageConfig.min_band_transitions must be an integer >= 0, got {self.min_band_transitions!r}"
+            )
         for name in ("band_window_s", "lost_hold_s", "reacquire_hold_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -84,15 +83,26 @@ class StageDecision:
     forced: bool = False
 
 
+def _check_mode(mode: str) -> str:
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    return mode
+
+
 def _ms(us: float) -> str:
     return f"{us / 1000:.1f} ms"
 
 
 class StageMachine:
-    """Decides the stage from pipeline results; holds only timers, counters and the band."""
+    """Decides the stage from pipeline results; holds only timers, counters and the band.
 
-    def __init__(self, config: StageConfig = StageConfig()) -> None:
-        self.config = config
+    ``mode`` (one of :data:`MODES`) says which stages it may use: ``auto`` all three, ``events``
+    stages 1–2, ``classical`` stage 3 only.
+    """
+
+    def __init__(self, config: StageConfig | None = None, mode: str = "auto") -> None:
+        self.config = StageConfig() if config is None else config
+        self.mode = _check_mode(mode)
         self.reset()
 
     # ----------------------------------------------------------------- control
@@ -105,23 +115,25 @@ class StageMachine:
         self._lost_since: float | None = None
         self._good_since: float | None = None
         self._lost_why = ""
-        if self.config.mode == "classical":
+        if self.mode == "classical":
             self._set(3, "classical mode: frame camera from the start")
         else:
             self._set(1, "start: detecting with the arm still")
         self._switched = False
 
-    def reconfigure(self, config: StageConfig) -> None:
-        """Take new parameters; a mode change moves the stage where that mode needs it."""
-        old, self.config = self.config, config
+    def reconfigure(self, config: StageConfig, mode: str | None = None) -> None:
+        """Take new parameters (and a new ``mode``, None: keep it); a mode change moves the stage
+        where that mode needs it."""
+        mode = self.mode if mode is None else _check_mode(mode)
+        old_mode, self.config, self.mode = self.mode, config, mode
         if config.band_fixed_by_user:
             self._band = None
-        if config.mode == old.mode or self._forced is not None:
+        if mode == old_mode or self._forced is not None:
             return
-        if config.mode == "classical":
+        if mode == "classical":
             self._set(3, "mode set to classical")
         elif self.stage == 3:
-            self._set(1 if config.mode == "auto" else 2, f"mode set to {config.mode}")
+            self._set(1 if mode == "auto" else 2, f"mode set to {mode}")
 
     def force(self, stage: int | None) -> None:
         """Pin ``stage`` (1, 2 or 3) until ``force(None)`` releases it; the machine then goes on from there."""
@@ -130,8 +142,8 @@ class StageMachine:
         if stage is None:
             if self._forced is not None:
                 self._forced = None
-                natural = 3 if self.config.mode == "classical" else self.stage
-                if self.config.mode == "events" and natural == 3:
+                natural = 3 if self.mode == "classical" else self.stage
+                if self.mode == "events" and natural == 3:
                     natural = 2
                 self._set(natural, "released by user")
             return
@@ -157,7 +169,7 @@ class StageMachine:
         being lost in auto mode): the loop renders the frame camera only then."""
         if self._stage == 3:
             return True
-        return self.config.mode == "auto" and self._stage == 2 and self._lost_since is not None
+        return self.mode == "auto" and self._stage == 2 and self._lost_since is not None
 
     # ------------------------------------------------------------------ update
     def update(self, t_s: float, result, classical_available: bool) -> StageDecision:
@@ -236,11 +248,11 @@ class StageMachine:
             self._lost_since = t_s
         self._lost_why = why
         held = t_s - self._lost_since
-        if self.config.mode == "auto" and held >= self.config.lost_hold_s - _TIME_TOL_S:
+        if self.mode == "auto" and held >= self.config.lost_hold_s - _TIME_TOL_S:
             self._set(3, f"AVF lost for {held:.2f} s ({why})")
 
     def _classical(self, t_s: float, lost: bool, classical_available: bool, result) -> None:
-        if self.config.mode == "classical" or not self.config.reacquire or result is None:
+        if self.mode == "classical" or not self.config.reacquire or result is None:
             return
         if lost:
             self._good_since = None

@@ -22,9 +22,10 @@ carries the wrap-around state from chunk to chunk, so any chunk size gives the s
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO, Iterator
+from typing import BinaryIO
 
 import numpy as np
 

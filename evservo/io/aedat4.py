@@ -27,9 +27,9 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
@@ -161,7 +161,9 @@ def _open_recording(dv, path: Path, real_path: Path):
     try:
         recording = dv.io.MonoCameraRecording(str(path))
     except RuntimeError as err:
-        raise ValueError(f"{real_path} is not a readable AEDAT4 file (truncated or corrupt): {_dv_message(err)}") from None
+        raise ValueError(
+            f"{real_path} is not a readable AEDAT4 file (truncated or corrupt): {_dv_message(err)}"
+        ) from None
     resolution = recording.getEventResolution()
     if not recording.isEventStreamAvailable() or resolution is None:
         raise ValueError(f"{real_path} holds no event stream (streams: {recording.getStreamNames()})")

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 PARTIAL_MARK = ".partial"
 """Part of every temporary name (``.NAME.<random>.partial<suffix>``)."""

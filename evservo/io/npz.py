@@ -85,7 +85,9 @@ def _events_header(path: Path) -> tuple[tuple[int, ...], np.dtype]:
     try:
         with zipfile.ZipFile(path) as z, z.open("events.npy") as f:
             version = np.lib.format.read_magic(f)
-            read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            read_header = (
+                np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            )
             shape, _, dtype = read_header(f)
     except (ValueError, zipfile.BadZipFile, zlib.error, OSError, EOFError, KeyError) as err:
         raise ValueError(f"{path} is a truncated or corrupt .npz: {type(err).__name__}: {err}") from None
@@ -117,7 +119,8 @@ def read_npz(path: str | os.PathLike, max_bytes: int | None = None) -> tuple[np.
     """Read an evservo ``.npz``: ``(events, sensor_size)``, events validated.
 
     ``max_bytes`` (optional) bounds the file size, and its unpacked size to
-    :data:`MAX_UNPACK_RATIO` × ``max_bytes`` (a guard against zip bombs). Raises ``ValueError`` naming the file for an empty, truncated or foreign
+    :data:`MAX_UNPACK_RATIO` × ``max_bytes`` (a guard against zip bombs). Raises ``ValueError`` naming the file for an
+    empty, truncated or foreign
     file, a wrong dtype, a newer version, or events outside the stored sensor size.
     """
     return _read(Path(path), max_bytes, with_events=True)
@@ -138,7 +141,8 @@ def _read(path: Path, max_bytes: int | None, with_events: bool):
         raise _not_ours(path, f"version is {version!r}")
     if int(version) > FORMAT_VERSION:
         raise ValueError(
-            f"{path} is evservo events version {int(version)}, newer than this reader's {FORMAT_VERSION}; update evservo"
+            f"{path} is evservo events version {int(version)}, newer than this reader's "
+            f"{FORMAT_VERSION}; update evservo"
         )
     if size.shape != (2,) or size.dtype.kind not in "iu":
         raise _not_ours(path, f"sensor_size must be 2 integers [width, height], got {size!r}")

@@ -19,9 +19,9 @@ should read untrusted AEDAT4 uploads in a worker process with a timeout.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
@@ -63,7 +63,9 @@ def detect_format(path: str | os.PathLike, max_bytes: int | None = None) -> str:
     known = "; ".join(FORMATS.values())
     if head.startswith(b"#!AER-DAT"):
         version = head[len(b"#!AER-DAT") :].split(b"\r")[0].split(b"\n")[0]
-        raise ValueError(f"{path} is AEDAT version {version.decode('latin-1')!r}, which is not supported; known: {known}")
+        raise ValueError(
+            f"{path} is AEDAT version {version.decode('latin-1')!r}, which is not supported; known: {known}"
+        )
     raise ValueError(f"{path} is of no known event format (it starts with {head!r}); known: {known}")
 
 
@@ -142,7 +144,5 @@ def write_events(path: str | os.PathLike, events: np.ndarray, sensor_size: Senso
     writer = WRITERS.get(path.suffix.lower())
     if writer is None:
         extra = " (AEDAT 2.0 is read-only here)" if path.suffix.lower() in (".aedat", ".dat") else ""
-        raise ValueError(
-            f"cannot write {path}: unknown suffix {path.suffix!r}{extra}; use one of {sorted(WRITERS)}"
-        )
+        raise ValueError(f"cannot write {path}: unknown suffix {path.suffix!r}{extra}; use one of {sorted(WRITERS)}")
     return writer(path, events, sensor_size)

@@ -91,9 +91,29 @@ def _merge(c, keep, gone, ids, fs, ist, is_member_class, win_count, hist_x, hist
 
 
 @nb.njit(cache=True, nogil=True)
-def cluster_packet(tr, classes, out_id, ids, fs, ist, label_map, slot_map, next_id,
-                   win_count, hist_x, hist_y, wb_t, wb_xyg, wb_slot, wring,
-                   eps, r, lifetime, memory, member_class):
+def cluster_packet(
+    tr,
+    classes,
+    out_id,
+    ids,
+    fs,
+    ist,
+    label_map,
+    slot_map,
+    next_id,
+    win_count,
+    hist_x,
+    hist_y,
+    wb_t,
+    wb_xyg,
+    wb_slot,
+    wring,
+    eps,
+    r,
+    lifetime,
+    memory,
+    member_class,
+):
     """Assign each transition of a packet to a cluster of its class; write ids to ``out_id``."""
     nk = ids.shape[1]
     height = label_map.shape[1]

@@ -100,8 +100,9 @@ class EventPipeline:
         self._filter = _make_filter(cfg.filter, cfg.sensor_size)
         self._transitions = TransitionDetector(cfg.sensor_size)
         self._histogram = DtHistogram(cfg.histogram)
-        self._clusters = ClusterTracker(cfg.cluster, cfg.sensor_size, cfg.feature.tracked_class, cfg.feature.window_us,
-                                        first_id=first_id)
+        self._clusters = ClusterTracker(
+            cfg.cluster, cfg.sensor_size, cfg.feature.tracked_class, cfg.feature.window_us, first_id=first_id
+        )
         self._features = FeatureExtractor(cfg.feature)
         self._t_us: int | None = None
         self._carry = None  # events a replaced filter still held back; they lead the next output
@@ -196,8 +197,20 @@ class EventPipeline:
         avf = self._features.update(self._clusters.window_members(), t_us)
         self._t_us = t_us
         return PipelineResult(
-            t_us, packet, filtered, transitions, classes, cluster_ids, hist.counts, hist.edges_us,
-            hist.tau_b_us, hist.flat, live, avf, self._features.tracked_id, counts,
+            t_us,
+            packet,
+            filtered,
+            transitions,
+            classes,
+            cluster_ids,
+            hist.counts,
+            hist.edges_us,
+            hist.tau_b_us,
+            hist.flat,
+            live,
+            avf,
+            self._features.tracked_id,
+            counts,
         )
 
     def _end_time(self, packet: np.ndarray, t_end_us: int | None) -> int:

@@ -43,10 +43,19 @@ from .classify import N_CLASSES
 from .config import ClusterConfig
 from .transitions import TRANSITION_DTYPE
 
-CLUSTER_DTYPE = np.dtype([
-    ("id", "<i4"), ("cls", "u1"), ("t_mean_us", "<f8"), ("x", "<f8"), ("y", "<f8"),
-    ("count", "<i8"), ("n_on_off", "<i8"), ("n_off_on", "<i8"), ("last_t_us", "<i8"),
-])
+CLUSTER_DTYPE = np.dtype(
+    [
+        ("id", "<i4"),
+        ("cls", "u1"),
+        ("t_mean_us", "<f8"),
+        ("x", "<f8"),
+        ("y", "<f8"),
+        ("count", "<i8"),
+        ("n_on_off", "<i8"),
+        ("n_off_on", "<i8"),
+        ("last_t_us", "<i8"),
+    ]
+)
 """A live cluster: id, class, mean time (µs), centre x, y (px), members, ON→OFF and OFF→ON members, last update (µs)."""
 
 
@@ -73,8 +82,15 @@ class ClusterTracker:
     ``first_id`` is the id of the first cluster (to continue the ids of an earlier tracker).
     """
 
-    def __init__(self, cfg: ClusterConfig, sensor_size: SensorSize, member_class: int = 1,
-                 member_window_us: int = 50_000, window_capacity: int = 1 << 15, first_id: int = 0) -> None:
+    def __init__(
+        self,
+        cfg: ClusterConfig,
+        sensor_size: SensorSize,
+        member_class: int = 1,
+        member_window_us: int = 50_000,
+        window_capacity: int = 1 << 15,
+        first_id: int = 0,
+    ) -> None:
         self.sensor_size = sensor_size
         self._cfg = cfg
         self._member_class = int(member_class)
@@ -112,8 +128,9 @@ class ClusterTracker:
         self._hist_y.fill(0)
         self._wring[:] = 0
 
-    def reconfigure(self, cfg: ClusterConfig, member_class: int | None = None,
-                    member_window_us: int | None = None) -> None:
+    def reconfigure(
+        self, cfg: ClusterConfig, member_class: int | None = None, member_window_us: int | None = None
+    ) -> None:
         """New tolerances apply to the next transitions; a new ``max_clusters`` resets the clusters;
         a new member class empties the member windows (they refill within one window)."""
         old = self._cfg
@@ -173,21 +190,41 @@ class ClusterTracker:
         self._ensure_window_capacity(n)
         c = self._cfg
         K.cluster_packet(
-            transitions, classes, out,
-            self._ids, self._fstate, self._istate, self._label_map, self._slot_map, self._next_id,
-            self._win_count, self._hist_x, self._hist_y, self._wb_t, self._wb_xyg, self._wb_slot, self._wring,
-            np.int64(c.eps_us), np.float64(c.r_px), np.int64(c.lifetime_us), np.int64(c.memory),
+            transitions,
+            classes,
+            out,
+            self._ids,
+            self._fstate,
+            self._istate,
+            self._label_map,
+            self._slot_map,
+            self._next_id,
+            self._win_count,
+            self._hist_x,
+            self._hist_y,
+            self._wb_t,
+            self._wb_xyg,
+            self._wb_slot,
+            self._wring,
+            np.int64(c.eps_us),
+            np.float64(c.r_px),
+            np.int64(c.lifetime_us),
+            np.int64(c.memory),
             np.int64(self._member_class),
         )
         return out
 
     def _check(self, transitions: np.ndarray, classes: np.ndarray) -> None:
         if not isinstance(transitions, np.ndarray) or transitions.dtype != TRANSITION_DTYPE or transitions.ndim != 1:
-            raise ValueError(f"transitions must be a 1-D array of TRANSITION_DTYPE {TRANSITION_DTYPE.descr}, "
-                             f"got {getattr(transitions, 'dtype', type(transitions).__name__)}")
+            raise ValueError(
+                f"transitions must be a 1-D array of TRANSITION_DTYPE {TRANSITION_DTYPE.descr}, "
+                f"got {getattr(transitions, 'dtype', type(transitions).__name__)}"
+            )
         if not isinstance(classes, np.ndarray) or classes.dtype != np.uint8 or classes.shape != transitions.shape:
-            raise ValueError("classes must be a uint8 array with one class (0 fast, 1 band, 2 slow) per transition, "
-                             f"got {getattr(classes, 'dtype', type(classes).__name__)} of shape {np.shape(classes)}")
+            raise ValueError(
+                "classes must be a uint8 array with one class (0 fast, 1 band, 2 slow) per transition, "
+                f"got {getattr(classes, 'dtype', type(classes).__name__)} of shape {np.shape(classes)}"
+            )
         if transitions.size == 0:
             return
         w, h = self.sensor_size.width, self.sensor_size.height
@@ -201,18 +238,27 @@ class ClusterTracker:
     def advance(self, now_us: int) -> None:
         """Drop members older than the member window from the per-cluster member histograms."""
         K.drop_old_members(
-            np.int64(now_us - self._member_window_us), self._win_count, self._hist_x, self._hist_y,
-            self._wb_t, self._wb_xyg, self._wb_slot, self._wring,
+            np.int64(now_us - self._member_window_us),
+            self._win_count,
+            self._hist_x,
+            self._hist_y,
+            self._wb_t,
+            self._wb_xyg,
+            self._wb_slot,
+            self._wring,
         )
 
     def live_clusters(self, now_us: int) -> np.ndarray:
         """Clusters live at ``now_us`` (``now − last_t ≤ lifetime_us``) as :data:`CLUSTER_DTYPE`, sorted by id."""
         out = np.empty(self._ids.size, dtype=CLUSTER_DTYPE)
-        n = K.collect_live(np.int64(now_us), np.int64(self._cfg.lifetime_us), self._ids, self._fstate, self._istate, out)
+        n = K.collect_live(
+            np.int64(now_us), np.int64(self._cfg.lifetime_us), self._ids, self._fstate, self._istate, out
+        )
         return out[:n]
 
     def window_members(self) -> WindowMembers:
         """Recent members of the member class's clusters (for the AVF)."""
         mc = self._member_class
-        return WindowMembers(self._ids[mc], self._istate[3, mc], self._win_count, self._hist_x, self._hist_y,
-                             int(self._cfg.lifetime_us))
+        return WindowMembers(
+            self._ids[mc], self._istate[3, mc], self._win_count, self._hist_x, self._hist_y, int(self._cfg.lifetime_us)
+        )

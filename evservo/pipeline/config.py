@@ -145,7 +145,9 @@ class FeatureConfig:
         if self.min_per_group < 1:
             raise ValueError(f"FeatureConfig.min_per_group must be >= 1, got {self.min_per_group}")
         if self.tracked_class not in (0, 1, 2):
-            raise ValueError(f"FeatureConfig.tracked_class must be 0 (fast), 1 (band) or 2 (slow), got {self.tracked_class}")
+            raise ValueError(
+                f"FeatureConfig.tracked_class must be 0 (fast), 1 (band) or 2 (slow), got {self.tracked_class}"
+            )
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,8 @@ from .clusters import WindowMembers
 from .config import FeatureConfig
 
 ON_OFF, OFF_ON = 0, 1
+POINT_NAMES = ("P1", "P2", "V1", "V2")
+"""The four feature points, in the order of :attr:`AVF.points_px` (and of the classical features)."""
 
 
 @dataclass(frozen=True)
@@ -144,8 +146,17 @@ class FeatureExtractor:
     def update(self, members: WindowMembers, now_us: int) -> AVF | None:
         """The AVF at ``now_us`` from the member window of the tracked class (None when invalid)."""
         out = self._out
-        slot = _select_and_medians(members.ids, members.last_t_us, members.count, members.hist_x, members.hist_y,
-                                   np.int64(now_us), np.int64(members.lifetime_us), np.int64(self._tracked_id), out)
+        slot = _select_and_medians(
+            members.ids,
+            members.last_t_us,
+            members.count,
+            members.hist_x,
+            members.hist_y,
+            np.int64(now_us),
+            np.int64(members.lifetime_us),
+            np.int64(self._tracked_id),
+            out,
+        )
         if slot < 0:
             self._tracked_id = -1
             return None

@@ -46,8 +46,12 @@ def _check_dtype(events: np.ndarray) -> None:
 
 
 def _whole_positive_us(owner: str, name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not value > 0 \
-            or int(value) != value:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float, np.integer, np.floating))
+        or not value > 0
+        or int(value) != value
+    ):
         raise ValueError(f"{owner}.{name} must be a whole number of µs > 0, got {value!r}")
     return int(value)
 
@@ -194,7 +198,9 @@ class MedianFilter:
         if not isinstance(sensor_size, SensorSize):
             raise ValueError(f"sensor_size must be an evservo.events.SensorSize, got {sensor_size!r}")
         if kernel_px not in (3, 5):
-            raise ValueError(f"MedianFilter.kernel_px must be 3 or 5 (an odd square kernel OpenCV supports), got {kernel_px!r}")
+            raise ValueError(
+                f"MedianFilter.kernel_px must be 3 or 5 (an odd square kernel OpenCV supports), got {kernel_px!r}"
+            )
         self.sensor_size = sensor_size
         self.window_us = _whole_positive_us("MedianFilter", "window_us", window_us)
         self.kernel_px = int(kernel_px)

@@ -211,9 +211,16 @@ class DtHistogram:
         """Add a packet's transitions, slide the window to end at ``now_us``, return the snapshot."""
         self._ensure_capacity(transitions.shape[0])
         n, peak_bin = _update(
-            transitions, self._edges, self._inv_log_step,
-            self._buf_t, self._buf_dt, self._buf_bin, self._ring, self._counts,
-            np.int64(now_us), np.int64(self._cfg.window_us),
+            transitions,
+            self._edges,
+            self._inv_log_step,
+            self._buf_t,
+            self._buf_dt,
+            self._buf_bin,
+            self._ring,
+            self._counts,
+            np.int64(now_us),
+            np.int64(self._cfg.window_us),
         )
         counts = self._counts.copy()
         tau_b, flat = _judge(n, peak_bin, counts, self._edges, self._cfg)

@@ -1,11 +1,11 @@
 """Small helpers the experiments share: ground truth in the image, figures, tables, JSON.
 
 - :func:`robot_centres_px`: every mobile robot's true centre (its top's centre) in the DVS image;
-- :func:`save_figure`: a matplotlib figure → PNG, written atomically;
+- :func:`save_figure`: a matplotlib figure → PNG, written atomically (the project's one saver);
 - :func:`cell`, :func:`md_table`: table cells are numbers formatted from the results, so every
   figure in a table can be found again in ``results.json`` (``tests/test_reproduce.py`` checks it);
 - :func:`jsonable`: numpy scalars and arrays → plain JSON values;
-- :func:`shade_stages`: stage 1/2/3 spans as coloured bands on a time axis.
+- :func:`shade_stages` (from :mod:`evservo.runs.figures`): stage spans as coloured bands on a time axis.
 """
 
 from __future__ import annotations
@@ -16,59 +16,35 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..io.atomic import atomic_write  # noqa: E402
+from ..loop import DVS  # noqa: E402
+from ..pipeline.features import POINT_NAMES  # noqa: E402, F401 (re-exported for the sections)
+from ..runs.figures import save_figure as _save_figure  # noqa: E402
+from ..runs.figures import shade_stages  # noqa: E402, F401 (re-exported for the sections)
+from ..world import assets  # noqa: E402
+from ..world.cameras import project_points  # noqa: E402
 
-STAGE_COLOURS = {1: "#e4e4e4", 2: "#c6e2ff", 3: "#ffe0b3"}
-STAGE_LABELS = {1: "stage 1 detect", 2: "stage 2 AVF servo", 3: "stage 3 classical"}
-POINT_NAMES = ("P1", "P2", "V1", "V2")
 DASH = "–"
+
+
+def save_figure(fig, path: Path) -> Path:
+    """The report's PNG: :func:`evservo.runs.figures.save_figure` at 100 dpi."""
+    return _save_figure(fig, path, dpi=100)
 
 
 def robot_top_z_m(loop) -> np.ndarray:
     """World z (m) of each mobile robot's top face (the plane its transitions come from), as the loop takes it."""
-    from ..world import assets
-
     w = loop.world
     return np.array([assets.TABLE_TOP_Z_M + w.robot_top_height_m(i) for i in range(len(w.robot_ids))])
 
 
 def robot_centres_px(loop, snap, top_z_m: np.ndarray) -> np.ndarray:
     """(R, 2) true centres of the robots in the DVS image (px, x right, y down); NaN behind the camera."""
-    from ..loop import DVS
-    from ..world.cameras import project_points
-
     poses = np.asarray(snap.robot_poses, dtype=float).reshape(-1, 3)
     pts = np.column_stack((poses[:, 0], poses[:, 1], top_z_m[: len(poses)]))
     uv, _ = project_points(loop.world.intrinsics(DVS), snap.camera_poses[DVS], pts)
     return uv
-
-
-def save_figure(fig, path: Path) -> Path:
-    """Write ``fig`` as a PNG at ``path`` (atomically) and close it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=100, format="png")
-    plt.close(fig)
-    return path
-
-
-def shade_stages(ax, t: np.ndarray, stage: np.ndarray, label: bool = True) -> None:
-    """Colour the spans of constant stage along ``t`` (s)."""
-    if t.size == 0:
-        return
-    seen: set[int] = set()
-    start = 0
-    for i in range(1, t.size + 1):
-        if i == t.size or stage[i] != stage[start]:
-            st = int(stage[start])
-            ax.axvspan(t[start], t[min(i, t.size - 1)], color=STAGE_COLOURS.get(st, "#ffffff"), lw=0, zorder=0,
-                       label=STAGE_LABELS.get(st) if label and st not in seen else None)
-            seen.add(st)
-            start = i
 
 
 def cell(value, decimals: int = 1) -> str:

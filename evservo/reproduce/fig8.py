@@ -33,8 +33,7 @@ TRACE = Path("traces") / "fig8.npz"
 
 def run(speed_m_s: float, duration_s: float) -> dict:
     """Step a sudden start in auto mode; per step the histogram and what the stage machine reads."""
-    from ..loop import ClosedLoop
-    from ..world.scenarios import sudden_start
+    from ..loop import ClosedLoop, sudden_start
 
     sc = sudden_start(speed_m_s).with_overrides(mode="auto", duration_s=duration_s)
     loop = ClosedLoop(sc)
@@ -44,27 +43,51 @@ def run(speed_m_s: float, duration_s: float) -> dict:
         for _ in range(int(round(duration_s / loop.dt_s))):
             snap = loop.step()
             r = snap.pipeline_result
-            rows.append((snap.sim_time_s, snap.stage, r.histogram_counts.copy(), r.tau_b_us, r.histogram_flat,
-                         snap.band_us, int(r.class_counts[1]), np.array(snap.robot_poses[0][:2], dtype=float), snap.stage_reason))
+            rows.append(
+                (
+                    snap.sim_time_s,
+                    snap.stage,
+                    r.histogram_counts.copy(),
+                    r.tau_b_us,
+                    r.histogram_flat,
+                    snap.band_us,
+                    int(r.class_counts[1]),
+                    np.array(snap.robot_poses[0][:2], dtype=float),
+                    snap.stage_reason,
+                )
+            )
         edges = np.asarray(r.histogram_edges_us, dtype=float)
     finally:
         loop.close()
     h = s.pipeline.histogram
     robot_xy = np.stack([row[7] for row in rows])
-    return {"time_s": np.array([row[0] for row in rows]), "stage": np.array([row[1] for row in rows], np.int8),
-            "counts": np.stack([row[2] for row in rows]), "edges_us": edges,
-            "tau_b_us": np.array([np.nan if row[3] is None else row[3] for row in rows]),
-            "flat": np.array([row[4] for row in rows]), "band_us": np.array([row[5] for row in rows], dtype=float),
-            "n_band_packet": np.array([row[6] for row in rows]), "reason": [row[8] for row in rows],
-            "robot_moving": np.r_[False, np.linalg.norm(np.diff(robot_xy, axis=0), axis=1) > 1e-7],
-            "min_count": h.min_count, "peak_ratio": h.peak_ratio, "window_us": h.window_us,
-            "lost_hold_s": s.stages.lost_hold_s, "band_window_s": s.stages.band_window_s,
-            "min_band_transitions": s.stages.min_band_transitions, "dt_s": loop.dt_s,
-            "speed_m_s": speed_m_s, "duration_s": duration_s}
+    return {
+        "time_s": np.array([row[0] for row in rows]),
+        "stage": np.array([row[1] for row in rows], np.int8),
+        "counts": np.stack([row[2] for row in rows]),
+        "edges_us": edges,
+        "tau_b_us": np.array([np.nan if row[3] is None else row[3] for row in rows]),
+        "flat": np.array([row[4] for row in rows]),
+        "band_us": np.array([row[5] for row in rows], dtype=float),
+        "n_band_packet": np.array([row[6] for row in rows]),
+        "reason": [row[8] for row in rows],
+        "robot_moving": np.r_[False, np.linalg.norm(np.diff(robot_xy, axis=0), axis=1) > 1e-7],
+        "min_count": h.min_count,
+        "peak_ratio": h.peak_ratio,
+        "window_us": h.window_us,
+        "lost_hold_s": s.stages.lost_hold_s,
+        "band_window_s": s.stages.band_window_s,
+        "min_band_transitions": s.stages.min_band_transitions,
+        "dt_s": loop.dt_s,
+        "speed_m_s": speed_m_s,
+        "duration_s": duration_s,
+    }
 
 
 def plan(p: Fig8Params):
-    res = yield [Job("sudden-start-auto", "evservo.reproduce.fig8:run", dict(speed_m_s=p.speed_m_s, duration_s=p.duration_s))]
+    res = yield [
+        Job("sudden-start-auto", "evservo.reproduce.fig8:run", dict(speed_m_s=p.speed_m_s, duration_s=p.duration_s))
+    ]
     return res["sudden-start-auto"]
 
 
@@ -110,22 +133,42 @@ def analyse(value: dict) -> dict:
         i = steps[k]
         if i is None:
             continue
-        phases.append({"phase": k, "name": PHASE_NAMES[k], "step": i, "time_s": float(value["time_s"][i]),
-                       "stage": int(value["stage"][i]), "n_in_range": int(n[i]), "flatness_measure": float(measure[i]),
-                       "flat": bool(value["flat"][i]),
-                       "tau_b_ms": None if np.isnan(value["tau_b_us"][i]) else value["tau_b_us"][i] / 1e3,
-                       "tau1_ms": value["band_us"][i, 0] / 1e3, "tau2_ms": value["band_us"][i, 1] / 1e3,
-                       "band_transitions_in_window": int(nb[i])})
+        phases.append(
+            {
+                "phase": k,
+                "name": PHASE_NAMES[k],
+                "step": i,
+                "time_s": float(value["time_s"][i]),
+                "stage": int(value["stage"][i]),
+                "n_in_range": int(n[i]),
+                "flatness_measure": float(measure[i]),
+                "flat": bool(value["flat"][i]),
+                "tau_b_ms": None if np.isnan(value["tau_b_us"][i]) else value["tau_b_us"][i] / 1e3,
+                "tau1_ms": value["band_us"][i, 0] / 1e3,
+                "tau2_ms": value["band_us"][i, 1] / 1e3,
+                "band_transitions_in_window": int(nb[i]),
+            }
+        )
     at = np.flatnonzero(value["stage"][1:] != value["stage"][:-1]) + 1
     switches = [float(value["time_s"][i]) for i in at]
-    return {"speed_m_s": value["speed_m_s"], "duration_s": value["duration_s"], "phases": phases,
-            "stage_switch_times_s": switches,
-            "stage_switches": [{"time_s": float(value["time_s"][i]), "to": int(value["stage"][i]), "reason": value["reason"][i]}
-                               for i in at], "min_count": value["min_count"], "peak_ratio": value["peak_ratio"],
-            "histogram_window_ms": value["window_us"] / 1e3, "bins": int(value["counts"].shape[1]),
-            "min_band_transitions": value["min_band_transitions"], "band_window_ms": value["band_window_s"] * 1e3,
-            "flat_steps_in_stage2": int(np.count_nonzero(value["flat"] & (value["stage"] == 2))),
-            "trace_file": str(TRACE)}
+    return {
+        "speed_m_s": value["speed_m_s"],
+        "duration_s": value["duration_s"],
+        "phases": phases,
+        "stage_switch_times_s": switches,
+        "stage_switches": [
+            {"time_s": float(value["time_s"][i]), "to": int(value["stage"][i]), "reason": value["reason"][i]}
+            for i in at
+        ],
+        "min_count": value["min_count"],
+        "peak_ratio": value["peak_ratio"],
+        "histogram_window_ms": value["window_us"] / 1e3,
+        "bins": int(value["counts"].shape[1]),
+        "min_band_transitions": value["min_band_transitions"],
+        "band_window_ms": value["band_window_s"] * 1e3,
+        "flat_steps_in_stage2": int(np.count_nonzero(value["flat"] & (value["stage"] == 2))),
+        "trace_file": str(TRACE),
+    }
 
 
 def plot_histograms(value: dict, res: dict, path: Path) -> Path:
@@ -142,9 +185,16 @@ def plot_histograms(value: dict, res: dict, path: Path) -> Path:
         ax.set_xscale("log")
         ax.set_xlabel("Δt (ms)")
         ax.set_title(f"{ph['phase']}) {ph['name']}, t = {ph['time_s']:.2f} s", fontsize=9)
-        ax.text(0.02, 0.97, f"n = {ph['n_in_range']}, peak·bins/n = {ph['flatness_measure']:.1f}\n"
-                f"{'FLAT' if ph['flat'] else 'not flat'}; {ph['band_transitions_in_window']} in band "
-                f"in {res['band_window_ms']:g} ms", transform=ax.transAxes, va="top", fontsize=8)
+        ax.text(
+            0.02,
+            0.97,
+            f"n = {ph['n_in_range']}, peak·bins/n = {ph['flatness_measure']:.1f}\n"
+            f"{'FLAT' if ph['flat'] else 'not flat'}; {ph['band_transitions_in_window']} in band "
+            f"in {res['band_window_ms']:g} ms",
+            transform=ax.transAxes,
+            va="top",
+            fontsize=8,
+        )
         ax.legend(fontsize=7, loc="upper right")
     axes[0][0].set_ylabel(f"transitions in the last {res['histogram_window_ms']:g} ms")
     fig.suptitle(f"Δt histograms of a sudden start at {res['speed_m_s']:g} m/s (auto mode)")
@@ -170,7 +220,9 @@ def plot_measure(value: dict, res: dict, path: Path) -> Path:
     axes[1].set_ylabel("n in histogram")
     axes[1].legend(fontsize=7, loc="upper right")
     axes[2].plot(t, nb, "g-", lw=1)
-    axes[2].axhline(res["min_band_transitions"], color="r", ls=":", label=f"AVF lost below {res['min_band_transitions']}")
+    axes[2].axhline(
+        res["min_band_transitions"], color="r", ls=":", label=f"AVF lost below {res['min_band_transitions']}"
+    )
     axes[2].set_ylabel(f"in band / {res['band_window_ms']:g} ms")
     axes[2].set_xlabel("sim time (s)")
     axes[2].legend(fontsize=7, loc="upper right")
@@ -184,30 +236,71 @@ def plot_measure(value: dict, res: dict, path: Path) -> Path:
 def finish(value: dict, out_dir: Path, command: str) -> tuple[dict, str]:
     res = analyse(value)
     (out_dir / TRACE).parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out_dir / TRACE, **{k: value[k] for k in ("time_s", "stage", "counts", "edges_us", "tau_b_us",
-                                                                   "flat", "band_us", "n_band_packet")})
+    np.savez_compressed(
+        out_dir / TRACE,
+        **{
+            k: value[k]
+            for k in ("time_s", "stage", "counts", "edges_us", "tau_b_us", "flat", "band_us", "n_band_packet")
+        },
+    )
     figs = {"hist": "fig8_dt_histograms.png", "measure": "fig8_flatness_over_time.png"}
     plot_histograms(value, res, out_dir / figs["hist"])
     plot_measure(value, res, out_dir / figs["measure"])
     res["figures"] = figs
-    rows = [[f"{ph['phase']}) {ph['name']}", cell(ph["time_s"], 2), cell(ph["stage"], 0), cell(ph["n_in_range"], 0),
-             cell(ph["flatness_measure"], 1), cell(ph["flat"]), cell(ph["tau_b_ms"], 1), cell(ph["tau1_ms"], 1),
-             cell(ph["tau2_ms"], 1), cell(ph["band_transitions_in_window"], 0)] for ph in res["phases"]]
-    md = ["## 2. Figure 8: the Δt histogram at the three phases", "",
-          f"A sudden start at {res['speed_m_s']:g} m/s in `auto` mode, {res['duration_s']:g} simulated s; the "
-          f"pipeline's rolling histogram ({res['bins']} log bins, last {res['histogram_window_ms']:g} ms). It is flat "
-          f"when n < {res['min_count']} or peak·bins/n < {res['peak_ratio']:g}; the stage machine also counts the AVF "
-          f"lost when fewer than {res['min_band_transitions']} transitions fall in the band in "
-          f"{res['band_window_ms']:g} ms. Command: `{command}`.", "",
-          f"![figure 8]({figs['hist']})", "",
-          "*Figure 2.1 (paper's fig. 8) — the histogram at a) the packet that starts stage 2, b) mid-way while the arm "
-          "follows the moving robot, c) when the AVF began to count as lost; band shaded, τ_b dashed, the red dots the "
-          "peak height below which it is flat.* Command: `" + command + "`.", "",
-          f"![flatness over time]({figs['measure']})", "",
-          "*Figure 2.2 — the flatness measure, the histogram's count and the in-band count over the run, with their "
-          "thresholds; phases a–c dashed.* Command: `" + command + "`.", "",
-          "**Table 2.1 — the three phases** (stage switches: "
-          + "; ".join(f"{sw['time_s']:.2f} s to stage {sw['to']} ({sw['reason']})" for sw in res["stage_switches"]) + ").", "",
-          md_table(["phase", "time (s)", "stage", "n", "peak·bins/n", "flat", "τ_b (ms)", "τ1 (ms)", "τ2 (ms)",
-                    "in band per window"], rows), ""]
+    rows = [
+        [
+            f"{ph['phase']}) {ph['name']}",
+            cell(ph["time_s"], 2),
+            cell(ph["stage"], 0),
+            cell(ph["n_in_range"], 0),
+            cell(ph["flatness_measure"], 1),
+            cell(ph["flat"]),
+            cell(ph["tau_b_ms"], 1),
+            cell(ph["tau1_ms"], 1),
+            cell(ph["tau2_ms"], 1),
+            cell(ph["band_transitions_in_window"], 0),
+        ]
+        for ph in res["phases"]
+    ]
+    md = [
+        "## 2. Figure 8: the Δt histogram at the three phases",
+        "",
+        f"A sudden start at {res['speed_m_s']:g} m/s in `auto` mode, {res['duration_s']:g} simulated s; the "
+        f"pipeline's rolling histogram ({res['bins']} log bins, last {res['histogram_window_ms']:g} ms). It is flat "
+        f"when n < {res['min_count']} or peak·bins/n < {res['peak_ratio']:g}; the stage machine also counts the AVF "
+        f"lost when fewer than {res['min_band_transitions']} transitions fall in the band in "
+        f"{res['band_window_ms']:g} ms. Command: `{command}`.",
+        "",
+        f"![figure 8]({figs['hist']})",
+        "",
+        "*Figure 2.1 (paper's fig. 8) — the histogram at a) the packet that starts stage 2, b) mid-way while the arm "
+        "follows the moving robot, c) when the AVF began to count as lost; band shaded, τ_b dashed, the red dots the "
+        "peak height below which it is flat.* Command: `" + command + "`.",
+        "",
+        f"![flatness over time]({figs['measure']})",
+        "",
+        "*Figure 2.2 — the flatness measure, the histogram's count and the in-band count over the run, with their "
+        "thresholds; phases a–c dashed.* Command: `" + command + "`.",
+        "",
+        "**Table 2.1 — the three phases** (stage switches: "
+        + "; ".join(f"{sw['time_s']:.2f} s to stage {sw['to']} ({sw['reason']})" for sw in res["stage_switches"])
+        + ").",
+        "",
+        md_table(
+            [
+                "phase",
+                "time (s)",
+                "stage",
+                "n",
+                "peak·bins/n",
+                "flat",
+                "τ_b (ms)",
+                "τ1 (ms)",
+                "τ2 (ms)",
+                "in band per window",
+            ],
+            rows,
+        ),
+        "",
+    ]
     return res, "\n".join(md)

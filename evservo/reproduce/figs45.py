@@ -17,13 +17,14 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ..pipeline.classify import CLASS_NAMES
 from .common import cell, md_table, mean_std, robot_centres_px, robot_top_z_m, save_figure
 from .params import Figs45Params
 from .scheduler import Job
 
 TOP_HALF_M = 0.09
 """Length of a uniform half of the robots' two-tone top (m; ``assets/urdf/make_urdf.py``)."""
-CLASS_NAMES = ("fast", "band", "slow")
+
 TRACE = Path("traces") / "figs45.npz"
 
 
@@ -34,8 +35,7 @@ def _expected_class(speed_m_s: float, tau1_us: int, tau2_us: int) -> int:
 
 def run(duration_s: float, window_us: int, image_window_us: int) -> dict:
     """Step the scenario and gather, per window, the counts and centre errors (module docstring)."""
-    from ..loop import ClosedLoop
-    from ..world.scenarios import builtin
+    from ..loop import ClosedLoop, builtin
 
     sc = builtin("two-robots").with_overrides(duration_s=duration_s)
     loop = ClosedLoop(sc)
@@ -56,19 +56,32 @@ def run(duration_s: float, window_us: int, image_window_us: int) -> dict:
             big = []
             for c in classes:  # the class's biggest live cluster at the step's end
                 cl = res.clusters[res.clusters["cls"] == c]
-                big.append((np.nan, np.nan) if cl.size == 0 else (float(cl["x"][np.argmax(cl["count"])]),
-                                                                 float(cl["y"][np.argmax(cl["count"])])))
-            rows.append((res.t_us, len(res.events), len(res.filtered), centres, np.array(big),
-                         np.asarray(snap.robot_poses, dtype=float)[:, :2]))
+                big.append(
+                    (np.nan, np.nan)
+                    if cl.size == 0
+                    else (float(cl["x"][np.argmax(cl["count"])]), float(cl["y"][np.argmax(cl["count"])]))
+                )
+            rows.append(
+                (
+                    res.t_us,
+                    len(res.events),
+                    len(res.filtered),
+                    centres,
+                    np.array(big),
+                    np.asarray(snap.robot_poses, dtype=float)[:, :2],
+                )
+            )
             raw.append(res.events)
             tr = res.transitions
             step = np.full(len(tr), len(rows) - 1)
-            trans.append(np.column_stack((tr["t"], tr["x"], tr["y"], res.classes, res.cluster_ids, step)).astype(np.int64))
+            trans.append(
+                np.column_stack((tr["t"], tr["x"], tr["y"], res.classes, res.cluster_ids, step)).astype(np.int64)
+            )
     finally:
         loop.close()
     n_steps = len(rows)
-    centres = np.stack([r[3] for r in rows])           # (steps, R, 2)
-    biggest = np.stack([r[4] for r in rows])           # (steps, R, 2)
+    centres = np.stack([r[3] for r in rows])  # (steps, R, 2)
+    biggest = np.stack([r[4] for r in rows])  # (steps, R, 2)
     tr = np.concatenate(trans) if trans else np.zeros((0, 6), np.int64)  # t, x, y, class, cluster id, step
     per_step = max(1, window_us // dt_us)
     n_win = n_steps // per_step
@@ -77,9 +90,12 @@ def run(duration_s: float, window_us: int, image_window_us: int) -> dict:
         return np.asarray(values)[: n_win * per_step].reshape(n_win, per_step).sum(axis=1)
 
     ends = np.arange(per_step - 1, n_win * per_step, per_step)
-    win = {"t_end_s": (ends + 1) * loop.dt_s, "raw_events": per_window([r[1] for r in rows]),
-           "filtered_events": per_window([r[2] for r in rows])}
-    xy = np.stack([r[5] for r in rows])                # (steps, R, 2) world positions
+    win = {
+        "t_end_s": (ends + 1) * loop.dt_s,
+        "raw_events": per_window([r[1] for r in rows]),
+        "filtered_events": per_window([r[2] for r in rows]),
+    }
+    xy = np.stack([r[5] for r in rows])  # (steps, R, 2) world positions
     start_xy = np.array([[r.state_at(0.0).x_m, r.state_at(0.0).y_m] for r in sc.robots])
     travelled = np.linalg.norm(xy - start_xy[None], axis=2)
     travelled_before = np.vstack((np.zeros((1, len(speeds))), travelled))[ends - per_step + 1]  # at each window's start
@@ -99,22 +115,42 @@ def run(duration_s: float, window_us: int, image_window_us: int) -> dict:
         win[f"robot{k}_cluster_px"] = biggest[ends, k]
     # figure 4's accumulation: the image window (whole steps) where both robots' classes are busiest
     n_img = min(n_steps, max(1, image_window_us // dt_us))
-    busy = [np.convolve(np.bincount(tr[(tr[:, 3] == c) & (tr[:, 4] >= 0), 5], minlength=n_steps), np.ones(n_img), "valid")
-            for c in classes[:2]]
+    busy = [
+        np.convolve(np.bincount(tr[(tr[:, 3] == c) & (tr[:, 4] >= 0), 5], minlength=n_steps), np.ones(n_img), "valid")
+        for c in classes[:2]
+    ]
     first = int(np.argmax(np.minimum(*busy)))
     last = first + n_img - 1
-    ev = np.concatenate(raw[first: last + 1])
+    ev = np.concatenate(raw[first : last + 1])
     trw = tr[(tr[:, 5] >= first) & (tr[:, 5] <= last)]
-    image = {"t0_s": first * loop.dt_s, "t1_s": (last + 1) * loop.dt_s, "raw_on": ev[ev["p"] == 1][["x", "y"]],
-             "raw_off": ev[ev["p"] == 0][["x", "y"]], "transitions": trw, "robot_px": centres[last],
-             "cluster_px": biggest[last]}
-    return {"speeds_m_s": speeds, "classes": classes, "tau_us": (cfg.tau1_us, cfg.tau2_us), "window_us": window_us,
-            "windows": win, "image": image, "n_robots": len(speeds)}
+    image = {
+        "t0_s": first * loop.dt_s,
+        "t1_s": (last + 1) * loop.dt_s,
+        "raw_on": ev[ev["p"] == 1][["x", "y"]],
+        "raw_off": ev[ev["p"] == 0][["x", "y"]],
+        "transitions": trw,
+        "robot_px": centres[last],
+        "cluster_px": biggest[last],
+    }
+    return {
+        "speeds_m_s": speeds,
+        "classes": classes,
+        "tau_us": (cfg.tau1_us, cfg.tau2_us),
+        "window_us": window_us,
+        "windows": win,
+        "image": image,
+        "n_robots": len(speeds),
+    }
 
 
 def plan(p: Figs45Params):
-    res = yield [Job("two-robots", "evservo.reproduce.figs45:run",
-                     dict(duration_s=p.duration_s, window_us=p.window_us, image_window_us=p.image_window_us))]
+    res = yield [
+        Job(
+            "two-robots",
+            "evservo.reproduce.figs45:run",
+            dict(duration_s=p.duration_s, window_us=p.window_us, image_window_us=p.image_window_us),
+        )
+    ]
     return res["two-robots"]
 
 
@@ -128,20 +164,38 @@ def analyse(value: dict) -> dict:
         near = w[f"robot{k}_near_transitions"][act].sum()
         err = w[f"robot{k}_centre_error_px"][act]
         err = err[np.isfinite(err)]
-        robots.append({"robot": k, "speed_m_s": value["speeds_m_s"][k], "class": c, "class_name": CLASS_NAMES[c],
-                       "expected_dt_ms": TOP_HALF_M / value["speeds_m_s"][k] * 1e3, "active_windows": int(act.sum()),
-                       "cluster_transitions_mean": mean, "cluster_transitions_std": std,
-                       "purity_percent": 100.0 * near / counts[act].sum() if counts[act].sum() else None,
-                       "centre_error_mean_px": float(err.mean()) if err.size else None,
-                       "centre_error_rms_px": float(np.sqrt(np.mean(err**2))) if err.size else None,
-                       "centre_error_max_px": float(err.max()) if err.size else None})
-    act_any = (w["raw_events"] > 0)
+        robots.append(
+            {
+                "robot": k,
+                "speed_m_s": value["speeds_m_s"][k],
+                "class": c,
+                "class_name": CLASS_NAMES[c],
+                "expected_dt_ms": TOP_HALF_M / value["speeds_m_s"][k] * 1e3,
+                "active_windows": int(act.sum()),
+                "cluster_transitions_mean": mean,
+                "cluster_transitions_std": std,
+                "purity_percent": 100.0 * near / counts[act].sum() if counts[act].sum() else None,
+                "centre_error_mean_px": float(err.mean()) if err.size else None,
+                "centre_error_rms_px": float(np.sqrt(np.mean(err**2))) if err.size else None,
+                "centre_error_max_px": float(err.max()) if err.size else None,
+            }
+        )
+    act_any = w["raw_events"] > 0
     raw_mean, raw_std = mean_std(w["raw_events"][act_any])
     f_mean, f_std = mean_std(w["filtered_events"][act_any])
-    return {"robots": robots, "raw_events_mean": raw_mean, "raw_events_std": raw_std, "filtered_events_mean": f_mean,
-            "filtered_events_std": f_std, "windows": int(w["raw_events"].size), "window_ms": value["window_us"] / 1e3,
-            "tau1_ms": value["tau_us"][0] / 1e3, "tau2_ms": value["tau_us"][1] / 1e3,
-            "image_window_s": [value["image"]["t0_s"], value["image"]["t1_s"]], "trace_file": str(TRACE)}
+    return {
+        "robots": robots,
+        "raw_events_mean": raw_mean,
+        "raw_events_std": raw_std,
+        "filtered_events_mean": f_mean,
+        "filtered_events_std": f_std,
+        "windows": int(w["raw_events"].size),
+        "window_ms": value["window_us"] / 1e3,
+        "tau1_ms": value["tau_us"][0] / 1e3,
+        "tau2_ms": value["tau_us"][1] / 1e3,
+        "image_window_s": [value["image"]["t0_s"], value["image"]["t1_s"]],
+        "trace_file": str(TRACE),
+    }
 
 
 def plot_fig4(value: dict, path: Path) -> Path:
@@ -154,11 +208,17 @@ def plot_fig4(value: dict, path: Path) -> Path:
     tr = img["transitions"]
     for ax, k in zip(axes[1:], range(2)):
         c = value["classes"][k]
-        sel = (tr[:, 3] == c)
+        sel = tr[:, 3] == c
         inc = sel & (tr[:, 4] >= 0)
         ax.plot(tr[sel & ~inc, 1], tr[sel & ~inc, 2], ".", ms=2, color="#bbbbbb", label="in no cluster")
-        ax.plot(tr[inc, 1], tr[inc, 2], ".", ms=2.5, color="#2ca02c" if c == 1 else "#d62728",
-                label=f"class {CLASS_NAMES[c]}, clustered ({int(inc.sum())})")
+        ax.plot(
+            tr[inc, 1],
+            tr[inc, 2],
+            ".",
+            ms=2.5,
+            color="#2ca02c" if c == 1 else "#d62728",
+            label=f"class {CLASS_NAMES[c]}, clustered ({int(inc.sum())})",
+        )
         ax.plot(*img["cluster_px"][k], "o", mfc="none", mec="k", ms=12, label="biggest cluster's centre")
         speed = value["speeds_m_s"][k]
         ax.set_title(f"{'b' if k == 0 else 'c'}) {CLASS_NAMES[c]} class: robot at {speed:g} m/s")
@@ -186,14 +246,26 @@ def plot_fig5(value: dict, res: dict, path: Path) -> Path:
         counts = w[f"robot{k}_cluster_transitions"]
         act = w[f"robot{k}_active"]
         colour = "#d62728" if r["class"] == 0 else "#2ca02c"
-        axes[0].plot(t, np.where(act, counts, np.nan), "o-", ms=3, color=colour,
-                     label=f"robot {k} ({r['speed_m_s']:g} m/s), class {r['class_name']} cluster")
+        axes[0].plot(
+            t,
+            np.where(act, counts, np.nan),
+            "o-",
+            ms=3,
+            color=colour,
+            label=f"robot {k} ({r['speed_m_s']:g} m/s), class {r['class_name']} cluster",
+        )
         if r["cluster_transitions_mean"] is not None:
             m, s = r["cluster_transitions_mean"], r["cluster_transitions_std"]
             axes[0].axhline(m, color=colour, ls="--", lw=1)
             axes[0].axhspan(m - s, m + s, color=colour, alpha=0.12)
-        axes[1].plot(t, np.where(act, w[f"robot{k}_centre_error_px"], np.nan), "o-", ms=3, color=colour,
-                     label=f"robot {k}: biggest class-{r['class_name']} cluster − true centre")
+        axes[1].plot(
+            t,
+            np.where(act, w[f"robot{k}_centre_error_px"], np.nan),
+            "o-",
+            ms=3,
+            color=colour,
+            label=f"robot {k}: biggest class-{r['class_name']} cluster − true centre",
+        )
     axes[0].set_yscale("log")
     axes[0].set_ylabel(f"per {res['window_ms']:g} ms window")
     axes[0].legend(fontsize=7)
@@ -213,27 +285,62 @@ def finish(value: dict, out_dir: Path, command: str) -> tuple[dict, str]:
     plot_fig4(value, out_dir / figs["fig4"])
     plot_fig5(value, res, out_dir / figs["fig5"])
     res["figures"] = figs
-    rows = [[str(r["robot"]), cell(r["speed_m_s"], 2), cell(r["expected_dt_ms"], 0), r["class_name"],
-             cell(r["active_windows"], 0), cell(r["cluster_transitions_mean"], 1), cell(r["cluster_transitions_std"], 1),
-             cell(r["purity_percent"], 1), cell(r["centre_error_mean_px"], 1), cell(r["centre_error_rms_px"], 1),
-             cell(r["centre_error_max_px"], 1)] for r in res["robots"]]
-    md = ["## 1. Figures 4–5: two robots at different known speeds", "",
-          f"Scenario `two-robots`: the arm is held still; the band is fixed at τ1 = {res['tau1_ms']:g} ms, "
-          f"τ2 = {res['tau2_ms']:g} ms, so the fast robot's transitions fall in the fast class and the slow robot's in "
-          f"the band. Command: `{command}`.", "",
-          f"![figure 4]({figs['fig4']})", "",
-          "*Figure 1.1 (paper's fig. 4) — a) every event of the window, b) the fast class's transitions, c) the band's; "
-          "+ true robot centres, ○ the class's biggest live cluster.* Command: `" + command + "`.", "",
-          f"![figure 5]({figs['fig5']})", "",
-          f"*Figure 1.2 (paper's fig. 5) — per {res['window_ms']:g} ms window: all events and the transitions in each "
-          "robot's class cluster, with mean (dashes) ± std (band); below, the distance of the class's biggest cluster "
-          "from the robot's true centre.* Command: `" + command + "`.", "",
-          f"**Table 1.1 — events per cluster per window and how the cluster follows its robot** "
-          f"({res['windows']} windows of {res['window_ms']:g} ms; all events per window: "
-          f"{res['raw_events_mean']:.1f} ± {res['raw_events_std']:.1f} unfiltered, "
-          f"{res['filtered_events_mean']:.1f} ± {res['filtered_events_std']:.1f} after the noise filter; purity = "
-          "share of the class's clustered transitions nearer this robot than the other).", "",
-          md_table(["robot", "speed (m/s)", "Δt = half-top / v (ms)", "class", "active windows", "transitions mean",
-                    "transitions std", "purity (%)", "centre error mean (px)", "centre error rms (px)",
-                    "centre error max (px)"], rows), ""]
+    rows = [
+        [
+            str(r["robot"]),
+            cell(r["speed_m_s"], 2),
+            cell(r["expected_dt_ms"], 0),
+            r["class_name"],
+            cell(r["active_windows"], 0),
+            cell(r["cluster_transitions_mean"], 1),
+            cell(r["cluster_transitions_std"], 1),
+            cell(r["purity_percent"], 1),
+            cell(r["centre_error_mean_px"], 1),
+            cell(r["centre_error_rms_px"], 1),
+            cell(r["centre_error_max_px"], 1),
+        ]
+        for r in res["robots"]
+    ]
+    md = [
+        "## 1. Figures 4–5: two robots at different known speeds",
+        "",
+        f"Scenario `two-robots`: the arm is held still; the band is fixed at τ1 = {res['tau1_ms']:g} ms, "
+        f"τ2 = {res['tau2_ms']:g} ms, so the fast robot's transitions fall in the fast class and the slow robot's in "
+        f"the band. Command: `{command}`.",
+        "",
+        f"![figure 4]({figs['fig4']})",
+        "",
+        "*Figure 1.1 (paper's fig. 4) — a) every event of the window, b) the fast class's transitions, c) the band's; "
+        "+ true robot centres, ○ the class's biggest live cluster.* Command: `" + command + "`.",
+        "",
+        f"![figure 5]({figs['fig5']})",
+        "",
+        f"*Figure 1.2 (paper's fig. 5) — per {res['window_ms']:g} ms window: all events and the transitions in each "
+        "robot's class cluster, with mean (dashes) ± std (band); below, the distance of the class's biggest cluster "
+        "from the robot's true centre.* Command: `" + command + "`.",
+        "",
+        f"**Table 1.1 — events per cluster per window and how the cluster follows its robot** "
+        f"({res['windows']} windows of {res['window_ms']:g} ms; all events per window: "
+        f"{res['raw_events_mean']:.1f} ± {res['raw_events_std']:.1f} unfiltered, "
+        f"{res['filtered_events_mean']:.1f} ± {res['filtered_events_std']:.1f} after the noise filter; purity = "
+        "share of the class's clustered transitions nearer this robot than the other).",
+        "",
+        md_table(
+            [
+                "robot",
+                "speed (m/s)",
+                "Δt = half-top / v (ms)",
+                "class",
+                "active windows",
+                "transitions mean",
+                "transitions std",
+                "purity (%)",
+                "centre error mean (px)",
+                "centre error rms (px)",
+                "centre error max (px)",
+            ],
+            rows,
+        ),
+        "",
+    ]
     return res, "\n".join(md)

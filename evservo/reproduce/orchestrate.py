@@ -16,9 +16,9 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from . import benchmarks_report, fig8, fig10, figs45, real_recording, report, sudden_start, sudden_start_report
-from .cli import SECTION_NAMES
 from .params import params_for
 from .scheduler import run_plans
+from .sections import SECTION_NAMES
 
 SECTIONS = SECTION_NAMES
 """Section names, in the report's order (``--only`` takes a comma-separated subset)."""
@@ -34,8 +34,13 @@ def command_line(out: Path, quick: bool, jobs: int, only: tuple[str, ...] | None
     return shlex.join(parts)
 
 
-def reproduce(out: Path | str = "report", quick: bool = False, jobs: int = 2, only: tuple[str, ...] | None = None,
-              progress: bool = True) -> dict:
+def reproduce(
+    out: Path | str = "report",
+    quick: bool = False,
+    jobs: int = 2,
+    only: tuple[str, ...] | None = None,
+    progress: bool = True,
+) -> dict:
     """Run the chosen sections (all by default) and write ``out/index.md``, ``out/results.json`` and the PNGs.
 
     Returns the results dict (as written). Raises ``ValueError`` for an unknown section or ``jobs < 1``.
@@ -53,8 +58,15 @@ def reproduce(out: Path | str = "report", quick: bool = False, jobs: int = 2, on
     p = params_for(quick)
     cmd = command_line(out, quick, jobs, tuple(only) if only else None)
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
-    meta = {"command": cmd, "quick": quick, "jobs": jobs, "sections": list(chosen), "started": started,
-            "machine": report.machine(), "commit": report.git_commit()}
+    meta = {
+        "command": cmd,
+        "quick": quick,
+        "jobs": jobs,
+        "sections": list(chosen),
+        "started": started,
+        "machine": report.machine(),
+        "commit": report.git_commit(),
+    }
     t0 = time.perf_counter()
     plans = {}
     if "figs45" in chosen:
@@ -69,7 +81,10 @@ def reproduce(out: Path | str = "report", quick: bool = False, jobs: int = 2, on
         plans["real_recording"] = real_recording.plan(p.real_recording, out)
     bench_steps = benchmarks_report.STEPS if "benchmarks" in chosen else ()
     job_wall: dict[str, float] = {}
-    with tqdm(total=len(bench_steps), unit="job", desc="evservo reproduce", disable=not progress, dynamic_ncols=True) as bar:
+    with tqdm(
+        total=len(bench_steps), unit="job", desc="evservo reproduce", disable=not progress, dynamic_ncols=True
+    ) as bar:
+
         def submitted(n: int) -> None:
             bar.total += n
             bar.refresh()

@@ -116,15 +116,24 @@ FULL = Params(
 QUICK = Params(
     quick=True,
     sudden_start=SuddenStartParams(
-        speeds_m_s=(0.4, 1.0), accels_m_s2=(5.0,), duration_s=1.6, sweep_lambdas_per_s=(8.0, 20.0, 60.0),
+        speeds_m_s=(0.4, 1.0),
+        accels_m_s2=(5.0,),
+        duration_s=1.6,
+        sweep_lambdas_per_s=(8.0, 20.0, 60.0),
         sweep_speed_m_s=0.4,
     ),
     figs45=Figs45Params(),
     fig8=Fig8Params(speed_m_s=0.8, duration_s=3.2),
     fig10=Fig10Params(duration_s=2.4, frames=4),
     real_recording=RealRecordingParams(files=(SHORT_RECORDING,)),
-    benchmarks=BenchmarkParams(synthetic_seconds=0.5, reference_seconds=0.25, tonic_seconds=0.05,
-                               rtf_duration_s=1.0, rss_duration_s=3.0, io_repeat=1),
+    benchmarks=BenchmarkParams(
+        synthetic_seconds=0.5,
+        reference_seconds=0.25,
+        tonic_seconds=0.05,
+        rtf_duration_s=1.0,
+        rss_duration_s=3.0,
+        io_repeat=1,
+    ),
 )
 
 

@@ -1,7 +1,7 @@
 """Section 5: the pipeline's clusters and AVF over time on real DVS128 recordings.
 
 Each recording of ``../shared/data/dvs128/`` named in the parameters is replayed with
-:func:`evservo.replay.replay` (1 ms packets, statistics per ``window_us``) with the band a
+:func:`evservo.runs.replay.replay` (1 ms packets, statistics per ``window_us``) with the band a
 hand-moved pen wants (τ1 = 5 ms, τ2 = 60 ms; ``evservo replay`` documents it); the replay's own
 summary and PNGs go to ``real_<stem>/`` and a figure of the four AVF per window over time beside
 them. The section says so and is otherwise empty when the folder is absent (a fresh clone).
@@ -24,7 +24,7 @@ POINT_COLOURS = ("#d62728", "#1f77b4", "#ff7f0e", "#2ca02c")
 
 
 def replay_command(path: Path, p: RealRecordingParams, out: str) -> str:
-    return (f"evservo replay {path} --tau1 {p.tau1_us} --tau2 {p.tau2_us} --window-us {p.window_us} --out {out}")
+    return f"evservo replay {path} --tau1 {p.tau1_us} --tau2 {p.tau2_us} --window-us {p.window_us} --out {out}"
 
 
 def run(path: str, tau1_us: int, tau2_us: int, window_us: int, out_dir: str) -> dict:
@@ -32,7 +32,7 @@ def run(path: str, tau1_us: int, tau2_us: int, window_us: int, out_dir: str) -> 
     from dataclasses import replace
 
     from ..pipeline import PipelineConfig
-    from ..replay import ReplayConfig, replay, summary_dict, write_replay
+    from ..runs.replay import ReplayConfig, replay, summary_dict, write_replay
 
     base = PipelineConfig()
     cfg = replace(base, classify=replace(base.classify, tau1_us=tau1_us, tau2_us=tau2_us))
@@ -43,12 +43,26 @@ def run(path: str, tau1_us: int, tau2_us: int, window_us: int, out_dir: str) -> 
 
 def plan(p: RealRecordingParams, out_dir: Path):
     present = [DATA_DIR / f for f in p.files if (DATA_DIR / f).is_file()]
-    jobs = [Job(f.name, "evservo.reproduce.real_recording:run",
-                dict(path=str(f), tau1_us=p.tau1_us, tau2_us=p.tau2_us, window_us=p.window_us,
-                     out_dir=str(out_dir / f"real_{f.stem}"))) for f in present]
+    jobs = [
+        Job(
+            f.name,
+            "evservo.reproduce.real_recording:run",
+            dict(
+                path=str(f),
+                tau1_us=p.tau1_us,
+                tau2_us=p.tau2_us,
+                window_us=p.window_us,
+                out_dir=str(out_dir / f"real_{f.stem}"),
+            ),
+        )
+        for f in present
+    ]
     res = yield jobs
-    return {"files": [str(f) for f in present], "missing": [f for f in p.files if not (DATA_DIR / f).is_file()],
-            "summaries": res}
+    return {
+        "files": [str(f) for f in present],
+        "missing": [f for f in p.files if not (DATA_DIR / f).is_file()],
+        "summaries": res,
+    }
 
 
 def _avf_rows(summary: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -87,11 +101,16 @@ def plot_avf(summary: dict, path: Path) -> Path:
 def finish(p: RealRecordingParams, value: dict, out_dir: Path, command: str) -> tuple[dict, str]:
     md = ["## 5. The real recording: clusters and AVF on DVS128 data", ""]
     if not value["files"]:
-        md.append(f"Skipped: {DATA_DIR} holds none of {', '.join(p.files)} (the recordings are not part of the repository).")
+        md.append(
+            f"Skipped: {DATA_DIR} holds none of {', '.join(p.files)} (the recordings are not part of the repository)."
+        )
         return {"skipped": True, "data_dir": str(DATA_DIR), "recordings": []}, "\n".join(md + [""])
-    md.append(f"Replay at full speed in 1 ms packets, band τ1 = {p.tau1_us / 1e3:g} ms, τ2 = {p.tau2_us / 1e3:g} ms, "
-              f"statistics per {p.window_us / 1e3:g} ms window. Command: `{command}`; the same replay alone: "
-              + "; ".join(f"`{replay_command(Path(f), p, 'DIR')}`" for f in value["files"]) + ".")
+    md.append(
+        f"Replay at full speed in 1 ms packets, band τ1 = {p.tau1_us / 1e3:g} ms, τ2 = {p.tau2_us / 1e3:g} ms, "
+        f"statistics per {p.window_us / 1e3:g} ms window. Command: `{command}`; the same replay alone: "
+        + "; ".join(f"`{replay_command(Path(f), p, 'DIR')}`" for f in value["files"])
+        + "."
+    )
     recs, rows = [], []
     for f in value["files"]:
         name = Path(f).name
@@ -101,30 +120,93 @@ def finish(p: RealRecordingParams, value: dict, out_dir: Path, command: str) -> 
         plot_avf(s, out_dir / fig)
         tr = s["transitions"]
         dur = (s["windows"][-1]["t_end_us"] - s["windows"][0]["t_start_us"]) * 1e-6 if s["windows"] else 0.0
-        rec = {"file": f, "name": name, "duration_s": dur, "events_read": s["events_read"], "events_kept": s["events_kept"],
-               "kept_percent": 100.0 * s["kept_fraction"], "transitions": tr, "n_windows": s["n_windows"],
-               "windows_with_band_clusters": s["windows_with_band_clusters"], "windows_with_avf": s["windows_with_avf"],
-               "replay_meps": (s["run"]["events_per_s"] or 0) / 1e6, "summary_file": f"{sub}/summary.json",
-               "figures": {"avf": fig, "tracks": f"{sub}/cluster_tracks.png", "windows": f"{sub}/event_windows.png",
-                           "dt": f"{sub}/dt_histogram.png"}}
+        rec = {
+            "file": f,
+            "name": name,
+            "duration_s": dur,
+            "events_read": s["events_read"],
+            "events_kept": s["events_kept"],
+            "kept_percent": 100.0 * s["kept_fraction"],
+            "transitions": tr,
+            "n_windows": s["n_windows"],
+            "windows_with_band_clusters": s["windows_with_band_clusters"],
+            "windows_with_avf": s["windows_with_avf"],
+            "replay_meps": (s["run"]["events_per_s"] or 0) / 1e6,
+            "summary_file": f"{sub}/summary.json",
+            "figures": {
+                "avf": fig,
+                "tracks": f"{sub}/cluster_tracks.png",
+                "windows": f"{sub}/event_windows.png",
+                "dt": f"{sub}/dt_histogram.png",
+            },
+        }
         recs.append(rec)
-        rows.append([name, cell(dur, 2), cell(rec["events_read"], 0), cell(rec["kept_percent"], 1), cell(tr["fast"], 0),
-                     cell(tr["band"], 0), cell(tr["slow"], 0), cell(rec["n_windows"], 0),
-                     cell(rec["windows_with_band_clusters"], 0), cell(rec["windows_with_avf"], 0), cell(rec["replay_meps"], 2)])
-    md += ["", "**Table 5.1 — the pipeline on the real recordings.**", "",
-           md_table(["recording", "duration (s)", "events", "kept (%)", "fast tr.", "band tr.", "slow tr.", "windows",
-                     "windows with band clusters", "windows with an AVF", "replay speed (Meps)"], rows), ""]
+        rows.append(
+            [
+                name,
+                cell(dur, 2),
+                cell(rec["events_read"], 0),
+                cell(rec["kept_percent"], 1),
+                cell(tr["fast"], 0),
+                cell(tr["band"], 0),
+                cell(tr["slow"], 0),
+                cell(rec["n_windows"], 0),
+                cell(rec["windows_with_band_clusters"], 0),
+                cell(rec["windows_with_avf"], 0),
+                cell(rec["replay_meps"], 2),
+            ]
+        )
+    md += [
+        "",
+        "**Table 5.1 — the pipeline on the real recordings.**",
+        "",
+        md_table(
+            [
+                "recording",
+                "duration (s)",
+                "events",
+                "kept (%)",
+                "fast tr.",
+                "band tr.",
+                "slow tr.",
+                "windows",
+                "windows with band clusters",
+                "windows with an AVF",
+                "replay speed (Meps)",
+            ],
+            rows,
+        ),
+        "",
+    ]
     for i, rec in enumerate(recs, start=1):
         figs = rec["figures"]
-        md += [f"![event windows]({figs['windows']})", "",
-               f"*Figure 5.{i}a — {rec['name']}: the filtered events of the windows with the most band transitions, the "
-               f"clusters live at each window's end (solid: band) and the window's last AVF.* Command: `{command}`.", "",
-               f"![tracks]({figs['tracks']})", "",
-               f"*Figure 5.{i}b — {rec['name']}: events per window, then x and y of the live band clusters (colour = id) "
-               f"with the AVF centre over time.* Command: `{command}`.", "",
-               f"![avf]({figs['avf']})", "",
-               f"*Figure 5.{i}c — {rec['name']}: band clusters per window and the four AVF over time.* Command: `{command}`.",
-               "", f"![dt]({figs['dt']})", "",
-               f"*Figure 5.{i}d — {rec['name']}: Δt of every transition, the band shaded.* Command: `{command}`.", ""]
-    return {"skipped": False, "data_dir": str(DATA_DIR), "tau1_us": p.tau1_us, "tau2_us": p.tau2_us,
-            "window_us": p.window_us, "recordings": recs, "missing": value["missing"]}, "\n".join(md)
+        md += [
+            f"![event windows]({figs['windows']})",
+            "",
+            f"*Figure 5.{i}a — {rec['name']}: the filtered events of the windows with the most band transitions, the "
+            f"clusters live at each window's end (solid: band) and the window's last AVF.* Command: `{command}`.",
+            "",
+            f"![tracks]({figs['tracks']})",
+            "",
+            f"*Figure 5.{i}b — {rec['name']}: events per window, then x and y of the live band clusters (colour = id) "
+            f"with the AVF centre over time.* Command: `{command}`.",
+            "",
+            f"![avf]({figs['avf']})",
+            "",
+            f"*Figure 5.{i}c — {rec['name']}: band clusters per window and the four AVF over time.* "
+            f"Command: `{command}`.",
+            "",
+            f"![dt]({figs['dt']})",
+            "",
+            f"*Figure 5.{i}d — {rec['name']}: Δt of every transition, the band shaded.* Command: `{command}`.",
+            "",
+        ]
+    return {
+        "skipped": False,
+        "data_dir": str(DATA_DIR),
+        "tau1_us": p.tau1_us,
+        "tau2_us": p.tau2_us,
+        "window_us": p.window_us,
+        "recordings": recs,
+        "missing": value["missing"],
+    }, "\n".join(md)

@@ -21,18 +21,28 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def git_commit() -> str:
     try:
-        sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                             timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True,
-                               text=True, timeout=10).stdout.strip()
+        sha = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
         return f"{sha}{' (with uncommitted changes)' if dirty else ''}" if sha else "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
 
 def machine() -> dict:
-    return {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform(),
-            "load_average_1min": os.getloadavg()[0]}
+    return {
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "load_average_1min": os.getloadavg()[0],
+    }
 
 
 def _pick(ratios: list, gset: str, accel: float, key: str):
@@ -45,43 +55,82 @@ def targets(results: dict) -> list[dict]:
     bench = results.get("benchmarks")
     if bench:
         h = bench["headline"]
-        out.append({"target": "whole pipeline ≥ 20 Meps (synthetic 2 Meps stream, per CPU second)",
-                    "measured": h["pipeline_meps_cpu"], "required": 20.0, "met": h["pipeline_meps_cpu"] >= 20.0,
-                    "why": "numba kernels per packet; figure per CPU second, the machine is shared"})
+        out.append(
+            {
+                "target": "whole pipeline ≥ 20 Meps (synthetic 2 Meps stream, per CPU second)",
+                "measured": h["pipeline_meps_cpu"],
+                "required": 20.0,
+                "met": h["pipeline_meps_cpu"] >= 20.0,
+                "why": "numba kernels per packet; figure per CPU second, the machine is shared",
+            }
+        )
         for stream, ratio in h["filter_over_dv"].items():
-            out.append({"target": f"our noise filter ≥ dv-processing's, {stream} stream (CPU-time ratio dv-processing / ours)",
-                        "measured": ratio, "required": 1.0, "met": ratio >= 1.0,
-                        "why": "a numba kernel on the structured array; dv-processing's filter is compiled C++ on its "
-                               "own EventStore (built before timing)" if ratio >= 1.0 else
-                               f"on this sparse stream ({h['events_per_packet'][stream]:.0f} events per packet on average) "
-                               "the per-packet call from Python costs more than the filtering; dv-processing's C++ call "
-                               "is cheaper"})
+            out.append(
+                {
+                    "target": f"our noise filter ≥ dv-processing's, {stream} stream "
+                    "(CPU-time ratio dv-processing / ours)",
+                    "measured": ratio,
+                    "required": 1.0,
+                    "met": ratio >= 1.0,
+                    "why": "a numba kernel on the structured array; dv-processing's filter is compiled C++ on its "
+                    "own EventStore (built before timing)"
+                    if ratio >= 1.0
+                    else f"on this sparse stream ({h['events_per_packet'][stream]:.0f} events per packet on average) "
+                    "the per-packet call from Python costs more than the filtering; dv-processing's C++ call "
+                    "is cheaper",
+                }
+            )
         for mode, rtf in h["rtf_headless"].items():
-            out.append({"target": f"real-time factor ≥ 1.0, headless, {mode} mode (sudden start)",
-                        "measured": rtf, "required": 1.0, "met": rtf >= 1.0,
-                        "why": "rendering the DVS view every control step is most of a step (table 6.3)" + (
-                            "; the classical source adds the frame camera's render at 30 Hz" if mode != "events" else "")})
+            out.append(
+                {
+                    "target": f"real-time factor ≥ 1.0, headless, {mode} mode (sudden start)",
+                    "measured": rtf,
+                    "required": 1.0,
+                    "met": rtf >= 1.0,
+                    "why": "rendering the DVS view every control step is most of a step (table 6.3)"
+                    + ("; the classical source adds the frame camera's render at 30 Hz" if mode != "events" else ""),
+                }
+            )
         if h["rtf_app"] is not None:
-            out.append({"target": "real-time factor ≥ 1.0 with the app's snapshot publishing on (auto mode)",
-                        "measured": h["rtf_app"], "required": 1.0, "met": h["rtf_app"] >= 1.0,
-                        "why": "the GUI thread's payload shares the interpreter with the sim thread (table 6.4)"})
+            out.append(
+                {
+                    "target": "real-time factor ≥ 1.0 with the app's snapshot publishing on (auto mode)",
+                    "measured": h["rtf_app"],
+                    "required": 1.0,
+                    "met": h["rtf_app"] >= 1.0,
+                    "why": "the GUI thread's payload shares the interpreter with the sim thread (table 6.4)",
+                }
+            )
     ss = results.get("sudden_start")
     if ss:
         accel = max(ss["params"]["accels_m_s2"])
         lat = _pick(ss["ratios"], "own", accel, "median_latency_ratio_classical_over_auto")
         env = _pick(ss["ratios"], "own", accel, "envelope_ratio_auto_over_classical")
         lim = ss["limits"]
-        out.append({"target": f"event response latency ≥ 10× shorter than classical (median classical / auto, own gains, "
-                              f"{accel:g} m/s²)", "measured": lat, "required": 10.0, "met": lat is not None and lat >= 10.0,
-                    "why": "the event stage cannot respond before the robot has moved one uniform half of its two-tone "
-                           "top: a pixel's first transition needs the second edge (Δt = L / v; table 4.5), while the "
-                           f"frame camera sees the displacement in the next frame ({lim['frame_latency_ms']:.1f} ms "
-                           "apart, one frame of latency)"})
-        out.append({"target": f"fastest sudden start tracked by auto ≥ 2× classical's (own gains, {accel:g} m/s²)",
-                    "measured": env, "required": 2.0, "met": env is not None and env >= 2.0,
-                    "why": f"both servos are capped by the same {lim['max_linear_speed_m_s']:g} m/s twist limit, so "
-                           "beyond it either one lags alike; what loss remains depends on how much image room each "
-                           "camera leaves on the robot's side"})
+        out.append(
+            {
+                "target": f"event response latency ≥ 10× shorter than classical (median classical / auto, own gains, "
+                f"{accel:g} m/s²)",
+                "measured": lat,
+                "required": 10.0,
+                "met": lat is not None and lat >= 10.0,
+                "why": "the event stage cannot respond before the robot has moved one uniform half of its two-tone "
+                "top: a pixel's first transition needs the second edge (Δt = L / v; table 4.5), while the "
+                f"frame camera sees the displacement in the next frame ({lim['frame_latency_ms']:.1f} ms "
+                "apart, one frame of latency)",
+            }
+        )
+        out.append(
+            {
+                "target": f"fastest sudden start tracked by auto ≥ 2× classical's (own gains, {accel:g} m/s²)",
+                "measured": env,
+                "required": 2.0,
+                "met": env is not None and env >= 2.0,
+                "why": f"both servos are capped by the same {lim['max_linear_speed_m_s']:g} m/s twist limit, so "
+                "beyond it either one lags alike; what loss remains depends on how much image room each "
+                "camera leaves on the robot's side",
+            }
+        )
     return out
 
 
@@ -94,42 +143,62 @@ def disagreements(results: dict) -> list[str]:
         lat = _pick(ss["ratios"], "own", accel, "median_latency_ratio_classical_over_auto")
         env = _pick(ss["ratios"], "own", accel, "envelope_ratio_auto_over_classical")
         if lat is not None and lat < 1.0:
-            out.append(f"The paper says events reduce the response time; here the event stage responds later than the "
-                       f"frame camera (median classical / auto latency {lat:.2f} at {accel:g} m/s², table 4.5): the first "
-                       "transition needs the robot to have moved one uniform half of its top.")
+            out.append(
+                f"The paper says events reduce the response time; here the event stage responds later than the "
+                f"frame camera (median classical / auto latency {lat:.2f} at {accel:g} m/s², table 4.5): the first "
+                "transition needs the robot to have moved one uniform half of its top."
+            )
         if env is not None and env < 2.0:
             lim = ss["limits"]["max_linear_speed_m_s"]
-            out.append(f"The paper says the AVF stage keeps a suddenly starting target that classical IBVS loses; here "
-                       f"the fastest start auto tracks is {env:.2f}× classical's (table 4.3). Every servo is capped by the "
-                       f"same {lim:g} m/s twist limit, so a faster robot drifts out of view whatever the feature source; "
-                       "what remains is how much image room each camera leaves on the robot's side, not event latency.")
+            out.append(
+                f"The paper says the AVF stage keeps a suddenly starting target that classical IBVS loses; here "
+                f"the fastest start auto tracks is {env:.2f}× classical's (table 4.3). Every servo is capped by the "
+                f"same {lim:g} m/s twist limit, so a faster robot drifts out of view whatever the feature source; "
+                "what remains is how much image room each camera leaves on the robot's side, not event latency."
+            )
     f8 = results.get("fig8")
     if f8 and f8["phases"]:
         c = f8["phases"][-1]
         if not c["flat"]:
-            out.append(f"The paper's histogram becomes homogeneous when the arm catches up (its fig. 8c); ours is not "
-                       f"flat then (peak·bins/n = {c['flatness_measure']:.1f}, table 2.1): the AVF is lost because too few "
-                       "transitions fall in the band, the second rule of the stage machine.")
+            out.append(
+                f"The paper's histogram becomes homogeneous when the arm catches up (its fig. 8c); ours is not "
+                f"flat then (peak·bins/n = {c['flatness_measure']:.1f}, table 2.1): the AVF is lost because too few "
+                "transitions fall in the band, the second rule of the stage machine."
+            )
     f10 = results.get("fig10")
     if f10 and f10.get("centre_error_mean_px") is not None:
-        out.append(f"With the arm still the AVF's centre sits {f10['centre_error_mean_px']:.1f} px behind the robot's true "
-                   "centre on average (table 3.1): only the rear half of the top has made transitions (the front edge's "
-                   "pixels have seen one edge only), a bias the paper does not discuss.")
+        out.append(
+            f"With the arm still the AVF's centre sits {f10['centre_error_mean_px']:.1f} px behind the robot's true "
+            "centre on average (table 3.1): only the rear half of the top has made transitions (the front edge's "
+            "pixels have seen one edge only), a bias the paper does not discuss."
+        )
     return out
 
 
 def index_markdown(meta: dict, sections: list[str], results: dict) -> str:
     tg = results.get("targets", [])
-    lines = ["# evservo — reproduction of the paper's experiments and the benchmarks", "",
-             f"Made by `{meta['command']}` in {meta['wall_time_s']:.0f} s on {meta['machine']['cpus']} CPUs "
-             f"(load average {meta['machine']['load_average_1min']:.2f} at the start), commit {meta['commit']}, "
-             f"{meta['started']}. " + ("Quick mode: short runs and few speeds, for the tests; the figures are not the "
-                                      "full report. " if meta["quick"] else "") +
-             "Every number in the tables is in `results.json`; traces behind them are in `traces/`.", ""]
+    lines = [
+        "# evservo — reproduction of the paper's experiments and the benchmarks",
+        "",
+        f"Made by `{meta['command']}` in {meta['wall_time_s']:.0f} s on {meta['machine']['cpus']} CPUs "
+        f"(load average {meta['machine']['load_average_1min']:.2f} at the start), commit {meta['commit']}, "
+        f"{meta['started']}. "
+        + (
+            "Quick mode: short runs and few speeds, for the tests; the figures are not the full report. "
+            if meta["quick"]
+            else ""
+        )
+        + "Every number in the tables is in `results.json`; traces behind them are in `traces/`.",
+        "",
+    ]
     lines += sections
     lines += ["## Targets", "", "**Table T — the targets of the issue** (measured in this run).", ""]
-    lines.append(md_table(["target", "measured", "required", "met", "why"],
-                          [[t["target"], cell(t["measured"], 2), cell(t["required"], 1), cell(t["met"]), t["why"]] for t in tg]))
+    lines.append(
+        md_table(
+            ["target", "measured", "required", "met", "why"],
+            [[t["target"], cell(t["measured"], 2), cell(t["required"], 1), cell(t["met"]), t["why"]] for t in tg],
+        )
+    )
     lines += ["", "## Where our system disagrees with the paper", ""]
     lines += [f"- {d}" for d in results.get("disagreements", [])] or ["- (no section that judges it was run)"]
     lines.append("")

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import importlib
 import time
+from collections.abc import Callable, Generator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
-from typing import Any, Callable, Generator
+from typing import Any
 
 Plan = Generator[list, dict, Any]
 
@@ -60,8 +61,12 @@ class _PlanState:
         return batch
 
 
-def run_plans(plans: dict[str, Plan], jobs: int = 2, on_submit: Callable[[int], None] | None = None,
-              on_done: Callable[[str, str, float], None] | None = None) -> dict[str, Any]:
+def run_plans(
+    plans: dict[str, Plan],
+    jobs: int = 2,
+    on_submit: Callable[[int], None] | None = None,
+    on_done: Callable[[str, str, float], None] | None = None,
+) -> dict[str, Any]:
     """Drive every plan to its end; ``on_submit(n)`` when n jobs are queued, ``on_done(plan, key, wall_s)``
     when one finishes (a progress bar). A job's exception propagates (the pool is shut down)."""
     if jobs < 1:

@@ -18,6 +18,7 @@ position, stage) from which its summary can be recomputed. The analysis and the 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -26,12 +27,32 @@ from .params import SuddenStartParams
 from .scheduler import Job
 
 GAIN_SETS = ("same", "own", "own+ff")
-SERIES = (("own", "auto"), ("own", "events"), ("own", "classical"), ("own+ff", "auto"), ("own+ff", "events"),
-          ("same", "auto"), ("same", "events"), ("same", "classical"))
+SERIES = (
+    ("own", "auto"),
+    ("own", "events"),
+    ("own", "classical"),
+    ("own+ff", "auto"),
+    ("own+ff", "events"),
+    ("same", "auto"),
+    ("same", "events"),
+    ("same", "classical"),
+)
 """(gain set, mode) pairs shown in the tables, in order."""
 TRACE_DIR = Path("traces") / "sudden_start"
-SUMMARY_KEYS = ("lost", "lost_at_s", "max_error_px", "rms_error_px", "response_latency_s", "motion_onset_s",
-                "stage_switch_times_s", "camera_reversals", "dvs_rate_hz", "wall_time_s", "rtf", "steps")
+SUMMARY_KEYS = (
+    "lost",
+    "lost_at_s",
+    "max_error_px",
+    "rms_error_px",
+    "response_latency_s",
+    "motion_onset_s",
+    "stage_switch_times_s",
+    "camera_reversals",
+    "dvs_rate_hz",
+    "wall_time_s",
+    "rtf",
+    "steps",
+)
 
 
 def run_key(mode: str, speed: float, accel: float, lam: float, lam_c: float, ff: bool) -> str:
@@ -39,36 +60,66 @@ def run_key(mode: str, speed: float, accel: float, lam: float, lam_c: float, ff:
     return f"{mode}_v{speed:.2f}_a{accel:g}_l{lam:g}_lc{lam_c:g}_ff{int(ff)}"
 
 
-def run_one(mode: str, speed_m_s: float, accel_m_s2: float, lambda_per_s: float, lambda_classical_per_s: float,
-            feedforward: bool, duration_s: float) -> dict:
+def run_one(
+    mode: str,
+    speed_m_s: float,
+    accel_m_s2: float,
+    lambda_per_s: float,
+    lambda_classical_per_s: float,
+    feedforward: bool,
+    duration_s: float,
+) -> dict:
     """One headless sudden start; its summary's figures, the settings it ran with and a compact trace."""
-    from ..loop_types import LoopSettings
-    from ..run import run_scenario
+    from ..loop import sudden_start
+    from ..runs.run import run_scenario
     from ..world.cameras import RGB_FRAME_RATE_HZ
-    from ..world.scenarios import sudden_start
 
     sc = sudden_start(speed_m_s, accel_m_s2).with_overrides(
-        mode=mode, duration_s=duration_s, lambda_per_s=lambda_per_s, lambda_classical_per_s=lambda_classical_per_s)
-    settings = LoopSettings.from_scenario(sc, feedforward=feedforward)
+        mode=mode, duration_s=duration_s, lambda_per_s=lambda_per_s, lambda_classical_per_s=lambda_classical_per_s
+    )
+    settings = replace(sc.settings, feedforward=feedforward)
     res = run_scenario(sc, settings, speed_m_s=speed_m_s)
     s, tr = res.summary, res.trace.arrays
     out = {k: s[k] for k in SUMMARY_KEYS}
-    out.update(mode=mode, speed_m_s=speed_m_s, accel_m_s2=accel_m_s2, lambda_per_s=lambda_per_s,
-               lambda_classical_per_s=lambda_classical_per_s, feedforward=feedforward, duration_s=duration_s,
-               max_linear_speed_m_s=settings.max_linear_speed_m_s,
-               max_angular_speed_rad_s=settings.max_angular_speed_rad_s,
-               frame_rate_hz=RGB_FRAME_RATE_HZ, frame_latency_ms=1000.0 / RGB_FRAME_RATE_HZ,
-               lost_hold_s=settings.stages.lost_hold_s)
+    out.update(
+        mode=mode,
+        speed_m_s=speed_m_s,
+        accel_m_s2=accel_m_s2,
+        lambda_per_s=lambda_per_s,
+        lambda_classical_per_s=lambda_classical_per_s,
+        feedforward=feedforward,
+        duration_s=duration_s,
+        max_linear_speed_m_s=settings.max_linear_speed_m_s,
+        max_angular_speed_rad_s=settings.max_angular_speed_rad_s,
+        frame_rate_hz=RGB_FRAME_RATE_HZ,
+        frame_latency_ms=1000.0 / RGB_FRAME_RATE_HZ,
+        lost_hold_s=settings.stages.lost_hold_s,
+    )
     out["response_latency_ms"] = None if s["response_latency_s"] is None else 1000.0 * s["response_latency_s"]
-    out["trace"] = {"time_s": tr["time_s"], "error_px": tr["error_px"], "lost": tr["lost"].astype(bool),
-                    "camera_xy_m": tr["camera_xyz_m"][:, :2], "stage": tr["stage"].astype(np.int8)}
+    out["trace"] = {
+        "time_s": tr["time_s"],
+        "error_px": tr["error_px"],
+        "lost": tr["lost"].astype(bool),
+        "camera_xy_m": tr["camera_xyz_m"][:, :2],
+        "stage": tr["stage"].astype(np.int8),
+    }
     return out
 
 
 def _job(p: SuddenStartParams, mode: str, speed: float, accel: float, lam: float, lam_c: float, ff: bool) -> Job:
-    return Job(run_key(mode, speed, accel, lam, lam_c, ff), "evservo.reproduce.sudden_start:run_one",
-               dict(mode=mode, speed_m_s=speed, accel_m_s2=accel, lambda_per_s=lam, lambda_classical_per_s=lam_c,
-                    feedforward=ff, duration_s=p.duration_s))
+    return Job(
+        run_key(mode, speed, accel, lam, lam_c, ff),
+        "evservo.reproduce.sudden_start:run_one",
+        dict(
+            mode=mode,
+            speed_m_s=speed,
+            accel_m_s2=accel,
+            lambda_per_s=lam,
+            lambda_classical_per_s=lam_c,
+            feedforward=ff,
+            duration_s=p.duration_s,
+        ),
+    )
 
 
 def stable(run: dict, max_reversals: int) -> bool:
@@ -96,9 +147,16 @@ def highest_stable(rows: list[dict], gain_key: str, max_reversals: int) -> float
 def gain_configs(gains: dict) -> dict:
     """``(gain set, mode) → (λ, λ_classical, feed-forward)`` from the sweep's gains."""
     lc, le, la = gains["classical"], gains["events"], gains["auto"]
-    return {("same", "auto"): (lc, lc, False), ("same", "events"): (lc, lc, False), ("same", "classical"): (lc, lc, False),
-            ("own", "auto"): (la, lc, False), ("own", "events"): (le, lc, False), ("own", "classical"): (lc, lc, False),
-            ("own+ff", "auto"): (la, lc, True), ("own+ff", "events"): (le, lc, True)}
+    return {
+        ("same", "auto"): (lc, lc, False),
+        ("same", "events"): (lc, lc, False),
+        ("same", "classical"): (lc, lc, False),
+        ("own", "auto"): (la, lc, False),
+        ("own", "events"): (le, lc, False),
+        ("own", "classical"): (lc, lc, False),
+        ("own+ff", "auto"): (la, lc, True),
+        ("own+ff", "events"): (le, lc, True),
+    }
 
 
 def plan(p: SuddenStartParams):
@@ -108,21 +166,23 @@ def plan(p: SuddenStartParams):
     first += [_job(p, "events", v, a, lam, 20.0, False) for lam in p.sweep_lambdas_per_s]
     res = yield first
     classical = [res[j.key] for j in first[: len(p.sweep_lambdas_per_s)]]
-    events = [res[j.key] for j in first[len(p.sweep_lambdas_per_s):]]
+    events = [res[j.key] for j in first[len(p.sweep_lambdas_per_s) :]]
     fallback = min(p.sweep_lambdas_per_s)
     lam_c = highest_stable(classical, "lambda_classical_per_s", p.max_reversals) or fallback
     auto_jobs = [_job(p, "auto", v, a, lam, lam_c, False) for lam in p.sweep_lambdas_per_s]
     res = yield auto_jobs
     auto = [res[j.key] for j in auto_jobs]
-    gains = {"classical": lam_c,
-             "events": highest_stable(events, "lambda_per_s", p.max_reversals) or fallback,
-             "auto": highest_stable(auto, "lambda_per_s", p.max_reversals) or fallback}
+    gains = {
+        "classical": lam_c,
+        "events": highest_stable(events, "lambda_per_s", p.max_reversals) or fallback,
+        "auto": highest_stable(auto, "lambda_per_s", p.max_reversals) or fallback,
+    }
     sweep = {"classical": classical, "events": events, "auto": auto}
     configs = gain_configs(gains)
     grid: dict[str, Job] = {}
     for accel in p.accels_m_s2:
         for speed in p.speeds_m_s:
-            for (gset, mode), (lam, lc, ff) in configs.items():
+            for (_gset, mode), (lam, lc, ff) in configs.items():
                 job = _job(p, mode, speed, accel, lam, lc, ff)
                 grid[job.key] = job
     res = yield list(grid.values())

@@ -49,12 +49,24 @@ def plot_error_latency(res: dict, gset: str, path: Path) -> Path:
             if sset not in (gset, gset + "+ff"):
                 continue
             lam, lc, ff = configs[(sset, mode)]
-            rs = sorted((r for r in runs if r["mode"] == mode and r["accel_m_s2"] == accel and r["lambda_per_s"] == lam
-                         and r["lambda_classical_per_s"] == lc and r["feedforward"] == ff), key=lambda r: r["speed_m_s"])
+            rs = sorted(
+                (
+                    r
+                    for r in runs
+                    if r["mode"] == mode
+                    and r["accel_m_s2"] == accel
+                    and r["lambda_per_s"] == lam
+                    and r["lambda_classical_per_s"] == lc
+                    and r["feedforward"] == ff
+                ),
+                key=lambda r: r["speed_m_s"],
+            )
             v = [r["speed_m_s"] for r in rs]
             style = SET_STYLES[sset]
             lbl = f"{mode}{' + ff' if ff else ''} (λ {lam:g})"
-            axes[0, j].plot(v, [r["max_error_px"] for r in rs], style, marker="o", ms=3, color=MODE_COLOURS[mode], label=lbl)
+            axes[0, j].plot(
+                v, [r["max_error_px"] for r in rs], style, marker="o", ms=3, color=MODE_COLOURS[mode], label=lbl
+            )
             lv = [r["speed_m_s"] for r in rs if r["lost"]]
             axes[0, j].plot(lv, [r["max_error_px"] for r in rs if r["lost"]], "x", ms=9, color=MODE_COLOURS[mode])
             lat = [np.nan if r["response_latency_ms"] is None else r["response_latency_ms"] for r in rs]
@@ -92,8 +104,13 @@ def plot_example(res: dict, out_dir: Path, path: Path) -> Path:
             ax.plot(tr["time_s"][lost], tr["error_px"][lost], "r.", ms=3, label="target outside the active image")
         ax.axvline(rec["motion_onset_s"], color="r", ls="--", lw=1, label="motion onset")
         if rec["response_latency_s"] is not None:
-            ax.axvline(rec["motion_onset_s"] + rec["response_latency_s"], color="b", ls=":", lw=1.2,
-                       label="camera has moved 2 mm")
+            ax.axvline(
+                rec["motion_onset_s"] + rec["response_latency_s"],
+                color="b",
+                ls=":",
+                lw=1.2,
+                label="camera has moved 2 mm",
+            )
         ax.set_ylabel("error (DVS px)")
         ax.set_title(f"{mode}: λ {rec['lambda_per_s']:g}, λ_classical {rec['lambda_classical_per_s']:g}", fontsize=9)
         ax.legend(fontsize=7, loc="upper left")

@@ -97,5 +97,3 @@ def mobile_robot_top_urdf(robot_top: str) -> Path:
 def table_urdf() -> Path:
     """Path of the table URDF (origin at the centre of the top surface)."""
     return urdf_path(TABLE_URDF)
-
-

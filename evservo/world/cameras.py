@@ -39,7 +39,9 @@ class CameraSpec:
             if not isinstance(value, (int, np.integer)) or not 1 <= int(value) <= 4096:
                 raise ValueError(f"CameraSpec.{name} must be an integer in 1..4096 pixels, got {value!r}")
         if not 1.0 <= self.fov_deg <= 170.0:
-            raise ValueError(f"CameraSpec.fov_deg (vertical field of view) must be in [1, 170] degrees, got {self.fov_deg!r}")
+            raise ValueError(
+                f"CameraSpec.fov_deg (vertical field of view) must be in [1, 170] degrees, got {self.fov_deg!r}"
+            )
         if not 0.0 < self.near_m < self.far_m:
             raise ValueError(f"CameraSpec needs 0 < near_m < far_m, got near_m={self.near_m!r}, far_m={self.far_m!r}")
 
@@ -131,7 +133,9 @@ def render(client: int, spec: CameraSpec, T_world_camera: np.ndarray) -> np.ndar
     return np.ascontiguousarray(image[:, :, :3])
 
 
-def project_points(K: np.ndarray, T_world_camera: np.ndarray, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def project_points(
+    K: np.ndarray, T_world_camera: np.ndarray, points_world: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Pinhole projection of world points (N, 3) in metres: ``(pixels (N, 2) as (u, v), depth (N,) m)``.
 
     Depth is the camera-frame Z. Points with depth ≤ 0 (behind the camera) get NaN pixels.

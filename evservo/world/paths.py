@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Union
-
 
 _AT_REST_M_S = 1e-9
 """Below this forward speed (m/s) the robot counts as at rest (turns happen in place)."""
@@ -55,8 +53,12 @@ class Accelerate:
     accel_m_s2: float
 
     def __post_init__(self) -> None:
-        _require(_finite(self.speed_m_s) and self.speed_m_s >= 0, "Accelerate", "speed_m_s", ">= 0 (m/s)", self.speed_m_s)
-        _require(_finite(self.accel_m_s2) and self.accel_m_s2 > 0, "Accelerate", "accel_m_s2", "> 0 (m/s²)", self.accel_m_s2)
+        _require(
+            _finite(self.speed_m_s) and self.speed_m_s >= 0, "Accelerate", "speed_m_s", ">= 0 (m/s)", self.speed_m_s
+        )
+        _require(
+            _finite(self.accel_m_s2) and self.accel_m_s2 > 0, "Accelerate", "accel_m_s2", "> 0 (m/s²)", self.accel_m_s2
+        )
 
 
 @dataclass(frozen=True)
@@ -74,9 +76,13 @@ class Cruise:
                 f"distance_m={self.distance_m!r}"
             )
         if self.duration_s is not None:
-            _require(_finite(self.duration_s) and self.duration_s >= 0, "Cruise", "duration_s", ">= 0 (s)", self.duration_s)
+            _require(
+                _finite(self.duration_s) and self.duration_s >= 0, "Cruise", "duration_s", ">= 0 (s)", self.duration_s
+            )
         else:
-            _require(_finite(self.distance_m) and self.distance_m >= 0, "Cruise", "distance_m", ">= 0 (m)", self.distance_m)
+            _require(
+                _finite(self.distance_m) and self.distance_m >= 0, "Cruise", "distance_m", ">= 0 (m)", self.distance_m
+            )
 
 
 @dataclass(frozen=True)
@@ -92,10 +98,20 @@ class Turn:
     yaw_rate_deg_s: float = 90.0
 
     def __post_init__(self) -> None:
-        _require(_finite(self.angle_deg) and self.angle_deg != 0, "Turn", "angle_deg", "a non-zero number (deg)", self.angle_deg)
+        _require(
+            _finite(self.angle_deg) and self.angle_deg != 0,
+            "Turn",
+            "angle_deg",
+            "a non-zero number (deg)",
+            self.angle_deg,
+        )
         _require(_finite(self.radius_m) and self.radius_m >= 0, "Turn", "radius_m", ">= 0 (m)", self.radius_m)
         _require(
-            _finite(self.yaw_rate_deg_s) and self.yaw_rate_deg_s > 0, "Turn", "yaw_rate_deg_s", "> 0 (deg/s)", self.yaw_rate_deg_s
+            _finite(self.yaw_rate_deg_s) and self.yaw_rate_deg_s > 0,
+            "Turn",
+            "yaw_rate_deg_s",
+            "> 0 (deg/s)",
+            self.yaw_rate_deg_s,
         )
 
 
@@ -109,7 +125,7 @@ class Stop:
         _require(_finite(self.decel_m_s2) and self.decel_m_s2 > 0, "Stop", "decel_m_s2", "> 0 (m/s²)", self.decel_m_s2)
 
 
-Segment = Union[Wait, Accelerate, Cruise, Turn, Stop]
+Segment = Wait | Accelerate | Cruise | Turn | Stop
 SEGMENT_KINDS = {"wait": Wait, "accelerate": Accelerate, "cruise": Cruise, "turn": Turn, "stop": Stop}
 
 
@@ -177,7 +193,8 @@ class RobotPath:
             if isinstance(seg, Wait):
                 if state.speed_m_s > _AT_REST_M_S:
                     raise ValueError(
-                        f"RobotPath.segments[{i}] (wait) needs the robot at rest, but it moves at {state.speed_m_s} m/s; "
+                        f"RobotPath.segments[{i}] (wait) needs the robot at rest, "
+                        f"but it moves at {state.speed_m_s} m/s; "
                         "put a stop segment before it"
                     )
                 duration = seg.duration_s
@@ -204,7 +221,8 @@ class RobotPath:
                     yaw_rate = math.copysign(state.speed_m_s / seg.radius_m, angle)
                 elif moving:
                     raise ValueError(
-                        f"RobotPath.segments[{i}] (turn) has radius_m = 0 while the robot moves at {state.speed_m_s} m/s; "
+                        f"RobotPath.segments[{i}] (turn) has radius_m = 0 "
+                        f"while the robot moves at {state.speed_m_s} m/s; "
                         "give a radius_m > 0 or stop first to turn in place"
                     )
                 else:
@@ -249,12 +267,14 @@ class RobotPath:
         """The highest forward speed the path reaches (m/s)."""
         return max([p.start.speed_m_s for p in self._pieces] + [0.0])
 
-    def with_speed_scale(self, scale: float) -> "RobotPath":
+    def with_speed_scale(self, scale: float) -> RobotPath:
         """The same path with every target speed multiplied by ``scale`` (> 0).
 
         Accelerations and turn radii are kept (the motor's limits and the geometry), so ramps
         and arcs take longer or shorter; waits and cruises keep their durations.
         """
         _require(_finite(scale) and scale > 0, "RobotPath.with_speed_scale", "scale", "> 0", scale)
-        segs = tuple(replace(s, speed_m_s=s.speed_m_s * scale) if isinstance(s, Accelerate) else s for s in self.segments)
+        segs = tuple(
+            replace(s, speed_m_s=s.speed_m_s * scale) if isinstance(s, Accelerate) else s for s in self.segments
+        )
         return replace(self, segments=segs)

@@ -8,7 +8,8 @@ pybullet keeps the joint limits and the arm's contacts with the table. The world
 clip joint speeds: that is the controller's job (evservo.control.arm).
 The mobile robots are fixed-base bodies placed kinematically by :meth:`World.set_robot_pose`
 (a path module decides where they are); their poses are those of the URDF's base link frame (for
-the mobile robot: on the ground under its centre), not of pybullet's base centre of mass. Frames and units as in docs/conventions.md:
+the mobile robot: on the ground under its centre), not of pybullet's base centre of mass.
+Frames and units as in docs/conventions.md:
 world z up, metres, radians, camera poses ``T_world_camera`` with OpenCV axes.
 
 Same config and same calls give the same joint positions and the same images, bit for bit.
@@ -82,7 +83,9 @@ class WorldConfig:
         if not 1e-5 <= self.physics_dt_s <= 0.02:
             raise ValueError(f"WorldConfig.physics_dt_s must be in [1e-5, 0.02] s, got {self.physics_dt_s!r}")
         if not 0 <= len(self.robot_poses) <= 8:
-            raise ValueError(f"WorldConfig.robot_poses holds 0..8 (x_m, y_m, yaw_rad) poses, got {len(self.robot_poses)}")
+            raise ValueError(
+                f"WorldConfig.robot_poses holds 0..8 (x_m, y_m, yaw_rad) poses, got {len(self.robot_poses)}"
+            )
         for i, pose in enumerate(self.robot_poses):
             if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
                 raise ValueError(f"WorldConfig.robot_poses[{i}] must be a finite (x_m, y_m, yaw_rad), got {pose!r}")
@@ -108,7 +111,11 @@ class World:
 
     def __init__(self, config: WorldConfig | None = None) -> None:
         self.config = config if config is not None else WorldConfig()
-        paths = (assets.pa10_urdf(), assets.table_urdf(), assets.mobile_robot_top_urdf(self.config.robot_top))  # fail early
+        paths = (
+            assets.pa10_urdf(),
+            assets.table_urdf(),
+            assets.mobile_robot_top_urdf(self.config.robot_top),
+        )  # fail early
         self.client = p.connect(p.DIRECT)
         self._finalizer = weakref.finalize(self, _disconnect, self.client)
         try:
@@ -123,13 +130,18 @@ class World:
         # The direct MLCP (Dantzig) solver makes the velocity motors reach q̇ exactly (to ~1e-13); the
         # default iterative solver left errors of ~0.1 % in the commanded joint speeds (measured).
         with _quiet_c_stdout():  # pybullet prints "switched solver" from C at every world
-            p.setPhysicsEngineParameter(fixedTimeStep=cfg.physics_dt_s, deterministicOverlappingPairs=1,
-                                        constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG, physicsClientId=c)
+            p.setPhysicsEngineParameter(
+                fixedTimeStep=cfg.physics_dt_s,
+                deterministicOverlappingPairs=1,
+                constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG,
+                physicsClientId=c,
+            )
         p.setGravity(0, 0, -cfg.gravity_m_s2, physicsClientId=c)
         cx, cy = cfg.table_center_xy_m
         self.table_id = p.loadURDF(str(paths[1]), [cx, cy, cfg.table_height_m], useFixedBase=True, physicsClientId=c)
-        self.arm_id = p.loadURDF(str(paths[0]), [0, 0, 0], useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
-                                 physicsClientId=c)
+        self.arm_id = p.loadURDF(
+            str(paths[0]), [0, 0, 0], useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c
+        )
         self._links: dict[str, int] = {}
         joints: dict[str, int] = {}
         lower, upper = [], []
@@ -145,11 +157,15 @@ class World:
         self.joint_lower_rad, self.joint_upper_rad = np.array(lower), np.array(upper)
         home = np.asarray(cfg.home_q_rad, dtype=np.float64)
         if np.any(home < self.joint_lower_rad) or np.any(home > self.joint_upper_rad):
-            raise ValueError(f"WorldConfig.home_q_rad {home.round(4).tolist()} is outside the joint limits "
-                             f"[{self.joint_lower_rad.round(4).tolist()}, {self.joint_upper_rad.round(4).tolist()}] rad")
+            raise ValueError(
+                f"WorldConfig.home_q_rad {home.round(4).tolist()} is outside the joint limits "
+                f"[{self.joint_lower_rad.round(4).tolist()}, {self.joint_upper_rad.round(4).tolist()}] rad"
+            )
         self.set_joint_positions(home)
-        self.robot_ids = [p.loadURDF(str(paths[2]), [0, 0, cfg.table_height_m], useFixedBase=True, physicsClientId=c)
-                          for _ in cfg.robot_poses]
+        self.robot_ids = [
+            p.loadURDF(str(paths[2]), [0, 0, cfg.table_height_m], useFixedBase=True, physicsClientId=c)
+            for _ in cfg.robot_poses
+        ]
         # pybullet's base pose is that of the base's inertial frame (its centre of mass), the URDF's
         # <inertial><origin> in the link frame; set_robot_pose and robot_pose compose with it.
         self._robot_inertial = [tuple(p.getDynamicsInfo(b, -1, physicsClientId=c)[3:5]) for b in self.robot_ids]
@@ -175,11 +191,19 @@ class World:
             raise ValueError(f"qdot must be 7 finite joint velocities (rad/s), got shape {qdot.shape}")
         n = round(dt_s / self.config.physics_dt_s) if math.isfinite(dt_s) else 0
         if n < 1 or abs(n * self.config.physics_dt_s - dt_s) > 1e-9 * max(1.0, dt_s):
-            raise ValueError(f"dt_s must be a positive whole multiple of physics_dt_s={self.config.physics_dt_s} s, "
-                             f"got {dt_s!r}; change dt_s or WorldConfig.physics_dt_s")
+            raise ValueError(
+                f"dt_s must be a positive whole multiple of physics_dt_s={self.config.physics_dt_s} s, "
+                f"got {dt_s!r}; change dt_s or WorldConfig.physics_dt_s"
+            )
         c = self.client
-        p.setJointMotorControlArray(self.arm_id, self._joints, p.VELOCITY_CONTROL, targetVelocities=qdot.tolist(),
-                                    forces=[self.config.motor_force_nm] * 7, physicsClientId=c)
+        p.setJointMotorControlArray(
+            self.arm_id,
+            self._joints,
+            p.VELOCITY_CONTROL,
+            targetVelocities=qdot.tolist(),
+            forces=[self.config.motor_force_nm] * 7,
+            physicsClientId=c,
+        )
         for _ in range(n):
             p.stepSimulation(physicsClientId=c)
         self._step_count += n
@@ -202,15 +226,22 @@ class World:
             raise ValueError(f"q must be 7 finite joint positions (rad), got shape {q.shape}")
         for j, v in zip(self._joints, q):
             p.resetJointState(self.arm_id, j, float(v), 0.0, physicsClientId=self.client)
-        p.setJointMotorControlArray(self.arm_id, self._joints, p.VELOCITY_CONTROL, targetVelocities=[0.0] * 7,
-                                    forces=[self.config.motor_force_nm] * 7, physicsClientId=self.client)
+        p.setJointMotorControlArray(
+            self.arm_id,
+            self._joints,
+            p.VELOCITY_CONTROL,
+            targetVelocities=[0.0] * 7,
+            forces=[self.config.motor_force_nm] * 7,
+            physicsClientId=self.client,
+        )
 
     def link_pose(self, link: str) -> np.ndarray:
         """World pose (4×4) of URDF link ``link`` of the arm (its link frame, not its centre of mass)."""
         if link not in self._links:
             raise ValueError(f"unknown arm link {link!r}; the PA10 has {sorted(self._links)}")
-        state = p.getLinkState(self.arm_id, self._links[link], computeForwardKinematics=True,
-                               physicsClientId=self.client)
+        state = p.getLinkState(
+            self.arm_id, self._links[link], computeForwardKinematics=True, physicsClientId=self.client
+        )
         return _pose_matrix(state[4], state[5])
 
     # --- cameras -------------------------------------------------------------------------
@@ -249,7 +280,9 @@ class World:
             raise ValueError(f"robot pose must be finite (x_m, y_m, yaw_rad), got {(x, y, yaw)!r}")
         link_orn = p.getQuaternionFromEuler([0.0, 0.0, yaw])
         com_pos, com_orn = _compose((x, y, self.config.table_height_m), link_orn, *self._robot_inertial_frame(i))
-        p.resetBasePositionAndOrientation(self._robot(i), com_pos.tolist(), com_orn.tolist(), physicsClientId=self.client)
+        p.resetBasePositionAndOrientation(
+            self._robot(i), com_pos.tolist(), com_orn.tolist(), physicsClientId=self.client
+        )
 
     def robot_pose(self, i: int) -> tuple[float, float, float]:
         """Pose of mobile robot ``i``'s URDF base link frame: (x_m, y_m, yaw_rad), world frame, yaw in (−π, π]."""
@@ -309,8 +342,14 @@ def _quat_mul(a, b) -> np.ndarray:
     """Hamilton product a·b of quaternions (x, y, z, w), in double precision."""
     ax, ay, az, aw = a
     bx, by, bz, bw = b
-    return np.array([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz])
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
 
 
 def _rotate(q, v) -> np.ndarray:
@@ -340,7 +379,7 @@ def _shape_top_z(geometry: int, dims, position, quaternion_xyzw) -> float | None
     if geometry in (p.GEOM_CYLINDER, p.GEOM_CAPSULE):
         length, radius = float(dims[0]), float(dims[1])  # pybullet reports (length, radius)
         axis_z = abs(float(R[2, 2]))
-        rim = radius if geometry == p.GEOM_CAPSULE else radius * math.sqrt(max(0.0, 1.0 - axis_z ** 2))
+        rim = radius if geometry == p.GEOM_CAPSULE else radius * math.sqrt(max(0.0, 1.0 - axis_z**2))
         return z + axis_z * length / 2 + rim
     return None
 

@@ -1,0 +1,209 @@
+"""The ``evservo`` command line.
+
+    evservo run SCENARIO_OR_TOML [--mode auto|events|classical] [--speed M_PER_S] [--seed N]
+                [--duration S] [--out DIR] [--lambda L] [--lambda-classical L] [--no-plots]
+    evservo compare SCENARIO --speeds 0.1,0.2,... [--modes auto,classical] [--out DIR] [--jobs N] ...
+    evservo replay FILE [--tau1 US --tau2 US --eps US --r PX --filter KIND ...] [--out DIR]  (evservo/cli/replay.py)
+    evservo reproduce [--out report/] [--quick] [--jobs N] [--only SECTIONS]  (evservo/cli/reproduce.py)
+    evservo bench {all,pipeline,io,loop,...} [options]                    (evservo/bench)
+    evservo app [--host H] [--port P] [--scenario NAME]  (added by evservo_app/cli.py, the installed entry point)
+
+``run`` writes DIR/trace.npz, DIR/summary.json and PNG plots and prints the summary's headline.
+``compare`` runs each mode at each speed and prints, saves (compare.json, compare.csv) and plots
+(compare.png) the table. The core never imports viser or ``evservo_app``: the installed ``evservo``
+command is ``evservo_app.cli:main``, which adds the ``app`` subcommand through ``extra_commands``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from ..control.stages import MODES
+from .replay import add_replay_parser, main_replay
+from .reproduce import add_reproduce_parser, main_reproduce
+
+
+def _speeds(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--speeds must be comma-separated numbers in m/s, got {text!r}") from None
+    if not values or any(v <= 0 for v in values):
+        raise argparse.ArgumentTypeError(f"--speeds must hold numbers > 0 (m/s), got {text!r}")
+    return values
+
+
+def _modes(text: str) -> list[str]:
+    modes = [m.strip() for m in text.split(",") if m.strip()]
+    bad = [m for m in modes if m not in MODES]
+    if not modes or bad:
+        raise argparse.ArgumentTypeError(f"--modes must be a comma-separated subset of {MODES}, got {text!r}")
+    return modes
+
+
+def _scenario_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, help="sensor noise seed (integer >= 0)")
+    p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--lambda", dest="lam", type=float, help="IBVS gain λ (1/s) for every stage")
+    p.add_argument("--lambda-classical", dest="lam_c", type=float, help="λ (1/s) of the classical stage only")
+    p.add_argument("--out", type=Path, help="output directory")
+
+
+def build_parser(extra_commands=()) -> argparse.ArgumentParser:
+    """The parser of the core's commands, plus ``(name, add_parser(subparsers), handler)`` extras."""
+    parser = argparse.ArgumentParser(
+        prog="evservo", description="Event-based visual servoing, headless and in the browser."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run a scenario headless: trace, summary, plots")
+    run.add_argument(
+        "scenario",
+        help="a built-in name (sudden-start, line, circle, stop-and-go, two-robots, arm-still) or a .toml file",
+    )
+    run.add_argument("--mode", choices=MODES)
+    run.add_argument("--speed", type=float, help="top speed of the tracked robot (m/s); other robots scale alike")
+    run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    run.add_argument(
+        "--record",
+        type=Path,
+        metavar="EVENTS_FILE",
+        help="also write the simulated DVS stream (.aedat4 opens in iniVation's DV, or .npz)",
+    )
+    _scenario_options(run)
+    cmp_ = sub.add_parser("compare", help="auto against classical (or --modes) over --speeds")
+    cmp_.add_argument("scenario")
+    cmp_.add_argument("--speeds", type=_speeds, required=True, help="comma-separated speeds in m/s")
+    cmp_.add_argument(
+        "--modes", type=_modes, default=["auto", "classical"], help="comma-separated modes (default auto,classical)"
+    )
+    cmp_.add_argument("--jobs", type=int, default=1, help="parallel runs (processes)")
+    _scenario_options(cmp_)
+    add_replay_parser(sub)  # cheap: the pipeline is imported only when replay runs
+    add_reproduce_parser(sub)  # cheap: the experiments are imported only when it runs
+    bench = sub.add_parser(
+        "bench", help="benchmarks: pipeline, event files, closed loop (figures, never asserted)", add_help=False
+    )
+    bench.add_argument("bench_args", nargs=argparse.REMAINDER, help="`evservo bench --help` lists them")
+    for _name, add_parser, _handler in extra_commands:
+        add_parser(sub)
+    return parser
+
+
+def _scenario(args, mode=None, speed=None):
+    from ..loop import load_scenario
+
+    lam = args.lam
+    lam_c = args.lam_c if args.lam_c is not None else args.lam
+    return load_scenario(args.scenario).with_overrides(
+        mode=mode,
+        speed_m_s=speed,
+        seed=args.seed,
+        duration_s=args.duration,
+        lambda_per_s=lam,
+        lambda_classical_per_s=lam_c,
+    )
+
+
+def cmd_run(args) -> int:
+    from tqdm import tqdm
+
+    from ..runs.run import run_scenario, write_outputs
+
+    sc = _scenario(args, args.mode, args.speed)
+    if args.record is not None:
+        from ..io.open import WRITERS
+
+        if args.record.suffix.lower() not in WRITERS:  # say it before a long run, not after
+            raise ValueError(
+                f"--record {args.record}: unknown suffix {args.record.suffix!r}; use one of {sorted(WRITERS)}"
+            )
+    out = args.out or Path("runs") / f"{sc.name}-{sc.settings.mode}"
+    bar = tqdm(
+        total=round(sc.duration_s, 3),
+        unit="sim s",
+        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} sim s [{elapsed}<{remaining}]",
+    )
+
+    def progress(t, total):
+        bar.update(min(t, total) - bar.n)  # tqdm redraws at most every mininterval
+
+    result = run_scenario(sc, progress=progress, speed_m_s=args.speed, record=args.record is not None)
+    bar.close()
+    written = write_outputs(result, out, plots=not args.no_plots)
+    if args.record is not None:
+        from ..events import DVS128
+        from ..io.open import write_events
+
+        written.append(write_events(args.record, result.events, DVS128))
+    s = result.summary
+    lat = "none" if s["response_latency_s"] is None else f"{1000 * s['response_latency_s']:.0f} ms"
+    print(
+        f"{sc.name} [{s['mode']}] lost={s['lost']} rms={s['rms_error_px']:.1f} px max={s['max_error_px']:.1f} px "
+        f"latency={lat} switches={[round(t, 3) for t in s['stage_switch_times_s']]} "
+        f"sim={s['sim_time_s']:.2f} s wall={s['wall_time_s']:.2f} s rtf={s['rtf']:.2f}"
+    )
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _one_compare(job):
+    from ..runs.compare import compare_row
+
+    args, mode, speed = job
+    return compare_row(_scenario(args, mode, speed), speed)
+
+
+def cmd_compare(args) -> int:
+    from tqdm import tqdm
+
+    from ..runs.compare import format_table, write_compare
+
+    jobs = [(args, m, v) for v in args.speeds for m in args.modes]
+    rows = []
+    with tqdm(total=len(jobs), unit="run") as bar:
+        if args.jobs > 1:
+            with ProcessPoolExecutor(args.jobs) as ex:
+                for row in ex.map(_one_compare, jobs):
+                    rows.append(row)
+                    bar.update()
+        else:
+            for job in jobs:
+                rows.append(_one_compare(job))
+                bar.update()
+    print(format_table(rows))
+    out = args.out or Path("runs") / f"compare-{Path(args.scenario).stem}"
+    written = write_compare(rows, out)
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from ..bench import main as bench_main
+
+    return bench_main(args.bench_args)
+
+
+def main(argv: list[str] | None = None, extra_commands=()) -> int:
+    """Run one command; ``extra_commands`` as in :func:`build_parser` (the app adds ``app``)."""
+    parser = build_parser(extra_commands)
+    args = parser.parse_args(argv)
+    try:
+        handlers = {
+            "run": cmd_run,
+            "compare": cmd_compare,
+            "replay": main_replay,
+            "reproduce": main_reproduce,
+            "bench": cmd_bench,
+        }
+        handlers.update({name: handler for name, _add, handler in extra_commands})
+        return handlers[args.command](args)
+    except ValueError as exc:
+        print(f"evservo {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,151 @@
+"""A scenario: who moves where, seen by which sensor, and the loop settings a run starts with.
+
+A :class:`Scenario` is plain frozen data; :class:`evservo.loop.ClosedLoop` runs it. The built-ins
+are in :mod:`evservo.loop.builtin_scenarios`; TOML files load through :mod:`evservo.loop.scenario_toml`
+(schema in ``docs/scenarios.md``).
+
+Positions are in the world frame (z up, metres) on the table top. In the arm's home pose the DVS
+looks straight down at :data:`DVS_HOME_VIEW_XY_M`; its image x (right) is world −y and its image y
+(down) is world −x, so a robot heading ``-90°`` (world −y) crosses the image to the right.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from ..sensor import SensorConfig
+from ..world.assets import ROBOT_TOPS
+from ..world.paths import RobotPath
+from .settings import LoopSettings
+
+DVS_HOME_VIEW_XY_M = (0.65, -0.03)
+"""Where the DVS's optical axis meets the table in the home pose (the cameras sit 6 cm apart
+across the flange, centred over (0.65, 0)); a test checks it against the world."""
+
+VIEW_LIMITS_XY_M = (0.30, 0.70, -0.45, 0.45)
+"""Where the DVS's view centre may start (x_min, x_max, y_min, y_max in m): the region the arm
+reaches at the home height with the camera looking straight down."""
+
+
+def _check(ok: bool, name: str, rule: str, value) -> None:
+    if not ok:
+        raise ValueError(f"Scenario.{name} must be {rule}, got {value!r}")
+
+
+def _num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One experiment.
+
+    - ``robots``: the mobile robots' paths (1..8); ``target_robot`` is the one the arm tracks and
+      the one whose true centre the error and the loss are judged on.
+    - ``duration_s``: simulated time of a headless run. ``seed``: seeds the sensor's noise and
+      mismatch (the only randomness).
+    - ``dvs_rate_hz``: DVS sampling rate = control rate of stages 1–2 (one packet per sample).
+    - ``camera_start_xy_m``: where the DVS looks straight down at the start (world x, y, m; the arm
+      is placed there at the home height and orientation), or None for the home pose's
+      :data:`DVS_HOME_VIEW_XY_M`.
+    - ``sensor``: the DVS128 model's parameters.
+    - ``robot_top``: the mobile robots' top, one of :data:`~evservo.world.assets.ROBOT_TOPS`:
+      ``"two_tone"`` (default; front half white, back half black) or ``"textured"`` (two 5 mm
+      lines, at the front edge and the mid-line, on filler regions; it has its own default s_d).
+    - ``settings``: the live tunables a run starts with (mode, gains, pipeline, stages, …).
+    """
+
+    name: str
+    robots: tuple[RobotPath, ...]
+    duration_s: float
+    description: str = ""
+    seed: int = 0
+    target_robot: int = 0
+    dvs_rate_hz: float = 125.0
+    camera_start_xy_m: tuple[float, float] | None = None
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    robot_top: str = "two_tone"
+    settings: LoopSettings = field(default_factory=LoopSettings)
+
+    def __post_init__(self) -> None:
+        _check(isinstance(self.name, str) and bool(self.name), "name", "a non-empty string", self.name)
+        object.__setattr__(self, "robots", tuple(self.robots))
+        _check(1 <= len(self.robots) <= 8, "robots", "1..8 robot paths", len(self.robots))
+        for i, r in enumerate(self.robots):
+            _check(isinstance(r, RobotPath), f"robots[{i}]", "a RobotPath", r)
+        _check(_num(self.duration_s) and self.duration_s > 0, "duration_s", "> 0 (s)", self.duration_s)
+        _check(
+            isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0,
+            "seed",
+            "an integer >= 0",
+            self.seed,
+        )
+        _check(
+            isinstance(self.target_robot, int) and 0 <= self.target_robot < len(self.robots),
+            "target_robot",
+            f"an index in 0..{len(self.robots) - 1}",
+            self.target_robot,
+        )
+        _check(
+            _num(self.dvs_rate_hz) and 10 <= self.dvs_rate_hz <= 10_000,
+            "dvs_rate_hz",
+            "in [10, 10000] Hz",
+            self.dvs_rate_hz,
+        )
+        if self.camera_start_xy_m is not None:
+            xy = tuple(self.camera_start_xy_m)
+            _check(len(xy) == 2 and all(_num(v) for v in xy), "camera_start_xy_m", "two numbers (x_m, y_m)", xy)
+            lo_x, hi_x, lo_y, hi_y = VIEW_LIMITS_XY_M
+            _check(
+                lo_x <= xy[0] <= hi_x and lo_y <= xy[1] <= hi_y,
+                "camera_start_xy_m",
+                f"inside x {lo_x}..{hi_x}, y {lo_y}..{hi_y} m (where the arm reaches at the home height)",
+                xy,
+            )
+            object.__setattr__(self, "camera_start_xy_m", (float(xy[0]), float(xy[1])))
+        _check(self.robot_top in ROBOT_TOPS, "robot_top", f"one of {ROBOT_TOPS}", self.robot_top)
+        _check(isinstance(self.sensor, SensorConfig), "sensor", "a SensorConfig", self.sensor)
+        _check(isinstance(self.settings, LoopSettings), "settings", "a LoopSettings", self.settings)
+
+    @property
+    def target(self) -> RobotPath:
+        """The path of the robot the arm tracks."""
+        return self.robots[self.target_robot]
+
+    def with_settings(self, **changes) -> Scenario:
+        """A copy whose starting :class:`LoopSettings` have ``changes`` (field names of LoopSettings)."""
+        return replace(self, settings=replace(self.settings, **changes))
+
+    def with_overrides(
+        self,
+        *,
+        mode: str | None = None,
+        speed_m_s: float | None = None,
+        seed: int | None = None,
+        duration_s: float | None = None,
+        lambda_per_s: float | None = None,
+        lambda_classical_per_s: float | None = None,
+    ) -> Scenario:
+        """A copy with the command line's overrides (None: unchanged). ``speed_m_s`` sets the target
+        robot's top speed; every robot's speeds scale by the same factor (their ratio is kept)."""
+        changes: dict = {k: v for k, v in (("seed", seed), ("duration_s", duration_s)) if v is not None}
+        tunables = {
+            k: v
+            for k, v in (
+                ("mode", mode),
+                ("lambda_per_s", lambda_per_s),
+                ("lambda_classical_per_s", lambda_classical_per_s),
+            )
+            if v is not None
+        }
+        if tunables:
+            changes["settings"] = replace(self.settings, **tunables)
+        if speed_m_s is not None:
+            top = self.target.max_speed_m_s
+            if not (_num(speed_m_s) and speed_m_s > 0):
+                raise ValueError(f"speed_m_s must be > 0 (m/s), got {speed_m_s!r}")
+            if top <= 0:
+                raise ValueError(f"scenario {self.name!r}: the target robot never moves, so its speed cannot be set")
+            changes["robots"] = tuple(r.with_speed_scale(speed_m_s / top) for r in self.robots)
+        return replace(self, **changes)

@@ -1,0 +1,220 @@
+"""Scenario files in TOML (schema: ``docs/scenarios.md``), read with the standard ``tomllib``.
+
+Every key is checked: an unknown key, a wrong type or an impossible value is a ``ValueError``
+naming the key by its path in the file, e.g.
+``scenario.robots[0].segments[2].speed_m_s must be >= 0 (m/s), got -0.1``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib  # type: ignore[no-redef]
+
+from ..pipeline.config import PipelineConfig
+from ..sensor import SensorConfig
+from ..world.paths import SEGMENT_KINDS, RobotPath
+from .builtin_scenarios import BUILTIN, builtin
+from .scenario import Scenario
+from .settings import LoopSettings
+
+ROOT = "scenario"
+SCENARIO_KEYS = (
+    "name",
+    "description",
+    "duration_s",
+    "seed",
+    "target_robot",
+    "dvs_rate_hz",
+    "camera_start_xy_m",
+    "robot_top",
+)
+"""Top-level keys that are :class:`Scenario` fields."""
+SETTINGS_KEYS = ("mode", "forced_stage", "lambda_per_s", "lambda_classical_per_s", "feedforward")
+"""Top-level keys that are :class:`LoopSettings` fields (the run's starting tunables)."""
+SCALAR_KEYS = SCENARIO_KEYS + SETTINGS_KEYS
+PIPELINE_PARTS = ("filter", "classify", "histogram", "cluster", "feature")
+ROBOT_KEYS = ("start_x_m", "start_y_m", "start_yaw_deg", "segments")
+
+
+def _located(where: str, owner: str, fn, *args, **kwargs):
+    """Call ``fn``; rewrite a ValueError's ``Owner.`` prefix (or prepend) with the TOML path ``where``."""
+    try:
+        return fn(*args, **kwargs)
+    except ValueError as exc:
+        msg = str(exc)
+        if msg.startswith(owner + "."):
+            raise ValueError(where + "." + msg[len(owner) + 1 :]) from None
+        raise ValueError(f"{where}: {msg}") from None
+    except TypeError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def _unknown(table: dict, known, where: str) -> None:
+    for key in table:
+        if key not in known:
+            raise ValueError(f"{where}.{key} is not a known key; the keys of {where} are {sorted(known)}")
+
+
+def _coerce(value, like, where: str):
+    """Check ``value`` against the type of the default ``like``; ints are accepted for floats."""
+    if like is None or isinstance(like, str) and isinstance(value, str):
+        return value
+    if isinstance(like, bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"{where} must be true or false, got {value!r}")
+        return value
+    if isinstance(like, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{where} must be an integer, got {value!r}")
+        return value
+    if isinstance(like, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{where} must be a number, got {value!r}")
+        return float(value)
+    if isinstance(like, str):
+        raise ValueError(f"{where} must be a string, got {value!r}")
+    return value
+
+
+def _config(base, table, where: str, exclude=()):
+    """``dataclasses.replace(base, **table)`` with every key checked and errors located."""
+    if not isinstance(table, dict):
+        raise ValueError(f"{where} must be a table, got {table!r}")
+    names = [f.name for f in dataclasses.fields(base) if f.name not in exclude]
+    _unknown(table, names, where)
+    kwargs = {k: _coerce(v, getattr(base, k), f"{where}.{k}") for k, v in table.items()}
+    return _located(where, type(base).__name__, dataclasses.replace, base, **kwargs)
+
+
+def _segment(table, where: str):
+    if not isinstance(table, dict):
+        raise ValueError(f'{where} must be a table like {{ kind = "wait", duration_s = 1.0 }}, got {table!r}')
+    kind = table.get("kind")
+    if kind not in SEGMENT_KINDS:
+        raise ValueError(f"{where}.kind must be one of {sorted(SEGMENT_KINDS)}, got {kind!r}")
+    cls = SEGMENT_KINDS[kind]
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    rest = {k: v for k, v in table.items() if k != "kind"}
+    _unknown(rest, fields, where)
+    required = [n for n, f in fields.items() if f.default is dataclasses.MISSING]
+    for name in required:
+        if name not in rest:
+            raise ValueError(f"{where}.{name} is missing: a {kind} segment needs {required}")
+    kwargs = {k: _coerce(v, 0.0, f"{where}.{k}") for k, v in rest.items()}
+    return _located(where, cls.__name__, cls, **kwargs)
+
+
+def _robot(table, where: str) -> RobotPath:
+    if not isinstance(table, dict):
+        raise ValueError(f"{where} must be a table ([[scenario.robots]]), got {table!r}")
+    _unknown(table, ROBOT_KEYS, where)
+    for name in ("start_x_m", "start_y_m"):
+        if name not in table:
+            raise ValueError(f"{where}.{name} is missing (the robot's start position, world frame, m)")
+    segs = table.get("segments", [])
+    if not isinstance(segs, list):
+        raise ValueError(f"{where}.segments must be an array of tables, got {segs!r}")
+    segments = tuple(_segment(s, f"{where}.segments[{i}]") for i, s in enumerate(segs))
+    kwargs = {
+        k: _coerce(table[k], 0.0, f"{where}.{k}") for k in ("start_x_m", "start_y_m", "start_yaw_deg") if k in table
+    }
+    return _located(where, "RobotPath", RobotPath, segments=segments, **kwargs)
+
+
+def _pipeline(base: PipelineConfig, table, where: str) -> PipelineConfig:
+    if not isinstance(table, dict):
+        raise ValueError(f"{where} must be a table, got {table!r}")
+    _unknown(table, PIPELINE_PARTS, where)
+    parts = {k: _config(getattr(base, k), v, f"{where}.{k}") for k, v in table.items()}
+    return _located(where, "PipelineConfig", dataclasses.replace, base, **parts)
+
+
+def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
+    """Build a :class:`Scenario` from parsed TOML (``{"scenario": {...}}``); ``source`` names it in errors."""
+    _unknown(data, (ROOT,), "the file")
+    if ROOT not in data:
+        raise ValueError(f"{source}: a scenario file needs a [scenario] table (see docs/scenarios.md)")
+    table = dict(data[ROOT])
+    _unknown(table, SCALAR_KEYS + ("extends", "robots", "sensor", "pipeline", "stages"), ROOT)
+    extends = table.pop("extends", None)
+    if extends is not None and extends not in BUILTIN:
+        raise ValueError(f"{ROOT}.extends must name a built-in scenario {sorted(BUILTIN)}, got {extends!r}")
+    base = builtin(extends) if extends else None
+    if base is None:
+        for name in ("name", "duration_s", "robots"):
+            if name not in table:
+                raise ValueError(f"{ROOT}.{name} is missing (required unless {ROOT}.extends names a built-in)")
+    like = {
+        "name": "",
+        "description": "",
+        "duration_s": 0.0,
+        "mode": "",
+        "seed": 0,
+        "forced_stage": None,
+        "target_robot": 0,
+        "lambda_per_s": 0.0,
+        "lambda_classical_per_s": 0.0,
+        "dvs_rate_hz": 0.0,
+        "feedforward": False,
+        "camera_start_xy_m": None,
+        "robot_top": "",
+    }
+    changes = {k: _coerce(table[k], like[k], f"{ROOT}.{k}") for k in SCENARIO_KEYS if k in table}
+    tunables = {k: _coerce(table[k], like[k], f"{ROOT}.{k}") for k in SETTINGS_KEYS if k in table}
+    if "camera_start_xy_m" in table:
+        xy = table["camera_start_xy_m"]
+        if not (isinstance(xy, list) and len(xy) == 2):
+            raise ValueError(f"{ROOT}.camera_start_xy_m must be an array [x_m, y_m], got {xy!r}")
+        changes["camera_start_xy_m"] = tuple(
+            _coerce(v, 0.0, f"{ROOT}.camera_start_xy_m[{i}]") for i, v in enumerate(xy)
+        )
+    if "robots" in table:
+        robots = table["robots"]
+        if not isinstance(robots, list) or not robots:
+            raise ValueError(f"{ROOT}.robots must be a non-empty array of tables ([[scenario.robots]])")
+        changes["robots"] = tuple(_robot(r, f"{ROOT}.robots[{i}]") for i, r in enumerate(robots))
+    settings = base.settings if base else LoopSettings()
+    if "sensor" in table:
+        changes["sensor"] = _config(base.sensor if base else SensorConfig(), table["sensor"], f"{ROOT}.sensor")
+    if "pipeline" in table:
+        tunables["pipeline"] = _pipeline(settings.pipeline, table["pipeline"], f"{ROOT}.pipeline")
+    if "stages" in table:
+        if isinstance(table["stages"], dict) and "mode" in table["stages"]:
+            raise ValueError(f"{ROOT}.stages.mode is not a key: set {ROOT}.mode instead")
+        tunables["stages"] = _config(settings.stages, table["stages"], f"{ROOT}.stages")
+    if tunables:
+        changes["settings"] = _located(ROOT, "LoopSettings", dataclasses.replace, settings, **tunables)
+    if base is not None:
+        return _located(ROOT, "Scenario", dataclasses.replace, base, **changes)
+    return _located(ROOT, "Scenario", Scenario, **changes)
+
+
+def load_toml(path: Path | str) -> Scenario:
+    """Read a scenario file; errors name the file and the key."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"scenario file {path} does not exist; give a built-in name {sorted(BUILTIN)} or a .toml path")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    try:
+        return scenario_from_dict(data, str(path))
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in by name (:data:`~evservo.loop.builtin_scenarios.BUILTIN`), or a TOML scenario file
+    (a path ending in ``.toml``)."""
+    if str(name_or_path) in BUILTIN:
+        return builtin(str(name_or_path))
+    path = Path(name_or_path)
+    if path.suffix == ".toml":
+        return load_toml(path)
+    return builtin(str(name_or_path))

@@ -1,0 +1,100 @@
+"""The closed loop's live tunables: what a GUI or the command line may change while it runs.
+
+:class:`LoopSettings` is frozen: build a new one with :func:`dataclasses.replace` and hand it to
+:meth:`evservo.loop.ClosedLoop.apply`; it takes effect at the next step. A :class:`~evservo.loop.Scenario`
+carries the settings a run starts with.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ..control.arm import ArmControllerConfig
+from ..control.classical import ClassicalConfig
+from ..control.stages import MODES, StageConfig
+from ..pipeline.config import FilterConfig, PipelineConfig
+
+DEFAULT_PIPELINE = PipelineConfig(filter=FilterConfig(correlation_time_us=20_000))
+"""The loop's pipeline: the background-activity filter's correlation time is 20 ms, 2.5 DVS sample
+periods at 125 Hz. The simulated sensor's events come per render, so an edge that moves less than a
+pixel per sample (slow or diagonal motion) lights isolated pixels whose neighbours fired one or more
+samples earlier: with the pipeline's 2 ms default they are all dropped as noise. At 0.2 Hz per
+pixel, 20 ms still drops ~97 % of the shot noise."""
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """Everything about the loop a user may change while it runs.
+
+    - ``pipeline``: the event pipeline's parameters; its ``classify`` band is the user's and is
+      used as is when ``stages.band_fixed_by_user``, else stage 1 places the band around τ_b.
+    - ``lambda_per_s``: IBVS gain on the AVF (stage 2, 1/s); ``lambda_classical_per_s``: on the
+      frame camera (stage 3, 1/s). Each source has its own rate and latency, hence its own
+      stable gain: 20 /s is the highest stable classical gain of the sudden-start sweep
+      (``scripts/sweep_lambda.py``); on the two-tone top the AVF servo hardly depends on λ
+      (docs/results.md).
+    - ``mode``: ``auto`` (the paper's three stages), ``events`` (AVF only) or ``classical``
+      (frame camera only); ``forced_stage``: 1, 2, 3 or None. A change of ``forced_stage``
+      between two applied settings forces (or releases) the stage.
+    - ``robot_speed_scale``: the robots' paths play this much faster (> 0): path time runs at
+      ``scale ×`` sim time, so speeds scale by it, accelerations by its square, the geometry stays.
+    - ``feedforward``: add the target's image velocity measured from the AVF (stage 2).
+    - ``stages``: the stage machine's timing and thresholds; ``arm``: redundancy and hold terms;
+      ``classical``: segmentation of the frame camera's image.
+    - ``render_rgb``: render the frame camera at its frame rate even when the classical source
+      is not needed (for display).
+    - ``max_linear_speed_m_s`` / ``max_angular_speed_rad_s``: the IBVS twist is scaled to these.
+    - ``feedforward_smoothing_s``: time constant of the low-pass on the measured target velocity.
+    - ``avf_rotation``: the AVF stage commands ωz too (the paper's (vx, vy, ωz)); False keeps
+      only (vx, vy) there (the AVF's orientation flips with the direction of relative motion).
+    """
+
+    pipeline: PipelineConfig = DEFAULT_PIPELINE
+    lambda_per_s: float = 60.0
+    lambda_classical_per_s: float = 20.0
+    mode: str = "auto"
+    forced_stage: int | None = None
+    robot_speed_scale: float = 1.0
+    feedforward: bool = False
+    stages: StageConfig = field(default_factory=StageConfig)
+    arm: ArmControllerConfig = field(default_factory=ArmControllerConfig)
+    classical: ClassicalConfig = field(default_factory=ClassicalConfig)
+    render_rgb: bool = False
+    max_linear_speed_m_s: float = 0.6
+    max_angular_speed_rad_s: float = 1.5
+    feedforward_smoothing_s: float = 0.03
+    avf_rotation: bool = True
+
+    def __post_init__(self) -> None:
+        for name, cls in (
+            ("pipeline", PipelineConfig),
+            ("stages", StageConfig),
+            ("arm", ArmControllerConfig),
+            ("classical", ClassicalConfig),
+        ):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(
+                    f"LoopSettings.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}"
+                )
+        for name in (
+            "lambda_per_s",
+            "lambda_classical_per_s",
+            "robot_speed_scale",
+            "max_linear_speed_m_s",
+            "max_angular_speed_rad_s",
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"LoopSettings.{name} must be > 0, got {v!r}")
+        if not self.feedforward_smoothing_s >= 0:
+            raise ValueError(
+                f"LoopSettings.feedforward_smoothing_s must be >= 0 (s), got {self.feedforward_smoothing_s!r}"
+            )
+        if self.mode not in MODES:
+            raise ValueError(f"LoopSettings.mode must be one of {MODES}, got {self.mode!r}")
+        if self.forced_stage not in (None, 1, 2, 3):
+            raise ValueError(f"LoopSettings.forced_stage must be 1, 2, 3 or None, got {self.forced_stage!r}")
+        for name in ("feedforward", "render_rgb", "avf_rotation"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"LoopSettings.{name} must be true or false, got {getattr(self, name)!r}")

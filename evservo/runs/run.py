@@ -1,0 +1,225 @@
+"""A headless run of a scenario: the closed loop stepped to the end, its trace and its summary.
+
+:func:`run_scenario` steps a :class:`~evservo.loop.ClosedLoop` for the scenario's duration and
+returns a :class:`RunResult`: the :class:`Trace` (one row per control step) and the summary
+(a plain dict, JSON-ready). :func:`write_outputs` writes ``trace.npz``, ``summary.json`` and
+the PNG plots (:mod:`evservo.runs.plots`).
+
+Summary keys (units in the names): ``lost`` — the tracked robot's true centre left the active
+camera's image at some step (ground truth, not the features); ``rms_error_px``,
+``max_error_px`` — image error of the true centre from its desired place, DVS pixels;
+``response_latency_s`` — motion onset → the camera has moved ``MOTION_THRESHOLD_M`` from where
+it was at the onset (None if it never did); ``stage_switch_times_s`` (with ``stage_switches``:
+time, from, to, reason); ``sim_time_s``, ``wall_time_s``, ``rtf``, ``timing_s`` (per part),
+``seed``, ``mode``, ``scenario``, ``speed_m_s``, ``lambda_per_s``, ``lambda_classical_per_s``,
+``dvs_rate_hz``, ``lost_at_s`` (first lost step), ``camera_reversals`` (:func:`velocity_reversals`),
+``max_axis_tilt_deg`` and ``camera_height_range_m`` (the hold terms at work) and ``steps``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..events import concatenate
+from ..loop import DVS, TIMING_PARTS, ClosedLoop, LoopSettings
+
+MOTION_THRESHOLD_M = 0.002
+"""The arm counts as moving once its event camera has moved this far (m, horizontal)."""
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Per-step arrays (length = steps): ``time_s``, ``stage``, ``s_px`` (n, 4, 2, NaN without
+    features), ``s_d_px`` (n, 4, 2), ``source`` (0 DVS, 1 frame camera), ``error_px``, ``lost``,
+    ``q`` (n, 7), ``camera_xyz_m`` (n, 3) of the DVS, ``camera_yaw_rad``, ``camera_axis_tilt_deg``
+    (angle of the optical axis from straight down), ``object_pose`` (n, R, 3) x, y, yaw per robot,
+    ``target_px`` (n, 2) true centre in the DVS image, ``class_counts`` (n, 3) transitions per
+    class, ``n_events``, ``tau1_us``, ``tau2_us``, ``dt_us``/``dt_stage`` (every transition's Δt
+    and the stage at its packet)."""
+
+    arrays: dict[str, np.ndarray]
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.arrays[key]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    trace: Trace
+    summary: dict
+    events: np.ndarray | None = None
+    """The simulated DVS stream (every packet, before the noise filter) when recorded, else None."""
+
+
+class TraceRecorder:
+    """Collects one row per snapshot."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, list] = {k: [] for k in (
+            "time_s", "stage", "s_px", "s_d_px", "source", "error_px", "lost", "q", "camera_xyz_m", "camera_yaw_rad",
+            "camera_axis_tilt_deg", "object_pose", "target_px", "class_counts", "n_events", "tau1_us", "tau2_us")}
+        self.dt_us: list[np.ndarray] = []
+        self.dt_stage: list[np.ndarray] = []
+        self.switches: list[tuple[float, int, int, str]] = []
+        self._stage: int | None = None
+
+    def add(self, snap) -> None:
+        r = self.rows
+        nan4 = np.full((4, 2), np.nan)
+        T = snap.camera_poses[DVS]
+        r["time_s"].append(snap.sim_time_s)
+        r["stage"].append(snap.stage)
+        r["s_px"].append(nan4 if snap.s_px is None else snap.s_px)
+        r["s_d_px"].append(nan4 if snap.s_d_px is None else snap.s_d_px)
+        r["source"].append(0 if snap.source == DVS else 1)
+        r["error_px"].append(snap.error_px)
+        r["lost"].append(snap.lost)
+        r["q"].append(snap.q)
+        r["camera_xyz_m"].append(T[:3, 3])
+        r["camera_yaw_rad"].append(np.arctan2(T[1, 0], T[0, 0]))
+        r["camera_axis_tilt_deg"].append(np.degrees(np.arccos(np.clip(-T[2, 2], -1.0, 1.0))))
+        r["object_pose"].append(snap.robot_poses)
+        r["target_px"].append(snap.target_px[DVS])
+        res = snap.pipeline_result
+        r["class_counts"].append(np.zeros(3, int) if res is None else res.class_counts)
+        r["n_events"].append(snap.n_events)
+        r["tau1_us"].append(snap.band_us[0])
+        r["tau2_us"].append(snap.band_us[1])
+        if res is not None and len(res.transitions):
+            self.dt_us.append(np.asarray(res.transitions["dt"], dtype=np.int64))
+            self.dt_stage.append(np.full(len(res.transitions), snap.stage, np.int8))
+        if self._stage is not None and snap.stage != self._stage:
+            self.switches.append((snap.sim_time_s, self._stage, snap.stage, snap.stage_reason))
+        self._stage = snap.stage
+
+    def trace(self) -> Trace:
+        arrays = {k: np.asarray(v) for k, v in self.rows.items()}
+        arrays["dt_us"] = np.concatenate(self.dt_us) if self.dt_us else np.zeros(0, np.int64)
+        arrays["dt_stage"] = np.concatenate(self.dt_stage) if self.dt_stage else np.zeros(0, np.int8)
+        return Trace(arrays)
+
+
+def response_latency_s(time_s, camera_xy, onset_s: float | None, threshold_m: float = MOTION_THRESHOLD_M):
+    """Seconds from ``onset_s`` to the first step whose camera position is ``threshold_m`` from its
+    position at the onset; None when there is no onset or the camera never moves that far."""
+    if onset_s is None:
+        return None
+    time_s, camera_xy = np.asarray(time_s), np.asarray(camera_xy)
+    after = np.nonzero(time_s >= onset_s - 1e-9)[0]
+    if after.size == 0:
+        return None
+    i0 = after[0]
+    moved = np.linalg.norm(camera_xy[i0:] - camera_xy[i0], axis=1) >= threshold_m
+    if not moved.any():
+        return None
+    return float(time_s[i0 + int(np.argmax(moved))] - onset_s)
+
+
+def velocity_reversals(time_s, camera_xy, min_speed_m_s: float = 0.02) -> int:
+    """How often the camera's horizontal velocity turns round (component along its mean direction of
+    travel, counted where |v| > ``min_speed_m_s``): 0–1 for a damped servo (an overshoot at the
+    stop), many for an oscillating one."""
+    time_s, xy = np.asarray(time_s), np.asarray(camera_xy)
+    if time_s.size < 3:
+        return 0
+    d = xy[-1] - xy[0]
+    if np.linalg.norm(d) < 1e-9:
+        return 0
+    along = xy @ (d / np.linalg.norm(d))
+    v = np.gradient(along, time_s)
+    sign = np.sign(v[np.abs(v) > min_speed_m_s])
+    return int(np.count_nonzero(sign[1:] != sign[:-1]))
+
+
+def summarise(trace: Trace, switches: list, loop: ClosedLoop, wall_time_s: float, speed_m_s: float | None) -> dict:
+    """The summary dict of a finished run (module docstring); ``switches`` as TraceRecorder keeps them."""
+    tr = trace.arrays
+    sc, s = loop.scenario, loop.settings
+    onset = sc.target.motion_onset_s
+    onset = None if onset is None else onset / s.robot_speed_scale
+    err = tr["error_px"]
+    lost = tr["lost"].astype(bool)
+    snap = loop.snapshot
+    wall_steps = sum(snap.timing_total_s.values())
+    return {
+        "scenario": sc.name,
+        "mode": s.mode,
+        "seed": sc.seed,
+        "speed_m_s": speed_m_s if speed_m_s is not None else sc.target.max_speed_m_s * s.robot_speed_scale,
+        "lambda_per_s": s.lambda_per_s,
+        "lambda_classical_per_s": s.lambda_classical_per_s,
+        "dvs_rate_hz": sc.dvs_rate_hz,
+        "lost": bool(lost.any()),
+        "lost_at_s": float(tr["time_s"][np.argmax(lost)]) if lost.any() else None,
+        "rms_error_px": float(np.sqrt(np.nanmean(err**2))) if err.size else None,
+        "max_error_px": float(np.nanmax(err)) if err.size else None,
+        "response_latency_s": response_latency_s(tr["time_s"], tr["camera_xyz_m"][:, :2], onset),
+        "motion_onset_s": onset,
+        "stage_switch_times_s": [sw[0] for sw in switches],
+        "stage_switches": [{"time_s": t, "from": a, "to": b, "reason": why} for t, a, b, why in switches],
+        "camera_reversals": velocity_reversals(tr["time_s"], tr["camera_xyz_m"][:, :2]) if err.size else 0,
+        "max_axis_tilt_deg": float(np.max(tr["camera_axis_tilt_deg"])) if err.size else None,
+        "camera_height_range_m": [float(np.min(tr["camera_xyz_m"][:, 2])), float(np.max(tr["camera_xyz_m"][:, 2]))]
+        if err.size else None,
+        "sim_time_s": float(snap.sim_time_s),
+        "wall_time_s": float(wall_time_s),
+        "rtf": float(snap.sim_time_s / wall_time_s) if wall_time_s > 0 else None,
+        "rtf_steps_only": float(snap.rtf),
+        "timing_s": {k: float(snap.timing_total_s[k]) for k in TIMING_PARTS},
+        "wall_in_steps_s": float(wall_steps),
+        "steps": int(snap.step_index),
+    }
+
+
+def run_scenario(
+    scenario,
+    settings: LoopSettings | None = None,
+    duration_s: float | None = None,
+    progress: Callable[[float, float], None] | None = None,
+    speed_m_s: float | None = None,
+    record: bool = False,
+) -> RunResult:
+    """Run ``scenario`` headless for ``duration_s`` (default: the scenario's) and summarise it.
+
+    ``progress(sim_time_s, duration_s)`` is called after every step (a progress bar).
+    ``record`` keeps the DVS sensor's whole event stream in :attr:`RunResult.events`.
+    """
+    duration = scenario.duration_s if duration_s is None else duration_s
+    wall0 = time.perf_counter()
+    loop = ClosedLoop(scenario, settings)
+    rec = TraceRecorder()
+    packets: list[np.ndarray] = []
+    n_steps = int(round(duration / loop.dt_s))
+    try:
+        for _ in range(n_steps):
+            snap = loop.step()
+            rec.add(snap)
+            if record and snap.pipeline_result is not None:
+                packets.append(snap.pipeline_result.events)
+            if progress is not None:
+                progress(snap.sim_time_s, duration)
+        trace = rec.trace()
+        summary = summarise(trace, rec.switches, loop, time.perf_counter() - wall0, speed_m_s)
+    finally:
+        loop.close()
+    return RunResult(trace, summary, concatenate(packets) if record else None)
+
+
+def write_outputs(result: RunResult, out_dir: Path | str, plots: bool = True) -> list[Path]:
+    """Write ``trace.npz``, ``summary.json`` and (``plots``) the PNG plots into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out / "trace.npz", **result.trace.arrays)
+    (out / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
+    written = [out / "trace.npz", out / "summary.json"]
+    if plots:
+        from .plots import plot_run
+
+        written += plot_run(result, out)
+    return written

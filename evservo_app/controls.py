@@ -1,0 +1,242 @@
+"""GUI controls → settings and commands for the sim thread.
+
+Callbacks do no numerics: each one validates the new value (:mod:`evservo_app.settings_map`),
+builds the new settings and hands them to the runner (applied at the next step), or
+queues a command (play, force a stage, capture s_d …) that the sim thread runs between
+steps. Bad input shows a notification in the tab that sent it, puts the control back
+to the value in force, and changes nothing else.
+
+Callbacks are ``async``: viser runs them one after the other on its event loop, in
+the order the page sent them, so a fast slider drag cannot be applied out of order.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import viser
+
+from evservo.pipeline.config import FILTER_KINDS
+
+from . import settings_map as sm
+from .runner import SimRunner
+
+log = logging.getLogger("evservo.app")
+
+MODE_LABELS = {"auto": "auto (events → classical)", "events": "events only", "classical": "classical only"}
+MODE_BY_LABEL = {v: k for k, v in MODE_LABELS.items()}
+
+Notify = Callable[[Any, str, str], None]  # (client or None, title, body)
+
+
+class Controls:
+    """Builds the controls in the current GUI container and wires them to ``runner``."""
+
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        runner: SimRunner,
+        settings: Any,
+        scenarios: tuple[str, ...],
+        scenario: str,
+        notify: Notify,
+        has_sd: Callable[[int], bool],
+    ) -> None:
+        self._runner = runner
+        self._notify = notify
+        self._has_sd = has_sd
+        self._lock = threading.Lock()
+        self.settings = settings
+        self.handles: dict[str, Any] = {}
+
+        with gui.add_folder("Run"):
+            self.play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
+            self.pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
+            self.step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
+            self.reset = gui.add_button("Reset", icon=viser.Icon.REFRESH)
+            self.scenario = gui.add_dropdown("Scenario", scenarios, initial_value=scenario)
+            self.repeat = gui.add_checkbox(
+                "Repeat the scenario", runner.repeat, hint="start again 1.5 s after the scenario's end"
+            )
+            self.mode = gui.add_dropdown("Mode", tuple(MODE_LABELS.values()), initial_value=MODE_LABELS[settings.mode])
+        with gui.add_folder("Stages"):
+            self.force = {k: gui.add_button(f"Force stage {k}") for k in (1, 2, 3)}
+            self.auto = gui.add_button("Auto switching", icon=viser.Icon.ARROWS_SHUFFLE)
+            self.capture = gui.add_button("Capture s_d", icon=viser.Icon.CAMERA)
+        with gui.add_folder("Pipeline"):
+            self.taus = gui.add_multi_slider(
+                "τ1 / τ2 (log10 µs)",
+                sm.LOG_TAU_MIN,
+                sm.LOG_TAU_MAX,
+                sm.LOG_TAU_STEP,
+                sm.taus_to_log(settings),
+                min_range=sm.LOG_TAU_MIN_RANGE,
+                marks=((3.0, "1 ms"), (4.0, "10 ms"), (5.0, "0.1 s"), (6.0, "1 s")),
+                hint="your band of interest τ1 ≤ Δt ≤ τ2 (the handles cannot cross); moving it fixes the band. "
+                "While 'Band follows τ_b' is on, stage 1 places the band itself: the histogram and the "
+                "status line show the band in force",
+            )
+            self.band_auto = gui.add_checkbox(
+                "Band follows τ_b",
+                not self._band_fixed(settings),
+                hint="in stage 1 the band is placed around the dominant transition time τ_b",
+            )
+            self.filter_kind = gui.add_dropdown(
+                "Noise filter", FILTER_KINDS, initial_value=settings.pipeline.filter.kind
+            )
+            for key in ("filter_window", "window", "eps", "r"):
+                self._add_slider(gui, key)
+        with gui.add_folder("Servo"):
+            for key in ("lambda", "lambda_classical", "speed"):
+                self._add_slider(gui, key)
+            self.render_rgb = gui.add_checkbox(
+                "Always render the conventional camera",
+                bool(getattr(settings, "render_rgb", False)),
+                hint="otherwise it is rendered only when stage 3 may need it (each frame costs ~15 ms of the loop)",
+            )
+        self._wire()
+
+    # ------------------------------------------------------------------ building
+    @staticmethod
+    def _band_fixed(settings: Any) -> bool:
+        return bool(getattr(getattr(settings, "stages", None), "band_fixed_by_user", False))
+
+    def _add_slider(self, gui: viser.GuiApi, key: str) -> None:
+        spec = sm.SLIDER_BY_KEY[key]
+        initial = min(max(spec.get(self.settings), spec.min), spec.max)
+        handle = gui.add_slider(spec.label, spec.min, spec.max, spec.step, initial, hint=spec.hint)
+        self.handles[key] = handle
+
+        @handle.on_update
+        async def _(event: viser.GuiEvent, spec=spec, handle=handle) -> None:
+            self._change(event.client, handle, lambda s: spec.apply(s, handle.value), lambda s: spec.get(s))
+
+    def _wire(self) -> None:
+        r = self._runner
+
+        self.play.on_click(self._guard("play", lambda c: r.play()))
+        self.pause.on_click(self._guard("pause", lambda c: r.pause()))
+        self.step.on_click(self._guard("step", lambda c: r.step_once()))
+        self.reset.on_click(self._guard("reset", lambda c: r.reset(c)))
+        self.capture.on_click(
+            self._guard("capture s_d", lambda c: r.submit("capture s_d", lambda loop: loop.capture_sd(), c))
+        )
+        self.auto.on_click(self._guard("return to automatic switching", lambda c: self._force(c, None)))
+        for k, button in self.force.items():
+            button.on_click(self._guard(f"force stage {k}", lambda c, k=k: self._force(c, k)))
+
+        @self.render_rgb.on_update
+        async def _(event: viser.GuiEvent) -> None:
+            self._change(
+                event.client,
+                self.render_rgb,
+                lambda s: sm.replace_path(s, "render_rgb", bool(self.render_rgb.value)),
+                lambda s: bool(s.render_rgb),
+            )
+
+        self.scenario.on_update(self._guard("load the scenario", lambda c: r.set_scenario(self.scenario.value, c)))
+        self.repeat.on_update(self._guard("set repeat", lambda c: r.set_repeat(self.repeat.value)))
+
+        @self.mode.on_update
+        async def _(event: viser.GuiEvent) -> None:
+            self._change(event.client, self.mode, self._mode_from_gui, lambda s: MODE_LABELS[s.mode])
+
+        @self.filter_kind.on_update
+        async def _(event: viser.GuiEvent) -> None:
+            self._change(
+                event.client,
+                self.filter_kind,
+                lambda s: sm.replace_path(s, "pipeline.filter.kind", self.filter_kind.value),
+                lambda s: s.pipeline.filter.kind,
+            )
+            self.handles["filter_window"].value = sm.SLIDER_BY_KEY["filter_window"].get(self.settings)
+
+        @self.taus.on_update
+        async def _(event: viser.GuiEvent) -> None:
+            self._change(event.client, self.taus, lambda s: sm.set_taus_from_log(s, self.taus.value), sm.taus_to_log)
+            self.band_auto.value = not self._band_fixed(self.settings)
+
+        @self.band_auto.on_update
+        async def _(event: viser.GuiEvent) -> None:
+            self._change(
+                event.client,
+                self.band_auto,
+                lambda s: sm.replace_path(s, "stages.band_fixed_by_user", not self.band_auto.value),
+                lambda s: not self._band_fixed(s),
+            )
+
+    def _mode_from_gui(self, s: Any) -> Any:
+        label = self.mode.value
+        if label not in MODE_BY_LABEL:
+            raise ValueError(f"mode must be one of {tuple(MODE_LABELS.values())}, got {label!r}")
+        return sm.replace_path(s, "mode", MODE_BY_LABEL[label])
+
+    # ----------------------------------------------------------------- behaviour
+    def _change(self, client: Any, handle: Any, build: Callable[[Any], Any], shown: Callable[[Any], Any]) -> None:
+        """Validate and apply one control change; on bad input notify and put the control back."""
+        with self._lock:
+            if handle.value == shown(self.settings):
+                return  # already in force (an echo of adopt() or of a revert)
+            try:
+                new = build(self.settings)
+            except (ValueError, TypeError) as exc:
+                good = shown(self.settings)
+                self._notify(client, "Value not accepted", f"{exc}. Kept {good!r}.")
+                if handle.value != good:
+                    handle.value = good
+                return
+            except Exception as exc:  # anything else: report, never raise into viser
+                log.exception("control callback failed")
+                self._notify(client, "Control failed", str(exc))
+                return
+            if new == self.settings:
+                return
+            self.settings = new
+        self._runner.request_settings(new)
+
+    def _force(self, client: Any, stage: int | None) -> None:
+        """Pin ``stage`` (None: automatic switching) through the settings, like every other change."""
+        if stage in (2, 3) and not self._has_sd(stage):
+            raise ValueError(
+                f"stage {stage} servos towards s_d, which does not exist yet for its camera; press 'Capture s_d' first"
+            )
+        with self._lock:
+            new = sm.replace_path(self.settings, "forced_stage", stage)
+            self.settings = new
+        self._runner.request_settings(new)
+
+    def adopt(self, settings: Any) -> None:
+        """Show ``settings`` (a new scenario's) in every control without sending them back."""
+        with self._lock:
+            self.settings = settings
+        for key, handle in self.handles.items():
+            spec = sm.SLIDER_BY_KEY[key]
+            handle.value = min(max(spec.get(settings), spec.min), spec.max)
+        self.taus.value = sm.taus_to_log(settings)
+        self.band_auto.value = not self._band_fixed(settings)
+        self.filter_kind.value = settings.pipeline.filter.kind
+        self.mode.value = MODE_LABELS[settings.mode]
+        self.render_rgb.value = bool(settings.render_rgb)
+
+    def _guard(self, what: str, fn: Callable[[Any], None]):
+        """A button/dropdown callback that turns any exception into a notification."""
+
+        async def callback(event: viser.GuiEvent) -> None:
+            try:
+                fn(event.client)
+            except ValueError as exc:
+                self._notify(event.client, f"Cannot {what}", str(exc))
+            except Exception as exc:
+                log.exception("%s failed", what)
+                self._notify(event.client, f"Cannot {what}", str(exc))
+
+        return callback
+
+    def sync(self, playing: bool) -> None:
+        """Reflect the runner's state in the controls (called by the GUI thread)."""
+        if self.play.disabled != playing:
+            self.play.disabled = playing
+            self.pause.disabled = not playing

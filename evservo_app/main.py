@@ -1,0 +1,245 @@
+"""The browser app: a viser server, the sim thread, and the GUI thread that pulls snapshots.
+
+Start it with ``evservo app`` (or ``make demo``), or from Python::
+
+    from evservo_app.main import main
+    main(host="127.0.0.1", port=8080, scenario=None)
+
+Three threads, one direction of data:
+
+- the **sim thread** (:class:`evservo_app.runner.SimRunner`) steps the closed loop at real time
+  and publishes each snapshot;
+- the **GUI thread** (:meth:`App.run_gui`) takes the latest snapshot ``gui_hz`` times a
+  second and redraws the 3D scene, the images, the plots and the status line;
+- viser's event loop runs the control callbacks, which only write settings and queue
+  commands for the sim thread (:mod:`evservo_app.controls`).
+
+Every tab sees the same simulation (the GUI is server-wide); closing a tab changes
+nothing. Errors anywhere become a notification and a log line, never a dead thread.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import viser
+
+from .controls import Controls
+from .panels import Panels
+from .replay_controls import ReplayControls
+from .replay_source import ReplaySnapshot, replay_status_markdown
+from .runner import Published, SimRunner
+from .scene import Scene3D
+from .status import status_markdown
+from .view import DVS, RGB, view_of
+
+log = logging.getLogger("evservo.app")
+
+DEFAULT_GUI_HZ = 25.0
+
+
+class App:
+    """The whole app. ``make_loop(name)`` builds a loop for scenario ``name``; ``settings``
+    are the initial settings; nothing starts until :meth:`start`."""
+
+    def __init__(
+        self,
+        make_loop: Callable[[str], Any],
+        settings: Any,
+        scenarios: tuple[str, ...],
+        scenario: str,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        gui_hz: float = DEFAULT_GUI_HZ,
+        realtime: bool = True,
+        server: viser.ViserServer | None = None,
+        repeat: bool = True,
+        scene_every: int = 2,
+    ) -> None:
+        if scenario not in scenarios:
+            raise ValueError(f"scenario must be one of {scenarios}, got {scenario!r}")
+        if not 1.0 <= gui_hz <= 60.0:
+            raise ValueError(f"gui_hz must be in 1..60 Hz, got {gui_hz!r}")
+        self.gui_hz = gui_hz
+        self.scene_every = max(1, int(scene_every))
+        self.server = server or viser.ViserServer(host=host, port=port, label="evservo", verbose=False)
+        self.runner = SimRunner(make_loop, scenario, settings, realtime=realtime, on_error=self.notify)
+        self.runner.repeat = repeat
+        gui = self.server.gui
+        gui.configure_theme(control_width="large", show_share_button=False, show_logo=False)
+        gui.main_panel.dock_right()
+        self.status = gui.add_markdown("starting …")
+        self.controls = Controls(gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd)
+        self.replay = ReplayControls(gui, self.runner, lambda client, title, body: self.notify(client, title, body))
+        with gui.add_folder("View", expand_by_default=False):
+            rates = {f"{gui_hz / k:g} Hz": k for k in (1, 2, 5, 25) if gui_hz / k >= 1}
+            self.scene_rate = gui.add_dropdown(
+                "3D view updates",
+                tuple(rates),
+                initial_value=next((r for r, k in rates.items() if k == self.scene_every), next(iter(rates))),
+                hint="lower it when the page lags (software WebGL): the panels then stay live",
+            )
+
+        @self.scene_rate.on_update
+        async def _(event: viser.GuiEvent) -> None:
+            self.scene_every = rates.get(self.scene_rate.value, self.scene_every)
+
+        frame_panel, event_panel = gui.add_panel(), gui.add_panel()
+        self.panels = Panels(
+            gui,
+            event_panel.add_tab("Event camera", viser.Icon.EYE),
+            frame_panel.add_tab("Frame camera and plots", viser.Icon.CHART_LINE),
+        )
+        for panel in (event_panel, frame_panel):  # two columns, the event camera at the left edge
+            panel.dock_left()
+            panel.set_width(330)
+        main_panel = gui.main_panel
+        main_panel.set_width(380)
+        self.server.initial_camera.position = (1.55, -1.35, 1.05)
+        self.server.initial_camera.look_at = (0.45, 0.0, 0.15)
+        first = view_of(self.runner.published.snapshot, (), settings)
+        self.scene = Scene3D(self.server, n_robots=max(1, len(first.robot_poses)))
+        self._stop = threading.Event()
+        self._gui_thread: threading.Thread | None = None
+        self._gui_times: list[float] = []
+        self.gui_rate_hz: float | None = None
+        self.updates = 0
+        self._last_notified: dict[str, float] = {}
+        self._scenario_shown = scenario
+        self._status_t = 0.0
+
+    # --------------------------------------------------------------------- life
+    @property
+    def url(self) -> str:
+        host = self.server.get_host()
+        return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.server.get_port()}"
+
+    def start(self) -> App:
+        self.runner.start()
+        self._gui_thread = threading.Thread(target=self.run_gui, name="evservo-gui", daemon=True)
+        self._gui_thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._gui_thread is not None:
+            self._gui_thread.join(5.0)
+        self.runner.stop()
+        self.server.stop()
+        self.replay.close()
+
+    # --------------------------------------------------------------- GUI thread
+    def run_gui(self) -> None:
+        """Pull the latest snapshot ``gui_hz`` times a second until :meth:`stop`."""
+        period = 1.0 / self.gui_hz
+        next_t = time.perf_counter()
+        last_seq = -1
+        while not self._stop.is_set():
+            pub = self.runner.published
+            if pub.seq != last_seq:
+                last_seq = pub.seq
+                self.update_once(pub)
+            elif time.perf_counter() - self._status_t > 0.5:
+                self._refresh_status(pub)  # paused: keep the status line current at 2 Hz
+            next_t += period
+            delay = next_t - time.perf_counter()
+            if delay < -period:  # fell behind (a slow update): do not burst to catch up
+                next_t = time.perf_counter()
+            self._stop.wait(max(0.0, delay))
+
+    def update_once(self, pub: Published | None = None) -> None:
+        """One GUI refresh from ``pub`` (default: the latest); errors become a notification."""
+        pub = pub or self.runner.published
+        try:
+            if pub.scenario != self._scenario_shown:
+                self._scenario_shown = pub.scenario
+                self.controls.adopt(pub.settings)  # a new scenario brings its own settings
+            view = view_of(pub.snapshot, pub.window, pub.settings)
+            if self.updates % self.scene_every == 0:
+                with self.server.atomic():  # arm, robots and cameras move together
+                    self.scene.update(view, pub.scenario_obj)
+            self.panels.update(view)
+            self._tick()
+            self._refresh_status(pub, view)
+            self.updates += 1
+        except Exception as exc:
+            log.exception("GUI update failed")
+            self.notify(None, "Display update failed", str(exc), throttle_s=10.0)
+
+    def _refresh_status(self, pub: Published, view=None) -> None:
+        self._status_t = time.perf_counter()
+        try:
+            view = view or view_of(pub.snapshot, pub.window, pub.settings)
+            self.controls.sync(pub.playing)
+            self.replay.sync(self.runner.replaying)
+            if isinstance(pub.snapshot, ReplaySnapshot):
+                self.status.content = replay_status_markdown(pub.snapshot, pub.playing)
+            else:
+                self.status.content = status_markdown(view, pub, self.gui_rate_hz)
+        except Exception as exc:
+            log.exception("status update failed")
+            self.notify(None, "Status update failed", str(exc), throttle_s=10.0)
+
+    def _tick(self) -> None:
+        now = time.perf_counter()
+        self._gui_times.append(now)
+        while len(self._gui_times) > 2 and now - self._gui_times[0] > 2.0:
+            self._gui_times.pop(0)
+        if len(self._gui_times) >= 2:
+            self.gui_rate_hz = (len(self._gui_times) - 1) / (self._gui_times[-1] - self._gui_times[0])
+
+    # ------------------------------------------------------------------ helpers
+    def _has_sd(self, stage: int) -> bool:
+        """Whether the camera stage ``stage`` servoes with (2: DVS, 3: conventional) has an s_d."""
+        sd = getattr(self.runner.published.snapshot, "sd_px", None) or {}
+        return (DVS if stage == 2 else RGB) in sd
+
+    def notify(self, client: Any, title: str, body: str, *, throttle_s: float = 0.0) -> None:
+        """A notification in ``client``'s tab (``None``: every tab) and a log line."""
+        log.warning("%s: %s", title, body)
+        now = time.monotonic()
+        if throttle_s and now - self._last_notified.get(title, -1e9) < throttle_s:
+            return
+        self._last_notified[title] = now
+        clients = [client] if client is not None else list(self.server.get_clients().values())
+        for c in clients:
+            try:
+                c.add_notification(title, body, color="red", auto_close_seconds=8.0)
+            except Exception:
+                log.exception("could not notify a client")
+
+
+def default_app(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None, **kwargs) -> App:
+    """The app over the real closed loop (:mod:`evservo.loop`) and the built-in scenarios."""
+    from .core import default_settings, make_loop_factory, scenario_names
+
+    names = scenario_names()
+    chosen = scenario or names[0]
+    if chosen not in names:
+        if not str(chosen).endswith(".toml"):
+            raise ValueError(f"--scenario must be one of {', '.join(names)} or a .toml file; got {chosen!r}")
+        names = (chosen,) + names  # a TOML scenario file joins the dropdown
+    return App(make_loop_factory(), default_settings(chosen), names, chosen, host=host, port=port, **kwargs)
+
+
+def main(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None) -> None:
+    """Serve the app on ``host:port`` (127.0.0.1 unless told otherwise), print the URL, run until Ctrl-C."""
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    app = default_app(host=host, port=port, scenario=scenario).start()
+    print(f"evservo app running at {app.url}  (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.stop()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,163 @@
+"""Measure the app's speed by hand: GUI update rate and real-time factor, headless vs. in
+the app with 0, 1 or 3 browser tabs (Debian chromium through playwright).
+
+    .venv/bin/python -m evservo_app.measure --cycles 2 --tabs 0 1 3
+
+The scenario repeats (as in the app), and a step costs very different times in its
+phases (stage 3 renders the frame camera), so every figure is taken over whole
+scenario cycles, from one restart to a later one. For each case: the headless loop's
+real-time factor right before it, the app's (sim s per wall s), the GUI thread's push
+rate, per tab the DVS image updates per second the page actually received, and the
+CPU used by the app's process and by the browser. Runs are unpaced (as fast as
+possible), to compare with headless; ``--paced`` runs at real time as the app does.
+The browser (software WebGL) shares this machine's CPUs with the simulation, which a
+viewer on another machine would not. Not a test: figures only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+from evservo.loop import ClosedLoop, load_scenario
+
+from .main import default_app
+from .runner import REPEAT_HOLD_S
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-gl=angle",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+COUNT_UPDATES_JS = """(label) => {
+  const text = [...document.querySelectorAll('p, div, span')].find((e) => e.textContent === label);
+  const img = text && text.parentElement.querySelector('img');
+  if (!img) return -1;
+  let n = 0;
+  const obs = new MutationObserver(() => { n += 1; });
+  obs.observe(img, { attributes: true, attributeFilter: ['src'] });
+  window.__countUpdates = () => { obs.disconnect(); return n; };
+  return 0;
+}"""
+
+
+def headless_rtf(scenario: str, cycles: int) -> float:
+    """Sim s per wall s of the bare loop over ``cycles`` whole runs of the scenario (restarted
+    ``REPEAT_HOLD_S`` after its end, as the app's repeat does; the restarts are timed too)."""
+    loop = ClosedLoop(load_scenario(scenario))
+    for _ in range(30):  # warm-up (numba, caches)
+        loop.step()
+    loop.reset()
+    t0, n = time.perf_counter(), 0
+    for _ in range(cycles):
+        while loop.step().sim_time_s < loop.scenario.duration_s + REPEAT_HOLD_S:
+            n += 1
+        n += 1
+        loop.reset()
+    return n * loop.dt_s / (time.perf_counter() - t0)
+
+
+def _cpu_seconds(procs) -> float:
+    total = 0.0
+    for p in procs:
+        try:
+            t = p.cpu_times()
+            total += t.user + t.system
+        except Exception:
+            pass
+    return total
+
+
+def _wait_restart(app, timeout_s: float = 120.0) -> None:
+    """Block until the scenario restarts (the step index drops)."""
+    last = app.runner.published.snapshot.step_index
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        now = app.runner.published.snapshot.step_index
+        if now < last:
+            return
+        last = now
+        time.sleep(0.002)
+    raise TimeoutError("the scenario did not restart")
+
+
+def run_app(scenario: str, cycles: int, tabs: int, paced: bool, scene_every: int) -> dict:
+    import psutil
+    from playwright.sync_api import sync_playwright
+
+    from . import panels
+
+    app = default_app(port=0, scenario=scenario, realtime=paced, repeat=True, scene_every=scene_every).start()
+    pages, browser, pw = [], None, None
+    try:
+        if tabs:
+            pw = sync_playwright().start()
+            browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            for _ in range(tabs):
+                page = browser.new_page(viewport={"width": 1600, "height": 1000})
+                page.goto(app.url)
+                page.get_by_text("Real-time factor").wait_for(timeout=60_000)
+                pages.append(page)
+        procs = [p for p in psutil.Process().children(recursive=True) if "chrom" in p.name().lower()]
+        me = psutil.Process()
+        _wait_restart(app)
+        for page in pages:
+            page.evaluate(COUNT_UPDATES_JS, panels.LABEL_EVENTS)
+        t0, n0, steps0 = time.perf_counter(), app.updates, app.runner.steps_done
+        own0, browser0 = _cpu_seconds([me]), _cpu_seconds(procs)
+        for _ in range(cycles):
+            _wait_restart(app)
+        wall = time.perf_counter() - t0
+        return {
+            "rtf": (app.runner.steps_done - steps0) * app.runner.dt_s / wall,
+            "gui_hz": (app.updates - n0) / wall,
+            "tab_hz": [page.evaluate("window.__countUpdates()") / wall for page in pages],
+            "app_cpu": (_cpu_seconds([me]) - own0) / wall,
+            "browser_cpu": (_cpu_seconds(procs) - browser0) / wall,
+            "wall_s": wall,
+        }
+    finally:
+        for page in pages:
+            page.close()
+        if browser is not None:
+            browser.close()
+        if pw is not None:
+            pw.stop()
+        app.stop()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scenario", default="sudden-start")
+    ap.add_argument("--cycles", type=int, default=2, help="whole scenario runs per figure")
+    ap.add_argument("--tabs", type=int, nargs="+", default=[0, 1, 3])
+    ap.add_argument("--paced", action="store_true", help="real time, as the app runs normally")
+    ap.add_argument("--scene-every", type=int, default=2, help="move the 3D scene every n-th GUI update")
+    args = ap.parse_args()
+    print(
+        f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; scenario {args.scenario}, "
+        f"{args.cycles} cycles per figure{', paced' if args.paced else ', unpaced'}"
+    )
+    for tabs in args.tabs:
+        h = headless_rtf(args.scenario, args.cycles)  # a fresh baseline right before each case
+        r = run_app(args.scenario, args.cycles, tabs, args.paced, args.scene_every)
+        tab = ", ".join(f"{x:.1f}" for x in r["tab_hz"]) or "–"
+        print(
+            f"{tabs} tab(s): headless RTF {h:.3f} | app RTF {r['rtf']:.3f} ({100 * (r['rtf'] / h - 1):+.0f}%) | "
+            f"GUI pushes {r['gui_hz']:.1f} Hz | DVS image updates received per tab {tab} Hz | "
+            f"CPU app {r['app_cpu']:.2f}, browser {r['browser_cpu']:.2f} cores | "
+            f"{r['wall_s']:.1f} s | load {os.getloadavg()[0]:.2f}",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,276 @@
+"""Replaying a recording in the app: load a file safely, then step it like a loop.
+
+:func:`load_recording` reads a whole event file (AEDAT 2.0, AEDAT4 or evservo ``.npz``,
+recognised by content through :func:`evservo.io.open_events`) after checking its size
+against a limit and its sensor against the simulated camera's. AEDAT4 is read in a child
+process with a timeout, because dv-processing can hang forever on a corrupt file; the
+child writes the events to a temporary ``.npz`` that the app then reads.
+:func:`save_upload` writes an uploaded file atomically to a temporary directory first.
+
+:class:`ReplayLoop` has the interface the sim thread needs of a loop (``step``, ``apply``,
+``reset``, ``snapshot``, ``dt_s``): each step runs the next ``packet_us`` µs of the
+recording (cut on the recording's clock from its first event, quiet packets included)
+through an :class:`~evservo.pipeline.EventPipeline`, and the runner paces the steps at
+real time. The arm is not simulated meanwhile: the snapshot carries the parked
+simulation's arm, robots and cameras unchanged. Settings from the sliders are taken at
+the next packet (the pipeline part only, on the file's sensor size). At the end the
+recording starts again from its first packet with a fresh pipeline.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import tempfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evservo.events import SensorSize
+from evservo.io import atomic_write, detect_format, open_events
+from evservo.io.npz import read_npz
+from evservo.pipeline import EventPipeline
+
+UPLOAD_LIMIT_BYTES = 64 * 2**20
+"""Largest recording the app replays (an upload or a path on the server): 64 MiB."""
+AEDAT4_TIMEOUT_S = 30.0
+"""How long the child process may take to read an AEDAT4 file before it is killed."""
+REPLAY_PACKET_US = 5000
+"""µs of recording per replay step (the runner paces the steps at real time)."""
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A whole recording in memory: ``events`` (EVENT_DTYPE, time-sorted, at least one)."""
+
+    name: str
+    path: Path
+    format: str
+    sensor_size: SensorSize
+    events: np.ndarray
+
+    @property
+    def duration_s(self) -> float:
+        t = self.events["t"]
+        return (int(t[-1]) - int(t[0])) / 1e6
+
+
+def _aedat4_to_npz(src: str, dst: str, sensor: tuple[int, int] | None, max_bytes: int) -> None:
+    """Child process: read an AEDAT4 file and write its events to ``dst`` (.npz)."""
+    from evservo.io import write_events
+
+    size = SensorSize(*sensor) if sensor is not None else None
+    source = open_events(src, expected_sensor_size=size, max_bytes=max_bytes)
+    write_events(dst, source.read(), source.sensor_size)
+
+
+def _read_aedat4_in_child(
+    path: Path, sensor: SensorSize | None, max_bytes: int, timeout_s: float
+) -> tuple[np.ndarray, SensorSize]:
+    ctx = multiprocessing.get_context("spawn")
+    with tempfile.TemporaryDirectory(prefix="evservo-aedat4-") as tmp:
+        dst = Path(tmp) / "events.npz"
+        err_r, err_w = ctx.Pipe(duplex=False)
+        proc = ctx.Process(
+            target=_child_main,
+            args=(err_w, str(path), str(dst), None if sensor is None else (sensor.width, sensor.height), max_bytes),
+            daemon=True,
+        )
+        proc.start()
+        err_w.close()
+        proc.join(timeout_s)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(5.0)
+            raise ValueError(
+                f"{path}: reading the AEDAT4 file took more than {timeout_s:g} s and was stopped "
+                "(a corrupt AEDAT4 file can make dv-processing hang); check the file in DV"
+            )
+        message = err_r.recv() if err_r.poll() else None
+        if message:
+            raise ValueError(message)
+        if proc.exitcode != 0 or not dst.is_file():
+            raise ValueError(f"{path}: the AEDAT4 reader crashed (exit code {proc.exitcode}); the file is corrupt")
+        return read_npz(dst)
+
+
+def _child_main(err_pipe, src: str, dst: str, sensor, max_bytes: int) -> None:
+    try:
+        _aedat4_to_npz(src, dst, sensor, max_bytes)
+        err_pipe.send(None)
+    except Exception as exc:  # a ValueError naming the file, or whatever dv-processing raised
+        err_pipe.send(str(exc) if isinstance(exc, ValueError) else f"{src}: cannot read AEDAT4: {exc}")
+
+
+def load_recording(
+    path: str | os.PathLike,
+    expected_sensor_size: SensorSize | None,
+    *,
+    name: str | None = None,
+    max_bytes: int = UPLOAD_LIMIT_BYTES,
+    aedat4_timeout_s: float = AEDAT4_TIMEOUT_S,
+) -> Recording:
+    """Read the whole recording at ``path`` (checks first; each failure a ValueError naming the file).
+
+    ``expected_sensor_size``: the simulated event camera's (None: any); ``name``: what to call it
+    in messages (an upload's own name; default the path's name).
+    """
+    path = Path(path)
+    label = name or path.name
+    try:
+        if detect_format(path, max_bytes) == "aedat4":  # even its header is read in the child
+            events, sensor_size = _read_aedat4_in_child(path, expected_sensor_size, max_bytes, aedat4_timeout_s)
+            fmt = "aedat4"
+        else:
+            source = open_events(path, expected_sensor_size=expected_sensor_size, max_bytes=max_bytes)
+            events, sensor_size, fmt = source.read(), source.sensor_size, source.format
+    except ValueError as exc:
+        text = str(exc)
+        raise ValueError(text if label in text else f"{label}: {text}") from None
+    if events.size == 0:
+        raise ValueError(f"{label} holds no events; there is nothing to replay")
+    return Recording(label, path, fmt, sensor_size, events)
+
+
+def save_upload(name: str, content: bytes, directory: str | os.PathLike, max_bytes: int = UPLOAD_LIMIT_BYTES) -> Path:
+    """Write an uploaded file to ``directory`` atomically (under its base name) and return the path.
+
+    Refuses (ValueError naming the file) a file over ``max_bytes`` or an empty one before writing.
+    """
+    base = Path(name or "upload").name or "upload"
+    if len(content) > max_bytes:
+        raise ValueError(
+            f"{base} is {len(content):,} bytes, more than the upload limit of {max_bytes / 2**20:g} MiB "
+            f"({max_bytes:,} bytes); cut the recording shorter or give its path on the server"
+        )
+    if not content:
+        raise ValueError(f"{base} is empty (0 bytes); there is nothing to replay")
+    target = Path(directory) / base
+    with atomic_write(target) as tmp:
+        tmp.write_bytes(content)
+    return target
+
+
+@dataclass(frozen=True)
+class ReplaySnapshot:
+    """What the GUI reads while a recording replays (the fields :func:`evservo_app.view.view_of` looks for).
+
+    ``sim_time_s``: recording seconds since its first event at the current packet's end;
+    ``q``, ``robot_poses``, ``camera_poses``: the parked simulation's, unchanged (the arm idle).
+    """
+
+    sim_time_s: float
+    step_index: int
+    pipeline_result: Any
+    pipeline_config: Any
+    band_us: tuple[int, int]
+    tau_b_us: float | None
+    event_rate_eps: float | None
+    replay_name: str
+    replay_duration_s: float
+    replay_n_events: int
+    replay_events_done: int
+    q: Any = None
+    robot_poses: Any = None
+    camera_poses: Any = None
+    sd_px: dict = field(default_factory=dict)
+    stage: int | None = None
+    stage_reason: str = "replaying a recording; the arm is idle"
+    mode: str = "replay"
+
+
+class ReplayLoop:
+    """Steps a :class:`Recording` through the pipeline, one ``packet_us`` packet per :meth:`step`."""
+
+    def __init__(
+        self, recording: Recording, settings: Any, idle: Any = None, packet_us: int = REPLAY_PACKET_US
+    ) -> None:
+        if not isinstance(packet_us, int) or packet_us < 100:
+            raise ValueError(f"packet_us must be an integer >= 100 µs, got {packet_us!r}")
+        self.recording = recording
+        self.packet_us = packet_us
+        self.dt_s = packet_us / 1e6
+        self.settings = settings
+        self._idle = idle
+        t = recording.events["t"]
+        self._t0 = int(t[0])
+        n_packets = (int(t[-1]) - self._t0) // packet_us + 1
+        edges = self._t0 + np.arange(n_packets + 1, dtype=np.int64) * packet_us
+        self._cuts = np.searchsorted(t, edges, side="left")
+        self._pending: Any = None
+        self.reset()
+
+    @property
+    def n_packets(self) -> int:
+        return len(self._cuts) - 1
+
+    def pipeline_config(self, settings: Any) -> Any:
+        """The pipeline part of ``settings`` on the recording's sensor size."""
+        return replace(settings.pipeline, sensor_size=self.recording.sensor_size)
+
+    def apply(self, settings: Any) -> None:
+        """Take ``settings`` (the pipeline part) at the next packet."""
+        self.pipeline_config(settings)  # raises now when it cannot apply
+        self._pending = settings
+
+    def reset(self) -> ReplaySnapshot:
+        """Back to the recording's first packet with a fresh pipeline."""
+        self._pipeline = EventPipeline(self.pipeline_config(self.settings))
+        self._k = 0
+        self.snapshot = self._snapshot(None, 0.0)
+        return self.snapshot
+
+    def step(self) -> ReplaySnapshot:
+        if self._pending is not None:
+            self.settings, self._pending = self._pending, None
+            self._pipeline.reconfigure(self.pipeline_config(self.settings))
+        if self._k >= self.n_packets:  # the end: start again
+            self.reset()
+        k = self._k
+        packet = self.recording.events[self._cuts[k] : self._cuts[k + 1]]
+        t_end = self._t0 + (k + 1) * self.packet_us
+        result = self._pipeline.process(packet, t_end)
+        self._k += 1
+        self.snapshot = self._snapshot(result, (t_end - self._t0) / 1e6)
+        return self.snapshot
+
+    def _snapshot(self, result: Any, t_s: float) -> ReplaySnapshot:
+        cfg = self._pipeline.config
+        idle = self._idle
+        n = 0 if result is None else len(result.events)
+        return ReplaySnapshot(
+            sim_time_s=t_s,
+            step_index=self._k,
+            pipeline_result=result,
+            pipeline_config=cfg,
+            band_us=(cfg.classify.tau1_us, cfg.classify.tau2_us),
+            tau_b_us=getattr(result, "tau_b_us", None),
+            event_rate_eps=n / self.dt_s if result is not None else None,
+            replay_name=self.recording.name,
+            replay_duration_s=self.recording.duration_s,
+            replay_n_events=int(self.recording.events.size),
+            replay_events_done=int(self._cuts[self._k]),
+            q=getattr(idle, "q", None),
+            robot_poses=getattr(idle, "robot_poses", None),
+            camera_poses=getattr(idle, "camera_poses", None),
+        )
+
+    def capture_sd(self, *args, **kwargs):
+        raise ValueError("s_d cannot be captured from a replayed recording; press 'Back to simulation' first")
+
+    def force_stage(self, stage):
+        raise ValueError("no stages while replaying a recording; press 'Back to simulation' first")
+
+
+def replay_status_markdown(snap: ReplaySnapshot, playing: bool) -> str:
+    """The status line while replaying."""
+    state = "" if playing else " (paused)"
+    return "  \n".join(
+        [
+            f"**Replaying {snap.replay_name}**: t = {snap.sim_time_s:.2f} s of {snap.replay_duration_s:.2f} s, "
+            f"{snap.replay_n_events:,} events{state}",
+            f"{snap.replay_events_done:,} events replayed so far · the arm is idle · 'Back to simulation' returns",
+        ]
+    )

@@ -1,0 +1,367 @@
+"""The simulation thread: steps the closed loop at real time and publishes snapshots.
+
+Only this thread touches the loop object. Everything else talks to it through
+:meth:`SimRunner.request_settings` (a dirty flag: the newest settings win and are
+applied before the next step) and :meth:`SimRunner.submit` (a queue of commands run
+between steps, in order). The latest snapshot is published as one immutable
+:class:`Published` record, so a reader never sees half of an update.
+
+An exception in a step or a command never ends the thread: it is logged with its
+traceback, reported through ``on_error`` (the app turns it into a notification in
+every open tab) and, for a failing step, pauses the simulation.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from .rates import RateMeter
+from .view import DisplayWindow
+
+log = logging.getLogger("evservo.app")
+
+
+class LoopLike(Protocol):
+    """What the runner needs of :class:`evservo.loop.ClosedLoop`."""
+
+    snapshot: Any
+
+    def step(self) -> Any: ...
+    def apply(self, settings: Any) -> None: ...
+    def reset(self) -> Any: ...
+
+
+@dataclass(frozen=True)
+class Published:
+    """One consistent view of the simulation for the GUI thread.
+
+    ``seq`` grows by one per published snapshot; ``rtf`` is sim seconds per wall
+    second over the last ``RTF_WINDOW_S`` while playing (``None`` before there is a
+    window); ``capacity`` is sim seconds per second spent inside ``step()`` (how fast
+    the loop could run unpaced); ``steps_per_s`` is the step rate; ``window`` the pipeline
+    results of the last display window (see :class:`evservo_app.view.DisplayWindow`);
+    ``scenario_obj`` the loop's scenario object (for the planned paths), if it has one.
+    """
+
+    seq: int
+    snapshot: Any
+    settings: Any
+    scenario: str
+    playing: bool
+    rtf: float | None
+    capacity: float | None
+    steps_per_s: float | None
+    error: str | None
+    window: tuple = ()
+    scenario_obj: Any = None
+
+
+ErrorSink = Callable[[str, str, Any], None]
+"""``on_error(title, message, client)``; ``client`` is who asked (``None``: everyone)."""
+
+RTF_WINDOW_S = 2.0
+MAX_LAG_S = 0.25
+REPEAT_HOLD_S = 1.5
+"""With ``repeat`` on, the scenario starts again this long after its ``duration_s``."""
+
+
+class SimRunner:
+    """Owns the loop and its thread.
+
+    ``make_loop(scenario_name, settings_or_None)`` builds a loop; ``realtime=False``
+    steps as fast as possible (benchmarks only). Thread-safe public methods:
+    :meth:`request_settings`, :meth:`submit`, :meth:`play`, :meth:`pause`,
+    :meth:`step_once`, :meth:`reset`, :meth:`set_scenario`, :attr:`published`.
+    """
+
+    def __init__(
+        self,
+        make_loop: Callable[[str], LoopLike],
+        scenario: str,
+        settings: Any,
+        *,
+        realtime: bool = True,
+        on_error: ErrorSink | None = None,
+        start_playing: bool = True,
+    ) -> None:
+        self._make_loop = make_loop
+        self._scenario = scenario
+        self._loop = make_loop(scenario)
+        self._settings = settings
+        self._loop.apply(settings)
+        self._realtime = realtime
+        self._on_error = on_error or (lambda title, msg, client: None)
+        self._commands: queue.Queue = queue.Queue()
+        self._wake = threading.Event()
+        self._pending_settings: Any = None
+        self._pending_lock = threading.Lock()
+        self._playing = start_playing
+        self._single_steps = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._seq = 0
+        self._rates = RateMeter(RTF_WINDOW_S)
+        self.steps_done = 0  # steps since the start (for measurements)
+        self.step_seconds = 0.0  # wall seconds spent inside step() since the start
+        self._anchor: tuple[float, float] | None = None
+        self._last_error: str | None = None
+        self.repeat = False
+        self._window = DisplayWindow()
+        self._window_results: tuple = ()
+        self._parked: LoopLike | None = None  # the simulation, while a recording replays
+        self.published = self._publish(self._loop.snapshot)
+
+    # ----------------------------------------------------------- public, any thread
+    def start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="evservo-sim", daemon=True)
+            self._thread.start()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+            self._thread = None
+
+    @property
+    def dt_s(self) -> float | None:
+        """The loop's step length (s), when it says."""
+        return getattr(self._loop, "dt_s", None)
+
+    @property
+    def alive(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def request_settings(self, settings: Any) -> None:
+        """Ask for ``settings`` at the next step (a newer request replaces an older one)."""
+        with self._pending_lock:
+            self._pending_settings = settings
+        self._wake.set()
+
+    def submit(self, what: str, fn: Callable[[Any], Any], client: Any = None) -> None:
+        """Run ``fn(loop)`` in the sim thread before the next step; ``what`` names it in errors."""
+        self._commands.put((what, fn, client))
+        self._wake.set()
+
+    def play(self) -> None:
+        self.submit("play", lambda loop: self._set_playing(True))
+
+    def pause(self) -> None:
+        self.submit("pause", lambda loop: self._set_playing(False))
+
+    def step_once(self) -> None:
+        """Pause and advance exactly one step."""
+
+        def one(loop):
+            self._set_playing(False)
+            self._single_steps += 1
+
+        self.submit("step", one)
+
+    def reset(self, client: Any = None) -> None:
+        self.submit("reset", lambda loop: self._reset(), client)
+
+    def set_scenario(self, name: str, client: Any = None) -> None:
+        self.submit(f"load scenario {name!r}", lambda loop: self._load(name), client)
+
+    @property
+    def replaying(self) -> bool:
+        """Whether a recording replays instead of the simulation (the arm idle)."""
+        return self._parked is not None
+
+    def start_replay(self, make_replay: Callable[[Any, Any], LoopLike], client: Any = None) -> None:
+        """Park the simulation (not stepped: the arm idles) and step ``make_replay(sim_snapshot, settings)``
+        instead; a replay already running is replaced. Playing starts."""
+
+        def swap(loop):
+            sim = self._parked if self._parked is not None else self._loop
+            replay = make_replay(sim.snapshot, self._settings)  # raises before anything changes
+            if self._parked is not None and hasattr(self._loop, "close"):
+                self._loop.close()
+            self._parked, self._loop = sim, replay
+            self._fresh_window()
+            self._set_playing(True)
+
+        self.submit("replay the recording", swap, client)
+
+    def stop_replay(self, client: Any = None) -> None:
+        """Back to the parked simulation, with the settings in force now."""
+        self.submit("return to the simulation", lambda loop: self._end_replay(), client)
+
+    def _end_replay(self) -> None:
+        if self._parked is None:
+            return
+        replay, self._loop, self._parked = self._loop, self._parked, None
+        if hasattr(replay, "close"):
+            replay.close()
+        self._loop.apply(self._settings)
+        self._fresh_window()
+
+    def _fresh_window(self) -> None:
+        self._window.clear()
+        self._window_results = ()
+        self._anchor = None
+        self._rates.clear()
+
+    def run_steps(self, n: int) -> Any:
+        """Synchronously step ``n`` times in the caller's thread (only when not started)."""
+        if self.alive:
+            raise RuntimeError("run_steps is for a runner whose thread is not started")
+        for _ in range(n):
+            self._drain()
+            self._do_step()
+        self._drain()
+        return self.published
+
+    # ------------------------------------------------------------ the sim thread
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._drain()
+                if self._playing or self._single_steps:
+                    self._single_steps = max(0, self._single_steps - 1)
+                    self._do_step()
+                    self._repeat_when_over()
+                    self._pace()
+                else:
+                    self._anchor = None
+                    self._wake.wait(0.05)
+                    self._wake.clear()
+            except Exception as exc:  # never let the thread die
+                self._report("Simulation thread error", exc, None)
+                self._set_playing(False)
+                self._stop.wait(0.1)
+
+    def _drain(self) -> None:
+        with self._pending_lock:
+            pending, self._pending_settings = self._pending_settings, None
+        if pending is not None:
+            try:
+                self._loop.apply(pending)
+                self._settings = pending
+            except Exception as exc:
+                self._report("Settings not applied", exc, None)
+        while True:
+            try:
+                what, fn, client = self._commands.get_nowait()
+            except queue.Empty:
+                break
+            try:
+                fn(self._loop)
+            except Exception as exc:
+                self._report(f"Could not {what}", exc, client)
+            self.published = self._publish(self._loop.snapshot)
+
+    def _do_step(self) -> None:
+        t0 = time.perf_counter()
+        try:
+            snap = self._loop.step()
+        except Exception as exc:
+            self._report("Simulation step failed (paused; press Reset or Play)", exc, None)
+            self._set_playing(False)
+            self.published = self._publish(self._loop.snapshot)
+            return
+        t1 = time.perf_counter()
+        self.steps_done += 1
+        self.step_seconds += t1 - t0
+        self._rates.add(t1, float(snap.sim_time_s), t1 - t0)
+        self._window_results = self._window.add(getattr(snap, "pipeline_result", None), self._window_us())
+        self.published = self._publish(snap)
+
+    def _pace(self) -> None:
+        if not self._realtime:
+            return
+        now = time.perf_counter()
+        sim = float(self.published.snapshot.sim_time_s)
+        if self._anchor is None:
+            self._anchor = (now, sim)
+            return
+        ahead = (sim - self._anchor[1]) - (now - self._anchor[0])
+        if ahead > 0:
+            if self._wake.wait(ahead):
+                self._wake.clear()
+        elif ahead < -MAX_LAG_S:  # slower than real time: do not try to catch up in a burst
+            self._anchor = (now, sim)
+
+    # ------------------------------------------------------------------- helpers
+    def _set_playing(self, playing: bool) -> None:
+        self._playing = playing
+        self._anchor = None
+        self._rates.clear()
+
+    def set_repeat(self, on: bool) -> None:
+        """Start the scenario again ``REPEAT_HOLD_S`` after its end (a live demo keeps going)."""
+
+        def set_it(loop):
+            self.repeat = bool(on)
+
+        self.submit("set repeat", set_it)
+
+    def _repeat_when_over(self) -> None:
+        duration = getattr(getattr(self._loop, "scenario", None), "duration_s", None)
+        if self.repeat and self._playing and duration is not None:
+            if float(self.published.snapshot.sim_time_s) >= float(duration) + REPEAT_HOLD_S:
+                self._reset()
+                self.published = self._publish(self._loop.snapshot)
+
+    def _window_us(self) -> int:
+        try:
+            return int(self._settings.pipeline.feature.window_us)
+        except AttributeError:
+            return 50_000
+
+    def _reset(self) -> None:
+        self._window.clear()
+        self._window_results = ()
+        self._loop.reset()
+        self._loop.apply(self._settings)
+        self._anchor = None
+        self._rates.clear()
+        self._last_error = None
+
+    def _load(self, name: str) -> None:
+        """Replace the loop by one for scenario ``name``, with that scenario's own settings."""
+        loop = self._make_loop(name)  # raises before anything changes when the name is bad
+        self._end_replay()
+        old = self._loop
+        self._loop, self._scenario, self._settings = loop, name, loop.settings
+        with self._pending_lock:
+            self._pending_settings = None  # meant for the old scenario
+        if hasattr(old, "close"):
+            old.close()
+        self._window.clear()
+        self._window_results = ()
+        self._anchor = None
+        self._rates.clear()
+
+    def _report(self, title: str, exc: BaseException, client: Any) -> None:
+        log.error("%s: %s", title, exc, exc_info=exc)
+        self._last_error = f"{title}: {exc}"
+        try:
+            self._on_error(title, str(exc) or type(exc).__name__, client)
+        except Exception:  # a broken sink must not take the sim thread down
+            log.exception("error sink failed")
+
+    def _publish(self, snapshot: Any) -> Published:
+        self._seq += 1
+        rtf, capacity, sps = self._rates.rates()
+        return Published(
+            seq=self._seq,
+            snapshot=snapshot,
+            settings=self._settings,
+            scenario=self._scenario,
+            playing=self._playing,
+            rtf=rtf,
+            capacity=capacity,
+            steps_per_s=sps,
+            error=self._last_error,
+            window=self._window_results,
+            scenario_obj=getattr(self._loop, "scenario", None),
+        )

@@ -1,0 +1,208 @@
+"""GUI values ↔ the core's settings, as pure functions (no viser here).
+
+Each control is a :class:`SliderSpec` that reads its value out of a
+:class:`evservo.loop.LoopSettings` and writes a value back by building a *new* settings
+object with :func:`dataclasses.replace` along a dotted path. A value outside the
+control's range raises ``ValueError`` naming the control, the range and the fix; the
+core's own checks (``__post_init__`` of the frozen configs) raise theirs. Either way
+the caller keeps the old settings: nothing else changes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+LOG_TAU_MIN = 2.0  # log10(100 µs)
+LOG_TAU_MAX = 6.6  # log10(≈ 4 s)
+LOG_TAU_STEP = 0.01
+LOG_TAU_MIN_RANGE = 0.05  # the handles stay ≥ 12 % apart: τ1 < τ2 always
+
+
+def get_path(obj: Any, path: str) -> Any:
+    """``get_path(s, "pipeline.cluster.r_px")`` is ``s.pipeline.cluster.r_px``."""
+    for name in path.split("."):
+        obj = getattr(obj, name)
+    return obj
+
+
+def replace_path(obj: Any, path: str, value: Any) -> Any:
+    """A copy of the frozen dataclass ``obj`` with the field at ``path`` set to ``value``."""
+    head, _, rest = path.partition(".")
+    if not rest:
+        return dataclasses.replace(obj, **{head: value})
+    return dataclasses.replace(obj, **{head: replace_path(getattr(obj, head), rest, value)})
+
+
+def replace_paths(obj: Any, values: dict[str, Any]) -> Any:
+    """Several :func:`replace_path` at once; the checks run once per replaced object, on the final values."""
+    groups: dict[str, dict[str, Any]] = {}
+    for path, value in values.items():
+        head, _, rest = path.partition(".")
+        groups.setdefault(head, {})[rest] = value
+    changes = {}
+    for head, sub in groups.items():
+        if "" in sub:
+            changes[head] = sub[""]
+        else:
+            changes[head] = replace_paths(getattr(obj, head), sub)
+    return dataclasses.replace(obj, **changes)
+
+
+@dataclass(frozen=True)
+class SliderSpec:
+    """One slider: its label, range (in GUI units), and how it maps to settings."""
+
+    key: str
+    label: str
+    min: float
+    max: float
+    step: float
+    hint: str
+    get: Callable[[Any], float]
+    set: Callable[[Any, float], Any]
+
+    def check(self, value: float) -> float:
+        if not isinstance(value, (int, float)) or not math.isfinite(value) or not self.min <= value <= self.max:
+            raise ValueError(
+                f"{self.label} must be between {self.min:g} and {self.max:g}, got {value!r}; "
+                f"type a value in that range or drag the slider"
+            )
+        return float(value)
+
+    def apply(self, settings: Any, value: float) -> Any:
+        """New settings with this control at ``value`` (raises ValueError, settings untouched)."""
+        return self.set(settings, self.check(value))
+
+
+def _filter_field(settings: Any) -> str:
+    kind = settings.pipeline.filter.kind
+    return "pipeline.filter.median_window_us" if kind == "median" else "pipeline.filter.correlation_time_us"
+
+
+def _get_filter_window_ms(settings: Any) -> float:
+    return get_path(settings, _filter_field(settings)) / 1000.0
+
+
+def _set_filter_window_ms(settings: Any, ms: float) -> Any:
+    return replace_path(settings, _filter_field(settings), max(1, int(round(ms * 1000))))
+
+
+SLIDERS: tuple[SliderSpec, ...] = (
+    SliderSpec(
+        "eps",
+        "ε (ms)",
+        1,
+        500,
+        1,
+        "time tolerance of a cluster: |τ − t̄| < ε",
+        lambda s: s.pipeline.cluster.eps_us / 1000.0,
+        lambda s, v: replace_path(s, "pipeline.cluster.eps_us", int(round(v * 1000))),
+    ),
+    SliderSpec(
+        "r",
+        "r (px)",
+        1,
+        64,
+        0.5,
+        "distance tolerance of a cluster (event-camera pixels)",
+        lambda s: float(s.pipeline.cluster.r_px),
+        lambda s, v: replace_path(s, "pipeline.cluster.r_px", float(v)),
+    ),
+    SliderSpec(
+        "lambda",
+        "λ (1/s)",
+        0.5,
+        150,
+        0.5,
+        "IBVS gain on the AVF (stage 2): v = −λ L⁺ (s − s_d)",
+        lambda s: float(s.lambda_per_s),
+        lambda s, v: replace_path(s, "lambda_per_s", float(v)),
+    ),
+    SliderSpec(
+        "lambda_classical",
+        "λ classical (1/s)",
+        0.5,
+        60,
+        0.5,
+        "IBVS gain on the conventional camera (stage 3, 30 frames/s)",
+        lambda s: float(s.lambda_classical_per_s),
+        lambda s, v: replace_path(s, "lambda_classical_per_s", float(v)),
+    ),
+    SliderSpec(
+        "filter_window",
+        "filter window (ms)",
+        0.1,
+        50,
+        0.1,
+        "background activity: correlation time; median: window length (the kind chosen above)",
+        _get_filter_window_ms,
+        _set_filter_window_ms,
+    ),
+    SliderSpec(
+        "window",
+        "AVF window (ms)",
+        5,
+        500,
+        1,
+        "transitions of the tracked cluster within this window build the AVF (and the event image)",
+        lambda s: s.pipeline.feature.window_us / 1000.0,
+        lambda s, v: replace_path(s, "pipeline.feature.window_us", int(round(v * 1000))),
+    ),
+    SliderSpec(
+        "speed",
+        "robot speed (×)",
+        0.1,
+        3,
+        0.05,
+        "the robots' paths play this much faster (same geometry; speeds ×, accelerations ײ)",
+        lambda s: float(s.robot_speed_scale),
+        lambda s, v: replace_path(s, "robot_speed_scale", float(v)),
+    ),
+)
+SLIDER_BY_KEY = {spec.key: spec for spec in SLIDERS}
+
+
+def taus_to_log(settings: Any) -> tuple[float, float]:
+    """(log10 τ1, log10 τ2), τ in µs, rounded to the slider's step."""
+    c = settings.pipeline.classify
+    return (round(math.log10(c.tau1_us), 2), round(math.log10(c.tau2_us), 2))
+
+
+def set_taus_from_log(settings: Any, values: tuple[float, ...]) -> Any:
+    """New settings with τ1 = 10^a µs, τ2 = 10^b µs; the band is then the user's (fixed)."""
+    if len(values) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+        raise ValueError(f"τ1/τ2 needs two numbers, got {values!r}")
+    a, b = float(values[0]), float(values[1])
+    if not (LOG_TAU_MIN <= a < b <= LOG_TAU_MAX):
+        raise ValueError(
+            f"τ1/τ2 must satisfy {10**LOG_TAU_MIN / 1000:g} ms ≤ τ1 < τ2 ≤ {10**LOG_TAU_MAX / 1e6:.1f} s, "
+            f"got 10^{a:g}, 10^{b:g} µs"
+        )
+    tau1, tau2 = int(round(10**a)), int(round(10**b))
+    changes = {"pipeline.classify.tau1_us": tau1, "pipeline.classify.tau2_us": tau2}
+    if has_path(settings, "stages.band_fixed_by_user"):
+        changes["stages.band_fixed_by_user"] = True
+    return replace_paths(settings, changes)
+
+
+def has_path(obj: Any, path: str) -> bool:
+    try:
+        get_path(obj, path)
+    except AttributeError:
+        return False
+    return True
+
+
+def format_us(us: float | None) -> str:
+    """Human units for a Δt: µs, ms or s."""
+    if us is None or not math.isfinite(us):
+        return "–"
+    if us < 1000:
+        return f"{us:.0f} µs"
+    if us < 1_000_000:
+        return f"{us / 1000:.3g} ms"
+    return f"{us / 1e6:.3g} s"

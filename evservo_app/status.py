@@ -1,0 +1,49 @@
+"""The status line: stage, why the last switch happened, event rate, real-time factor."""
+
+from __future__ import annotations
+
+from evservo.control.stages import STAGE_NAMES
+
+from .runner import Published
+from .settings_map import format_us
+from .view import View
+
+
+def _rate(hz: float | None) -> str:
+    if hz is None:
+        return "–"
+    if hz >= 1e6:
+        return f"{hz / 1e6:.2f} Mev/s"
+    if hz >= 1e3:
+        return f"{hz / 1e3:.1f} kev/s"
+    return f"{hz:.0f} ev/s"
+
+
+def rtf_text(pub: Published) -> str:
+    """Real-time factor, and when the loop cannot keep up, that it is slower than real time."""
+    if not pub.playing:
+        return "paused"
+    if pub.rtf is None:
+        return "measuring …"
+    text = f"{pub.rtf:.2f}×"
+    if pub.rtf < 0.95:
+        text += " — **slower than real time**"
+        if pub.capacity is not None:
+            text += f" (its steps alone run at {pub.capacity:.2f}×)"
+    return text
+
+
+def status_markdown(view: View, pub: Published, gui_hz: float | None) -> str:
+    """Markdown for the status block at the top of the control panel."""
+    stage = f"{view.stage} · {STAGE_NAMES[view.stage]}" if view.stage in STAGE_NAMES else "–"
+    error = f"{view.error_px:.1f} px" if view.error_px is not None else "–"
+    lines = [
+        f"**Stage {stage}** · mode {view.mode or '–'} · scenario `{pub.scenario}`",
+        f"Last switch: {view.stage_reason or '–'}",
+        f"t = {view.sim_time_s:.2f} s · error {error} · events {_rate(view.event_rate_hz)}",
+        f"τ1 {format_us(view.tau1_us)} · τ2 {format_us(view.tau2_us)} · τ_b {format_us(view.tau_b_us)}",
+        f"Real-time factor: {rtf_text(pub)} · GUI {gui_hz:.0f} Hz" if gui_hz else f"Real-time factor: {rtf_text(pub)}",
+    ]
+    if pub.error:
+        lines.append(f"Last error: {pub.error}")
+    return "  \n".join(lines)

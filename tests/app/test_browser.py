@@ -1,0 +1,239 @@
+"""The app in a real browser: Debian's chromium driven by playwright.
+
+Starts the real app (real closed loop, sudden start) in this process on a free port,
+opens the page, waits until it is connected, and checks: every panel and control is
+there; the DVS image changes over time; moving the λ slider in the page changes the
+core's λ; typing an out-of-range λ shows a notification and changes nothing; "Force
+stage 3" puts the tracker in stage 3; a second tab sees the same simulation and
+closing it does not stop it. Screenshots go to test-artifacts/ (look at them).
+
+Select with ``-m browser``. Without /usr/bin/chromium the tests skip, except in CI
+(CI=true), where that is a failure.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, free_port
+
+from evservo_app import panels
+from evservo_app.main import default_app
+
+pytestmark = pytest.mark.browser
+
+BUTTONS = (
+    "Play",
+    "Pause",
+    "Step",
+    "Reset",
+    "Force stage 1",
+    "Force stage 2",
+    "Force stage 3",
+    "Auto switching",
+    "Capture s_d",
+)
+LABELS = (
+    "τ1 / τ2 (log10 µs)",
+    "Band follows τ_b",
+    "Noise filter",
+    "filter window (ms)",
+    "AVF window (ms)",
+    "ε (ms)",
+    "r (px)",
+    "λ (1/s)",
+    "λ classical (1/s)",
+    "robot speed (×)",
+    "Scenario",
+    "Mode",
+)
+PANELS = (panels.LABEL_EVENTS, panels.LABEL_CLUSTERS, panels.LABEL_RGB)
+
+IMAGE_HASH_JS = """(img) => {
+  if (!img.complete || img.naturalWidth === 0) return null;
+  const c = document.createElement('canvas');
+  c.width = img.naturalWidth; c.height = img.naturalHeight;
+  const g = c.getContext('2d'); g.drawImage(img, 0, 0);
+  const d = g.getImageData(0, 0, c.width, c.height).data;
+  let h = 0;
+  for (let i = 0; i < d.length; i += 1) h = (h * 31 + d[i]) % 2147483647;
+  return h;
+}"""
+
+
+def wait_for(cond, timeout_s: float, what: str):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        value = cond()
+        if value:
+            return value
+        time.sleep(0.05)
+    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    exe = chromium_or_skip()
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(exe), args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def app():
+    a = default_app(host="127.0.0.1", port=free_port()).start()
+    yield a
+    a.stop()
+
+
+@pytest.fixture(scope="module")
+def page(browser, app):
+    ARTIFACTS.mkdir(exist_ok=True)
+    pg = browser.new_page(viewport={"width": 1600, "height": 1000})
+    pg.goto(app.url)
+    pg.get_by_text("Real-time factor").wait_for(timeout=30_000)  # connected: the status line arrived
+    yield pg
+    pg.close()
+
+
+def dismiss_webgl_notice(page) -> None:
+    """Close viser's 'Software WebGL rendering detected' notice (SwiftShader here) before screenshots."""
+    notice = page.locator(".mantine-Notification-root", has_text="Software WebGL")
+    if notice.count():
+        notice.first.locator("button").first.click()
+
+
+def dvs_image_hash(page):
+    img = page.get_by_text(panels.LABEL_EVENTS, exact=True).locator("xpath=following-sibling::div//img")
+    return img.evaluate(IMAGE_HASH_JS)
+
+
+PAGE_INVENTORY_JS = """() => ({
+  buttons: [...document.querySelectorAll('button')].map((b) => b.textContent.trim()),
+  text: document.body.innerText,
+  images: [...document.querySelectorAll('img')].map((img) => {
+    const box = img.closest('div')?.parentElement;
+    return box ? box.textContent.trim() : '';
+  }),
+  canvases: document.querySelectorAll('canvas').length,
+  uplots: Object.keys(window.__viserTestpoints?.uplots ?? {}).length,
+})"""
+
+
+def test_every_panel_and_control_is_present(page, app):
+    def inventory():
+        inv = page.evaluate(PAGE_INVENTORY_JS)
+        return inv if inv["uplots"] >= 2 and all(any(lbl in t for t in inv["images"]) for lbl in PANELS) else None
+
+    inv = wait_for(inventory, 20, "the images and both uPlot charts")
+    for name in BUTTONS:
+        assert inv["buttons"].count(name) == 1, name
+    for label in LABELS + (panels.TITLE_HIST, panels.TITLE_ERROR):
+        assert label in inv["text"], label
+    assert inv["canvases"] >= 3  # the 3D view (WebGL) and the two uPlot charts
+    dismiss_webgl_notice(page)
+    page.wait_for_timeout(1000)
+    page.screenshot(path=str(ARTIFACTS / "app_overview.png"))
+
+
+def test_the_dvs_image_changes_over_time(page, app):
+    first = wait_for(lambda: dvs_image_hash(page), 10, "the DVS image to load")
+    t0 = app.runner.published.snapshot.sim_time_s
+    wait_for(lambda: app.runner.published.snapshot.sim_time_s > t0 + 0.3, 30, "0.3 s of simulation")
+    second = wait_for(lambda: (h := dvs_image_hash(page)) and h != first and h, 10, "a different DVS image")
+    assert second != first
+    # A picture of the event servo at work: Reset (from the page), then stage 2 with a valid AVF.
+    page.get_by_role("button", name="Reset").click()
+    wait_for(lambda: app.runner.published.snapshot.sim_time_s < 0.5, 10, "the reset")
+    wait_for(
+        lambda: (
+            app.runner.published.snapshot.stage == 2
+            and app.runner.published.snapshot.pipeline_result is not None
+            and app.runner.published.snapshot.pipeline_result.avf is not None
+        ),
+        30,
+        "stage 2 with a valid AVF",
+    )
+    page.wait_for_timeout(150)
+    page.screenshot(path=str(ARTIFACTS / "app_stage2_avf.png"))
+
+
+def test_moving_the_lambda_slider_changes_the_core(page, app):
+    handle = app.controls.handles["lambda"]
+    before = app.runner.published.snapshot.lambda_per_s
+    slider = page.locator(f'[id="{handle._impl.uuid}"]')
+    box = slider.bounding_box()
+    page.mouse.click(box["x"] + 0.8 * box["width"], box["y"] + box["height"] / 2)  # 80 % along the track
+    wait_for(lambda: handle.value != before, 10, "the page to send the slider's new value")
+    new = handle.value
+    lo, hi = handle.min, handle.max
+    assert abs(new - (lo + 0.8 * (hi - lo))) <= 0.1 * (hi - lo)  # about 80 % along the track
+    wait_for(lambda: app.runner.published.snapshot.lambda_per_s == new, 10, "the core to take λ at the next step")
+
+
+def test_out_of_range_lambda_shows_a_notification_and_changes_nothing(page, app):
+    handle = app.controls.handles["lambda"]
+    before = app.runner.published.snapshot.lambda_per_s
+    number = page.locator(f'[id="{handle._impl.uuid}"]').locator("xpath=..").locator("input:not([type=hidden])").last
+    number.fill("999")
+    note = page.get_by_text(f"between {handle.min:g} and {handle.max:g}")
+    note.first.wait_for(timeout=10_000)
+    page.screenshot(path=str(ARTIFACTS / "app_bad_input.png"))
+    steps = app.runner.published.snapshot.step_index
+    wait_for(lambda: app.runner.published.snapshot.step_index > steps + 2, 10, "a few more steps")
+    assert app.runner.published.snapshot.lambda_per_s == before
+    assert handle.value == before
+
+
+def test_force_stage_3_puts_the_tracker_in_stage_3(page, app):
+    page.get_by_role("button", name="Force stage 3").click()
+    wait_for(lambda: app.runner.published.snapshot.stage == 3, 10, "stage 3 in the core")
+    assert app.runner.published.snapshot.stage_forced
+    page.get_by_text("Stage 3 · classical servo").wait_for(timeout=10_000)
+    page.wait_for_timeout(1500)
+    page.screenshot(path=str(ARTIFACTS / "app_stage3.png"))
+    page.get_by_role("button", name="Auto switching").click()
+    wait_for(lambda: not app.runner.published.snapshot.stage_forced, 10, "automatic switching again")
+
+
+def test_a_second_tab_sees_the_same_simulation_and_closing_it_stops_nothing(browser, page, app):
+    other = browser.new_page(viewport={"width": 1200, "height": 800})
+    other.goto(app.url)
+    other.get_by_text("Real-time factor").wait_for(timeout=30_000)
+    lam = f"{app.controls.handles['lambda'].value:g}"
+    handle = app.controls.handles["lambda"]
+    number = other.locator(f'[id="{handle._impl.uuid}"]').locator("xpath=..").locator("input:not([type=hidden])").last
+    wait_for(lambda: number.input_value() == lam, 10, "the second tab to show the same λ")
+    other.close()
+    seq = app.runner.published.seq
+    wait_for(lambda: app.runner.published.seq > seq + 10, 10, "the simulation to go on after the tab closed")
+    assert app.runner.alive
+
+
+def test_replaying_the_real_recording_from_the_page(page, app, short_recording):
+    page.get_by_text("Replay a recording", exact=True).click()  # open the folder
+    box = page.locator(f'input[value="{app.replay.path.value}"]')  # 'File on the server' (a mantine id, not ours)
+    box.fill(str(short_recording))
+    wait_for(lambda: app.replay.path.value == str(short_recording), 10, "the path to reach the server")
+    page.get_by_role("button", name="Replay file").click()
+    page.get_by_text(f"Replaying {short_recording}").wait_for(timeout=20_000)
+    assert app.runner.replaying
+    page.get_by_text(" of 6.18 s, 130,114 events").first.wait_for(timeout=10_000)
+    # Pause where the pen moves (a display window of > 1500 events) for the picture.
+    wait_for(lambda: sum(len(r.events) for r in app.runner.published.window) > 1500, 20, "a busy part of the recording")
+    page.get_by_role("button", name="Pause").click()
+    page.get_by_text("events (paused)").first.wait_for(timeout=10_000)
+    for folder in ("Stages", "Servo"):  # make room so that status line and replay folder show together
+        page.get_by_text(folder, exact=True).click()
+    page.get_by_text(f"Replaying {short_recording}").scroll_into_view_if_needed()
+    dismiss_webgl_notice(page)
+    page.wait_for_timeout(800)
+    page.screenshot(path=str(ARTIFACTS / "app_replay.png"))
+    page.get_by_role("button", name="Back to simulation").click()
+    wait_for(lambda: not app.runner.replaying, 10, "the simulation again")
+    page.get_by_role("button", name="Play", exact=True).click()
+    page.get_by_text("Real-time factor").wait_for(timeout=10_000)

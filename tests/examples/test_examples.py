@@ -1,0 +1,49 @@
+"""Every example runs, as a user would start it, and prints what its docstring promises."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def _run(name: str, *args: str) -> str:
+    proc = subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout
+
+
+def test_every_example_has_a_test():
+    tested = {"headless_run.py", "pipeline_on_recording.py", "minimal_viewer.py"}
+    assert {p.name for p in EXAMPLES.glob("*.py")} == tested
+
+
+@pytest.mark.slow
+def test_headless_run_prints_one_line_per_mode():
+    lines = _run("headless_run.py", "--duration", "0.8", "--speed", "0.3").strip().splitlines()
+    assert [ln.split()[0] for ln in lines] == ["auto", "events", "classical"]
+    assert all("max error" in ln and "response" in ln for ln in lines)
+
+
+def test_pipeline_on_the_real_recording_finds_features(short_recording):
+    out = _run("pipeline_on_recording.py", str(short_recording), "--seconds", "3")
+    assert "130,114 events" in out
+    assert int(out.split("packets with a valid AVF")[0].split()[-1]) > 0  # the pen moves from t ≈ 1.9 s
+
+
+def test_minimal_viewer_serves_and_stops():
+    out = _run("minimal_viewer.py", "--steps", "30", "--port", "0")
+    assert "open http://127.0.0.1:" in out
+
+
+@pytest.mark.slow
+def test_the_readme_quick_start_runs():
+    readme = (EXAMPLES.parent / "README.md").read_text(encoding="utf-8")
+    code = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert len(proc.stdout.strip().splitlines()) == 2
