@@ -3,7 +3,7 @@ imports the GUI layer (viser, evservo_app), not even lazily inside a function.
 
 Layers, lowest first (a package may import only what it lists)::
 
-    events, _lazy                       the event dtype; lazy package exports
+    events, images, _lazy               the event dtype; colour → intensity; lazy package exports
     io, world, sensor, pipeline         event files; the simulated world; the DVS model; the event pipeline
     control                             IBVS, arm, kinematics, classical features, stages, s_d (uses world's assets)
     loop                                the closed loop, its settings and scenarios
@@ -23,10 +23,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "evservo"
 
-BASE = {"events", "_lazy"}
+BASE = {"events", "images", "_lazy"}
 ALLOWED = {
     "evservo": BASE,
     "events": set(),
+    "images": set(),
     "_lazy": set(),
     "io": BASE,
     "world": BASE,

@@ -22,6 +22,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from ..control.stages import MODES
+from ..world.renderers import RENDERERS
 from .replay import add_replay_parser, main_replay
 from .reproduce import add_reproduce_parser, main_reproduce
 
@@ -49,6 +50,34 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
     p.add_argument("--lambda", dest="lam", type=float, help="IBVS gain λ (1/s) for every stage")
     p.add_argument("--lambda-classical", dest="lam_c", type=float, help="λ (1/s) of the classical stage only")
+    p.add_argument(
+        "--dvs-rate",
+        dest="dvs_rate",
+        type=float,
+        metavar="HZ",
+        help="DVS packet rate = control rate of the event stages (Hz, default 1000)",
+    )
+    p.add_argument(
+        "--frame-rate",
+        dest="frame_rate",
+        type=float,
+        metavar="HZ",
+        help="the frame camera's frame rate (Hz, default 30)",
+    )
+    p.add_argument(
+        "--frame-delay-ms",
+        dest="frame_delay_ms",
+        type=float,
+        metavar="MS",
+        help="the frame camera's delay from exposure midpoint to usable features (ms, default 20.5)",
+    )
+    p.add_argument(
+        "--feedforward",
+        action="store_true",
+        default=None,
+        help="add the target's image velocity, measured by each source itself, to both servos",
+    )
+    p.add_argument("--renderer", choices=RENDERERS, help="what draws the cameras' images")
     p.add_argument("--out", type=Path, help="output directory")
 
 
@@ -104,6 +133,11 @@ def _scenario(args, mode=None, speed=None):
         duration_s=args.duration,
         lambda_per_s=lam,
         lambda_classical_per_s=lam_c,
+        feedforward=args.feedforward,
+        dvs_rate_hz=args.dvs_rate,
+        frame_rate_hz=args.frame_rate,
+        frame_delay_s=None if args.frame_delay_ms is None else args.frame_delay_ms / 1000.0,
+        renderer=args.renderer,
     )
 
 

@@ -127,15 +127,16 @@ class IBVSConfig:
     ``lambda_per_s``: gain λ (1/s), > 0. ``dofs``: the twist components commanded, a key of
     :data:`DOF_COLUMNS` (``"planar"``: (vx, vy, wz), the paper's; ``"translation"``: (vx, vy)).
     ``interaction``: which ``L̂`` — ``"current"``, ``"desired"`` or ``"mean"`` (module doc).
-    ``max_linear_speed_m_s`` / ``max_angular_speed_rad_s``: the whole twist is scaled down
+    ``max_linear_speed_m_s`` / ``max_angular_speed_rad_s``: optional caps (None: none; the loop
+    uses none and leaves the bounds to the arm's joint speed limits): the whole twist is scaled down
     by one factor so that ‖(vx,vy,vz)‖ and ‖(wx,wy,wz)‖ stay within them (direction kept).
     """
 
     lambda_per_s: float = 1.0
     dofs: str = "planar"
     interaction: str = "current"
-    max_linear_speed_m_s: float = 0.5
-    max_angular_speed_rad_s: float = 1.5
+    max_linear_speed_m_s: float | None = None
+    max_angular_speed_rad_s: float | None = None
 
     def __post_init__(self) -> None:
         if not self.lambda_per_s > 0:
@@ -144,10 +145,10 @@ class IBVSConfig:
             raise ValueError(f"IBVSConfig.dofs must be one of {tuple(DOF_COLUMNS)}, got {self.dofs!r}")
         if self.interaction not in INTERACTION_CHOICES:
             raise ValueError(f"IBVSConfig.interaction must be one of {INTERACTION_CHOICES}, got {self.interaction!r}")
-        if not self.max_linear_speed_m_s > 0:
-            raise ValueError(f"IBVSConfig.max_linear_speed_m_s must be > 0, got {self.max_linear_speed_m_s!r}")
-        if not self.max_angular_speed_rad_s > 0:
-            raise ValueError(f"IBVSConfig.max_angular_speed_rad_s must be > 0, got {self.max_angular_speed_rad_s!r}")
+        for name in ("max_linear_speed_m_s", "max_angular_speed_rad_s"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise ValueError(f"IBVSConfig.{name} must be > 0 or None (no cap), got {value!r}")
 
 
 def _features(name: str, s) -> np.ndarray:
@@ -159,12 +160,13 @@ def _features(name: str, s) -> np.ndarray:
     return s
 
 
-def limit_twist(twist, max_linear_speed_m_s: float, max_angular_speed_rad_s: float) -> np.ndarray:
-    """Scale the whole 6-vector by one factor ≤ 1 so that both speed limits hold."""
+def limit_twist(twist, max_linear_speed_m_s: float | None, max_angular_speed_rad_s: float | None) -> np.ndarray:
+    """Scale the whole 6-vector by one factor ≤ 1 so that both speed limits hold (None: no limit)."""
     twist = np.asarray(twist, dtype=float)
     v, w = np.linalg.norm(twist[:3]), np.linalg.norm(twist[3:])
-    scale = min(1.0, max_linear_speed_m_s / v if v > 0 else np.inf, max_angular_speed_rad_s / w if w > 0 else np.inf)
-    return twist * scale
+    lin = np.inf if max_linear_speed_m_s is None or v == 0 else max_linear_speed_m_s / v
+    ang = np.inf if max_angular_speed_rad_s is None or w == 0 else max_angular_speed_rad_s / w
+    return twist * min(1.0, lin, ang)
 
 
 def ibvs_twist(s, s_d, Z, cfg: IBVSConfig, s_dot_target=None, Z_desired=None) -> np.ndarray:

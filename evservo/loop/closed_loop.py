@@ -1,23 +1,24 @@
-"""The closed loop: robot paths → world → DVS render → sensor → pipeline → stages → IBVS → q̇ → physics.
+"""The closed loop: robot paths → world → DVS renders → sensor → pipeline → stages → IBVS → q̇ → physics.
 
-One :meth:`ClosedLoop.step` is one control period = one DVS sample (``1 / dvs_rate_hz``):
+One :meth:`ClosedLoop.step` is one DVS packet, ``1 / dvs_rate_hz`` (1 ms by default), the control
+period of stages 1–2:
 
-1. physics: the arm moves for one period under the joint velocities computed at the previous
-   step; the mobile robots are placed at their path pose of the new time;
-2. the DVS is rendered, turned into intensity and fed to the sensor model; the sensor's events
-   (one packet) go through the event pipeline;
-3. at the frame camera's rate (30 Hz), and only when the classical source is needed (stage 3,
-   the AVF being lost in auto mode, classical mode) or ``render_rgb`` asks for it, the frame
-   camera is rendered and its four points extracted; the servo uses the frame taken one frame
-   period earlier (one frame of processing latency);
-4. the stage machine picks the stage and the band; the features of the stage's source give the
-   IBVS camera twist (stage 1: the arm is held still; no features: zero twist), every packet in
-   stage 2 and once per frame in stage 3 (held in between); the twist becomes q̇ through the
-   arm's damped least squares, which also holds the camera's height and vertical axis.
+1. physics: the arm moves for one packet under the command its drive holds (a new command is taken
+   every ``arm_drive.command_period_s``); the mobile robots are placed on their paths;
+2. the DVS samples the scene ``n`` times over the packet (:mod:`evservo.sensor.sampling`: finer when
+   the image moves fast), each sample a render at the interpolated camera pose and the robots' path
+   poses of that instant; the sensor's events of the packet go through the event pipeline;
+3. the frame camera, when its features are needed (stage 3, the AVF being lost in auto mode, the
+   classical mode) or ``render_rgb`` asks for it, exposes its frames with motion blur and hands
+   their features over once its pipeline's delay has passed (:mod:`evservo.loop.frame_source`);
+4. the stage machine picks the stage and the band; the stage's features give the IBVS camera
+   twist (stage 1: the arm is held still; no features: zero twist), every packet in stage 2 and
+   once per new frame in stage 3 (held in between); the twist becomes q̇ through the arm's damped
+   least squares within the PA10's joint speed limits (:mod:`evservo.loop.servo`).
 
-The depth Z of the IBVS law is the known height of the camera above the robot's top (the plane
-the features lie in). Everything is deterministic: the same scenario, settings and seed give the
-same snapshots, bit for bit (timing figures aside).
+The depth Z of the IBVS law is the known height of the camera above the robot's top. Everything is
+deterministic: the same scenario, settings and seed give the same snapshots, bit for bit (timing
+figures aside).
 """
 
 from __future__ import annotations
@@ -28,26 +29,28 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..control.arm import camera_twist_to_qdot
 from ..control.classical import classical_features
 from ..control.desired import DesiredFeatures, default_sd_path, load_sd
-from ..control.ibvs import IBVSConfig, ibvs_twist, interaction_matrix, pixels_to_normalised
 from ..control.kinematics import ArmKinematics, view_pose_q
 from ..control.stages import StageMachine
-from ..events import DVS128, seconds_to_us
+from ..events import DVS128, concatenate, seconds_to_us
 from ..pipeline.chain import EventPipeline
 from ..pipeline.config import ClassifyConfig
-from ..sensor import DVSSensor, rgb_to_intensity
+from ..sensor import DVSSensor
+from ..sensor.sampling import samples_per_packet
 from ..world import assets
-from ..world.cameras import RGB_FRAME_RATE_HZ, project_points
 from ..world.sim import World, WorldConfig
 from ..world.surround import add_table_surround
+from .frame_source import FrameSource
+from .image_motion import MotionProbe, robot_probe_points
+from .pose_interp import interpolate_pose
+from .servo import Servo
 from .settings import LoopSettings
 from .snapshot import TIMING_PARTS, Snapshot
 
 DVS, RGB = assets.DVS_FRAME, assets.RGB_FRAME
 MAX_PHYSICS_DT_S = 1e-3
-"""pybullet steps at most this long; a control period is split into equal steps no longer than it."""
+"""pybullet steps at most this long (s); a packet is split into equal steps no longer than it."""
 
 
 class ClosedLoop:
@@ -58,10 +61,10 @@ class ClosedLoop:
         self.scenario = scenario
         self.settings = settings if settings is not None else scenario.settings
         self.dt_s = 1.0 / scenario.dvs_rate_hz
-        self.frame_period_s = 1.0 / RGB_FRAME_RATE_HZ
         self._sd: dict[str, DesiredFeatures] = (
             sd if isinstance(sd, dict) else load_sd(sd or default_sd_path(scenario.robot_top))
         )
+        self._sd_px = _frozen_points(self._sd)
         self._kin = ArmKinematics()
         self._world: World | None = None
         self._pending: LoopSettings | None = None
@@ -82,6 +85,16 @@ class ClosedLoop:
     def world(self) -> World:
         return self._world
 
+    @property
+    def dvs_samples(self) -> int:
+        """DVS samples (renders fed to the sensor model) since the reset."""
+        return self._sensor.samples
+
+    @property
+    def frame_source(self) -> FrameSource:
+        """The frame camera's exposures and features."""
+        return self._frames
+
     def apply(self, settings: LoopSettings) -> None:
         """Take ``settings`` at the start of the next step (the newest call wins)."""
         if not isinstance(settings, LoopSettings):
@@ -98,7 +111,7 @@ class ClosedLoop:
         """Store the features seen now as s_d (per source that has some) and return them.
 
         The AVF of the last packet gives the DVS s_d; the frame camera's features in use give the
-        classical one (``fresh_frame``: render the frame camera now instead, without latency).
+        classical one (``fresh_frame``: render the frame camera now instead, no blur, no delay).
         The true target centre in each image becomes the error's reference. Raises RuntimeError
         when no source has features (move the robot under the still camera first).
         """
@@ -107,7 +120,7 @@ class ClosedLoop:
         avf = self._result.avf if self._result is not None else None
         if avf is not None:
             got[DVS] = DesiredFeatures(avf.points_px, truth[DVS])
-        feats = self._classical
+        feats = self._frames.current.features if self._frames.current is not None else None
         if fresh_frame:
             feats = classical_features(self._world.render(RGB), self.settings.classical)
         if feats is not None:
@@ -118,15 +131,16 @@ class ClosedLoop:
                 "hold the arm still (stage 1) while the robot moves under the camera"
             )
         self._sd.update(got)
-        self._snapshot = replace(self._snapshot, sd_px={k: v.points_px.copy() for k, v in self._sd.items()})
+        self._sd_px = _frozen_points(self._sd)
+        self._snapshot = replace(self._snapshot, sd_px=self._sd_px)
         return got
 
     def reset(self) -> Snapshot:
-        """Back to the scenario's start: a fresh world, sensor, pipeline and stage machine."""
+        """Back to the scenario's start: a fresh world, sensor, pipeline, stage machine and servo."""
         if self._world is not None:
             self._world.close()
-        sc = self.scenario
-        starts = tuple((s.x_m, s.y_m, s.yaw_rad) for s in (r.state_at(0.0) for r in sc.robots))
+        sc, s = self.scenario, self.settings
+        self._poses = [(st.x_m, st.y_m, st.yaw_rad) for st in (r.state_at(0.0) for r in sc.robots)]
         n_sub = max(1, math.ceil(self.dt_s / MAX_PHYSICS_DT_S - 1e-9))
         self._q_start = (
             self._kin.home_q if sc.camera_start_xy_m is None else view_pose_q(self._kin, sc.camera_start_xy_m)
@@ -134,33 +148,39 @@ class ClosedLoop:
         self._world = World(
             WorldConfig(
                 physics_dt_s=self.dt_s / n_sub,
-                robot_poses=starts,
+                robot_poses=tuple(self._poses),
                 home_q_rad=tuple(float(v) for v in self._q_start),
                 robot_top=sc.robot_top,
+                renderer=sc.renderer,
             )
         )
         w = self._world
         add_table_surround(w)
+        self._K = {name: w.intrinsics(name) for name in (DVS, RGB)}
+        self._n_physics = n_sub
         self._feature_height_m = w.robot_top_height_m(sc.target_robot)  # the plane of the top, from the URDF
+        points = [robot_probe_points(w, i) for i in range(len(sc.robots))]
+        self._probe = {
+            name: MotionProbe(w.intrinsics(name), (w.camera_spec(name).width, w.camera_spec(name).height), points)
+            for name in (DVS, RGB)
+        }
+        self._q = w.joint_positions()
+        self._T = {name: self._kin.camera_pose(self._q, name) for name in (DVS, RGB)}
         self._sensor = DVSSensor(sc.sensor, DVS128, sc.seed)
-        self._sensor.reset(0, rgb_to_intensity(w.render(DVS)))
-        s = self.settings
+        self._sensor.reset(0, w.render_intensity(DVS))
         self._pipeline = EventPipeline(s.pipeline)
         self._machine = StageMachine(s.stages, s.mode)
         self._applied_forced = s.forced_stage
         if s.forced_stage is not None:
             self._machine.force(s.forced_stage)
+        self._frames = FrameSource(sc.frame_camera, self.dt_s)
+        self._rgb_state = None  # (camera pose, robot poses) of the frame camera's last sub-render
+        self._servo = Servo(self._kin, sc.arm_drive, self._q_start, self.dt_s)
         self._k, self._path_t = 0, 0.0
-        self._qdot, self._twist = np.zeros(7), np.zeros(6)
         self._result = None
-        self._frame_next_t, self._prev_frame, self._classical_from_t = 0.0, None, None
         self._band = None
-        self._classical, self._rgb, self._rgb_t = None, None, None
-        self._held_classical_twist, self._twist_from_frame_t = np.zeros(6), None
-        self._ff_prev, self._ff_est = None, None
         self._timing_total = dict.fromkeys(TIMING_PARTS, 0.0)
-        self._s_px = None
-        self._snapshot = self._make_snapshot(dict.fromkeys(TIMING_PARTS, 0.0), n_events=0)
+        self._snapshot = self._make_snapshot(dict.fromkeys(TIMING_PARTS, 0.0), n_events=0, n_samples=0)
         return self._snapshot
 
     def close(self) -> None:
@@ -170,7 +190,7 @@ class ClosedLoop:
 
     # ------------------------------------------------------------------ the step
     def step(self) -> Snapshot:
-        """Advance one control period (one DVS sample) and return the new snapshot."""
+        """Advance one packet (one control period of stages 1–2) and return the new snapshot."""
         if self._pending is not None:
             self._take(self._pending)
             self._pending = None
@@ -178,35 +198,107 @@ class ClosedLoop:
         timing = dict.fromkeys(TIMING_PARTS, 0.0)
         clock = time.perf_counter
 
-        t0 = clock()
-        w.step(self._qdot, dt)
+        c0 = clock()
+        t0 = self._k * dt
+        poses0, T0 = self._poses, self._T[DVS]
+        h = dt / self._n_physics
+        for j in range(self._n_physics):
+            w.step(self._servo.applied(t0 + j * h), h)
         self._k += 1
-        t = self._k * dt
+        t1 = self._k * dt
+        path_t0 = self._path_t
         self._path_t += s.robot_speed_scale * dt
-        for i, path in enumerate(self.scenario.robots):
-            st = path.state_at(self._path_t)
-            w.set_robot_pose(i, st.x_m, st.y_m, st.yaw_rad)
-        t1 = clock()
-        image = w.render(DVS)
-        t2 = clock()
-        events = self._sensor.step(seconds_to_us(t), rgb_to_intensity(image))
-        t3 = clock()
-        self._result = self._pipeline.process(events, seconds_to_us(t) + self.scenario.sensor.latency_us)
-        t4 = clock()
-        timing.update(physics=t1 - t0, render_dvs=t2 - t1, sensor=t3 - t2, pipeline=t4 - t3)
+        self._poses = self._path_poses(self._path_t)
+        self._q = w.joint_positions()
+        self._T = {name: self._kin.camera_pose(self._q, name) for name in (DVS, RGB)}
+        timing["physics"] = clock() - c0
 
-        timing["render_rgb"], classical_time = self._frame_camera(t)
-        t5 = clock()
-        decision = self._machine.update(t, self._result, self._classical is not None)
+        events, n_samples, render_s, sensor_s = self._sample_dvs(t0, t1, path_t0, poses0, T0)
+        timing["render_dvs"], timing["sensor"] = render_s, sensor_s
+        c1 = clock()
+        self._result = self._pipeline.process(
+            events, seconds_to_us(t1) + self.scenario.sensor.latency_us, validated=True
+        )
+        timing["pipeline"] = clock() - c1
+
+        timing["render_rgb"], classical_s = self._frame_camera(t1)
+        c2 = clock()
+        frames = self._frames
+        decision = self._machine.update(
+            t1, self._result, frames.current is not None and frames.current.features is not None
+        )
         self._place_band(decision.band)
-        self._qdot = self._command(decision.stage)
-        timing["control"] = clock() - t5 + classical_time
-        for k, v in timing.items():
-            self._timing_total[k] += v
-        self._snapshot = self._make_snapshot(timing, n_events=len(events))
+        self._servo.command(
+            t1, decision.stage, self._result, frames, self._q, self._T, self._sd, self._depths(), s, self._world
+        )
+        timing["control"] = clock() - c2 + classical_s
+        for key, value in timing.items():
+            self._timing_total[key] += value
+        self._snapshot = self._make_snapshot(timing, n_events=len(events), n_samples=n_samples)
         return self._snapshot
 
     # ------------------------------------------------------------------ helpers
+    def _path_poses(self, path_t: float) -> list[tuple[float, float, float]]:
+        out = []
+        for i, path in enumerate(self.scenario.robots):
+            st = path.state_at(path_t)
+            self._world.set_robot_pose(i, st.x_m, st.y_m, st.yaw_rad)
+            out.append((st.x_m, st.y_m, st.yaw_rad))
+        return out
+
+    def _sample_dvs(self, t0: float, t1: float, path_t0: float, poses0, T0) -> tuple[np.ndarray, int, float, float]:
+        """The packet's events from ``n`` renders over ``(t0, t1]``; (events, n, render s, sensor s)."""
+        clock = time.perf_counter
+        sc, w = self.scenario, self._world
+        moved = self._probe[DVS].displacement_px(T0, poses0, self._T[DVS], self._poses)
+        n = samples_per_packet(moved, t1 - t0, sc.dvs_sampling)
+        packets, render_s, sensor_s = [], 0.0, 0.0
+        for j in range(1, n + 1):
+            f = j / n
+            r0 = clock()
+            if j < n:
+                self._path_poses(path_t0 + f * (self._path_t - path_t0))
+                image = w.render_intensity(DVS, interpolate_pose(T0, self._T[DVS], f))
+            else:
+                if n > 1:
+                    self._path_poses(self._path_t)
+                image = w.render_intensity(DVS, self._T[DVS])
+            r1 = clock()
+            packets.append(self._sensor.step(seconds_to_us(t0 + f * (t1 - t0)), image))
+            render_s += r1 - r0
+            sensor_s += clock() - r1
+        return (packets[0] if n == 1 else concatenate(packets)), n, render_s, sensor_s
+
+    def _frame_camera(self, t: float) -> tuple[float, float]:
+        """Expose the frame camera when its features are wanted; (render s, feature extraction s)."""
+        wanted = self._machine.needs_classical or self.settings.mode == "classical" or self.settings.render_rgb
+        if not wanted:
+            self._frames.idle(t)
+            self._rgb_state = None
+            return 0.0, 0.0
+        T = self._T[RGB]
+        moved = (
+            math.inf if self._rgb_state is None else self._probe[RGB].displacement_px(*self._rgb_state, T, self._poses)
+        )
+        times = {"render": 0.0}
+
+        def render():
+            c = time.perf_counter()
+            image = self._world.render(RGB, T)
+            times["render"] += time.perf_counter() - c
+            return image
+
+        c0 = time.perf_counter()
+        if self._frames.observe(t, moved, render, T, self.settings.classical):
+            self._rgb_state = (T, list(self._poses))
+        total = time.perf_counter() - c0
+        return times["render"], total - times["render"]
+
+    def _depths(self) -> dict[str, float]:
+        """Depth (m) of the robot's top plane in each camera (the IBVS law's Z)."""
+        top = assets.TABLE_TOP_Z_M + self._feature_height_m
+        return {name: float(T[2, 3] - top) for name, T in self._T.items()}
+
     def _take(self, new: LoopSettings) -> None:
         old, self.settings = self.settings, new
         if new.forced_stage != self._applied_forced:
@@ -217,7 +309,7 @@ class ClosedLoop:
         self._pipeline.reconfigure(self._effective_pipeline(self._machine_band()))
 
     def _machine_band(self):
-        return None if self.settings.stages.band_fixed_by_user else getattr(self, "_band", None)
+        return None if self.settings.stages.band_fixed_by_user else self._band
 
     def _effective_pipeline(self, band):
         cfg = self.settings.pipeline
@@ -231,128 +323,25 @@ class ClosedLoop:
         if eff != self._pipeline.config:
             self._pipeline.reconfigure(eff)
 
-    def _frame_camera(self, t: float) -> tuple[float, float]:
-        """Render and process the frame camera when a frame is due and wanted; (render s, features s)."""
-        if t + 1e-9 < self._frame_next_t:
-            return 0.0, 0.0
-        while self._frame_next_t <= t + 1e-9:
-            self._frame_next_t += self.frame_period_s
-        wanted = self._machine.needs_classical or self.settings.mode == "classical" or self.settings.render_rgb
-        if not wanted:
-            self._prev_frame, self._classical = None, None
-            return 0.0, 0.0
-        c0 = time.perf_counter()
-        rgb = self._world.render(RGB)
-        c1 = time.perf_counter()
-        prev_orientation = self._prev_frame[1].orientation_rad if self._prev_frame and self._prev_frame[1] else None
-        feats = classical_features(rgb, self.settings.classical, prev_orientation)
-        c2 = time.perf_counter()
-        fresh = self._prev_frame is not None and t - self._prev_frame[0] <= 1.5 * self.frame_period_s
-        self._classical = self._prev_frame[1] if fresh else None  # the frame of one period ago
-        self._classical_from_t = self._prev_frame[0] if fresh else None
-        self._prev_frame = (t, feats)
-        self._rgb, self._rgb_t = rgb, t
-        return c1 - c0, c2 - c1
-
-    def _arm_config(self):
-        """The arm settings, with the null-space posture held at the start pose unless one is set."""
-        arm = self.settings.arm
-        return (
-            arm if arm.posture_q_rad is not None else replace(arm, posture_q_rad=tuple(float(v) for v in self._q_start))
-        )
-
-    def _depth_m(self, T_world_camera: np.ndarray) -> float:
-        return float(T_world_camera[2, 3] - assets.TABLE_TOP_Z_M - self._feature_height_m)
-
-    def _command(self, stage: int) -> np.ndarray:
-        """Joint velocities for the next period from the stage's feature source."""
-        s = self.settings
-        self._s_px = None
-        if stage == 1:
-            self._twist = np.zeros(6)
-            self._ff_prev = self._ff_est = None
-            return np.zeros(7)
-        q = self._world.joint_positions()
-        source = DVS if stage == 2 else RGB
-        T = self._kin.camera_pose(q, frame=source)
-        Z = self._depth_m(T)
-        K = self._world.intrinsics(source)
-        sd = self._sd.get(source)
-        if stage == 2:
-            avf = self._result.avf if self._result is not None else None
-            if avf is not None and sd is not None:
-                self._s_px = avf.points_px
-                cfg = IBVSConfig(
-                    lambda_per_s=s.lambda_per_s,
-                    dofs="planar" if s.avf_rotation else "translation",
-                    max_linear_speed_m_s=s.max_linear_speed_m_s,
-                    max_angular_speed_rad_s=s.max_angular_speed_rad_s,
-                )
-                sn = pixels_to_normalised(avf.points_px, K).ravel()
-                sdn = pixels_to_normalised(sd.points_px, K).ravel()
-                ff = self._feedforward(sn, Z) if s.feedforward else None
-                twist = ibvs_twist(sn, sdn, Z, cfg, s_dot_target=ff)
-            else:
-                twist, self._ff_prev, self._ff_est = np.zeros(6), None, None
-        else:
-            self._ff_prev = self._ff_est = None
-            feats = self._classical
-            if feats is not None and sd is not None:
-                self._s_px = feats.points_px
-                if self._twist_from_frame_t != self._classical_from_t:  # a new frame: new command
-                    cfg = IBVSConfig(
-                        lambda_per_s=s.lambda_classical_per_s,
-                        max_linear_speed_m_s=s.max_linear_speed_m_s,
-                        max_angular_speed_rad_s=s.max_angular_speed_rad_s,
-                    )
-                    sn = pixels_to_normalised(feats.points_px, K).ravel()
-                    sdn = pixels_to_normalised(sd.points_px, K).ravel()
-                    self._held_classical_twist = ibvs_twist(sn, sdn, Z, cfg)
-                    self._twist_from_frame_t = self._classical_from_t
-                twist = self._held_classical_twist
-            else:
-                twist = np.zeros(6)
-        self._twist = twist
-        return camera_twist_to_qdot(
-            self._kin,
-            q,
-            twist,
-            self._arm_config(),
-            frame=source,
-            table_z=assets.TABLE_TOP_Z_M,
-            desired_height_m=assets.HOME_CAMERA_HEIGHT_M,
-        )
-
-    def _feedforward(self, sn: np.ndarray, Z: float) -> np.ndarray | None:
-        """Target image velocity (normalised units per s): AVF displacement per packet minus what the
-        camera's own last twist explains, low-passed with ``feedforward_smoothing_s``."""
-        prev, self._ff_prev = self._ff_prev, (sn, self._twist.copy())
-        if prev is None:
-            return self._ff_est
-        s_prev, twist_prev = prev
-        raw = (sn - s_prev) / self.dt_s - interaction_matrix(s_prev.reshape(-1, 2), Z) @ twist_prev
-        tau = self.settings.feedforward_smoothing_s
-        a = 1.0 if tau == 0 else 1.0 - math.exp(-self.dt_s / tau)
-        self._ff_est = raw if self._ff_est is None else self._ff_est + a * (raw - self._ff_est)
-        return self._ff_est
-
     def _target_px(self) -> dict[str, np.ndarray]:
-        st = self.scenario.target.state_at(self._path_t)
-        point = np.array([[st.x_m, st.y_m, assets.TABLE_TOP_Z_M + self._feature_height_m]])
+        """The tracked robot's true centre (its top's centre) in each camera's image (px; NaN behind)."""
+        x, y, _ = self._poses[self.scenario.target_robot]
+        point = np.array([x, y, assets.TABLE_TOP_Z_M + self._feature_height_m])
         out = {}
         for name in (DVS, RGB):
-            uv, depth = project_points(self._world.intrinsics(name), self._world.camera_pose(name), point)
-            out[name] = uv[0] if depth[0] > 0 else np.array([np.nan, np.nan])
+            T, K = self._T[name], self._K[name]
+            cam = T[:3, :3].T @ (point - T[:3, 3])
+            out[name] = K[:2, :2] @ (cam[:2] / cam[2]) + K[:2, 2] if cam[2] > 0 else np.array([np.nan, np.nan])
         return out
 
-    def _make_snapshot(self, timing: dict, n_events: int) -> Snapshot:
-        w, s, m = self._world, self.settings, self._machine
+    def _make_snapshot(self, timing: dict, n_events: int, n_samples: int) -> Snapshot:
+        s, m, sv = self.settings, self._machine, self._servo
         stage = m.stage
         source = RGB if stage == 3 else DVS
         truth = self._target_px()
         ref = self._sd.get(DVS)
         error = float(np.linalg.norm(truth[DVS] - ref.target_centre_px)) if ref is not None else float("nan")
-        spec = w.camera_spec(source)
+        spec = self._world.camera_spec(source)
         u, v = truth[source]
         lost = not (0.0 <= u <= spec.width - 1 and 0.0 <= v <= spec.height - 1)  # NaN compares False: lost
         wall = sum(self._timing_total.values())
@@ -360,6 +349,7 @@ class ClosedLoop:
         res = self._result
         cfg = self._pipeline.config
         sd_src = self._sd.get(source)
+        frame = self._frames.current
         return Snapshot(
             sim_time_s=t,
             step_index=self._k,
@@ -367,30 +357,41 @@ class ClosedLoop:
             stage_reason=m.reason,
             stage_forced=m.forced is not None,
             mode=s.mode,
-            q=w.joint_positions(),
-            qdot_cmd=self._qdot.copy(),
-            twist_cmd=self._twist.copy(),
-            robot_poses=np.array([w.robot_pose(i) for i in range(len(self.scenario.robots))]),
-            camera_poses={name: w.camera_pose(name) for name in (DVS, RGB)},
+            q=self._q.copy(),
+            qdot_cmd=sv.qdot_applied.copy(),
+            twist_cmd=sv.twist.copy(),
+            robot_poses=np.array(self._poses, dtype=float).reshape(-1, 3),
+            camera_poses={name: T.copy() for name, T in self._T.items()},
             pipeline_result=res,
             pipeline_config=cfg,
             band_us=(cfg.classify.tau1_us, cfg.classify.tau2_us),
             tau_b_us=None if res is None else res.tau_b_us,
-            classical=self._classical,
-            rgb=self._rgb,
-            rgb_time_s=self._rgb_t,
+            classical=None if frame is None else frame.features,
+            rgb=None if frame is None else frame.image,
+            rgb_time_s=None if frame is None else frame.mid_s,
             source=source,
-            s_px=None if self._s_px is None else np.array(self._s_px, dtype=float),
-            s_d_px=None if sd_src is None else sd_src.points_px.copy(),
+            s_px=None if sv.s_px is None else np.array(sv.s_px, dtype=float),
+            s_d_px=None if sd_src is None else self._sd_px[source],
             sd_px={k: v.points_px.copy() for k, v in self._sd.items()},
             target_px=truth,
             error_px=error,
             lost=lost,
             event_rate_eps=n_events / self.dt_s,
             n_events=n_events,
+            n_samples=n_samples,
             rtf=t / wall if wall > 0 else float("nan"),
             timing_s=dict(timing),
             timing_total_s=dict(self._timing_total),
             lambda_per_s=s.lambda_per_s,
             lambda_classical_per_s=s.lambda_classical_per_s,
         )
+
+
+def _frozen_points(sd: dict[str, DesiredFeatures]) -> dict[str, np.ndarray]:
+    """Read-only copies of each source's s_d points (px), shared by every snapshot until s_d changes."""
+    out = {}
+    for name, d in sd.items():
+        a = np.array(d.points_px, dtype=float)
+        a.setflags(write=False)
+        out[name] = a
+    return out

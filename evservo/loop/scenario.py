@@ -14,10 +14,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from ..control.arm_drive import ArmDriveConfig
 from ..sensor import SensorConfig
+from ..sensor.sampling import DVSSamplingConfig
 from ..world.assets import ROBOT_TOPS
+from ..world.frame_camera import FrameCameraConfig
 from ..world.paths import RobotPath
+from ..world.renderers import RENDERERS
 from .settings import LoopSettings
+
+DVS_PACKET_RATE_HZ = 1000.0
+"""1 kHz: DVS drivers hand over 1 ms packets (libcaer, jAER), so the event stages control every 1 ms."""
+MAX_DVS_RATE_HZ = 10_000.0
+"""The finest packet the loop takes (0.1 ms; the DVS model samples at most every 0.1 ms too)."""
 
 DVS_HOME_VIEW_XY_M = (0.65, -0.03)
 """Where the DVS's optical axis meets the table in the home pose (the cameras sit 6 cm apart
@@ -45,11 +54,14 @@ class Scenario:
       the one whose true centre the error and the loss are judged on.
     - ``duration_s``: simulated time of a headless run. ``seed``: seeds the sensor's noise and
       mismatch (the only randomness).
-    - ``dvs_rate_hz``: DVS sampling rate = control rate of stages 1–2 (one packet per sample).
+    - ``dvs_rate_hz``: the DVS packet rate = control rate of stages 1–2 (Hz; 1 kHz by default,
+      :data:`DVS_PACKET_RATE_HZ`); ``dvs_sampling``: how finely the scene is sampled within a packet.
     - ``camera_start_xy_m``: where the DVS looks straight down at the start (world x, y, m; the arm
       is placed there at the home height and orientation), or None for the home pose's
       :data:`DVS_HOME_VIEW_XY_M`.
-    - ``sensor``: the DVS128 model's parameters.
+    - ``sensor``: the DVS128 model's parameters; ``frame_camera``: the conventional camera's pipeline
+      (frame rate, exposure, delay); ``arm_drive``: the PA10's command cycle and acceleration limits;
+      ``renderer``: what draws both cameras' images (one of ``evservo.world.sim.RENDERERS``).
     - ``robot_top``: the mobile robots' top, one of :data:`~evservo.world.assets.ROBOT_TOPS`:
       ``"two_tone"`` (default; front half white, back half black) or ``"textured"`` (two 5 mm
       lines, at the front edge and the mid-line, on filler regions; it has its own default s_d).
@@ -62,9 +74,13 @@ class Scenario:
     description: str = ""
     seed: int = 0
     target_robot: int = 0
-    dvs_rate_hz: float = 125.0
+    dvs_rate_hz: float = DVS_PACKET_RATE_HZ
     camera_start_xy_m: tuple[float, float] | None = None
     sensor: SensorConfig = field(default_factory=SensorConfig)
+    dvs_sampling: DVSSamplingConfig = field(default_factory=DVSSamplingConfig)
+    frame_camera: FrameCameraConfig = field(default_factory=FrameCameraConfig)
+    arm_drive: ArmDriveConfig = field(default_factory=ArmDriveConfig)
+    renderer: str = RENDERERS[0]
     robot_top: str = "two_tone"
     settings: LoopSettings = field(default_factory=LoopSettings)
 
@@ -105,7 +121,14 @@ class Scenario:
             )
             object.__setattr__(self, "camera_start_xy_m", (float(xy[0]), float(xy[1])))
         _check(self.robot_top in ROBOT_TOPS, "robot_top", f"one of {ROBOT_TOPS}", self.robot_top)
-        _check(isinstance(self.sensor, SensorConfig), "sensor", "a SensorConfig", self.sensor)
+        for name, cls in (
+            ("sensor", SensorConfig),
+            ("dvs_sampling", DVSSamplingConfig),
+            ("frame_camera", FrameCameraConfig),
+            ("arm_drive", ArmDriveConfig),
+        ):
+            _check(isinstance(getattr(self, name), cls), name, f"a {cls.__name__}", getattr(self, name))
+        _check(self.renderer in RENDERERS, "renderer", f"one of {RENDERERS}", self.renderer)
         _check(isinstance(self.settings, LoopSettings), "settings", "a LoopSettings", self.settings)
 
     @property
@@ -126,21 +149,39 @@ class Scenario:
         duration_s: float | None = None,
         lambda_per_s: float | None = None,
         lambda_classical_per_s: float | None = None,
+        feedforward: bool | None = None,
+        dvs_rate_hz: float | None = None,
+        frame_rate_hz: float | None = None,
+        frame_delay_s: float | None = None,
+        renderer: str | None = None,
     ) -> Scenario:
         """A copy with the command line's overrides (None: unchanged). ``speed_m_s`` sets the target
-        robot's top speed; every robot's speeds scale by the same factor (their ratio is kept)."""
-        changes: dict = {k: v for k, v in (("seed", seed), ("duration_s", duration_s)) if v is not None}
+        robot's top speed; every robot's speeds scale by the same factor (their ratio is kept).
+        ``frame_rate_hz`` and ``frame_delay_s`` change the frame camera's pipeline (the exposure is
+        kept, shortened to one frame period when the new rate needs it)."""
+        pairs = (("seed", seed), ("duration_s", duration_s), ("dvs_rate_hz", dvs_rate_hz), ("renderer", renderer))
+        changes: dict = {k: v for k, v in pairs if v is not None}
         tunables = {
             k: v
             for k, v in (
                 ("mode", mode),
                 ("lambda_per_s", lambda_per_s),
                 ("lambda_classical_per_s", lambda_classical_per_s),
+                ("feedforward", feedforward),
             )
             if v is not None
         }
         if tunables:
             changes["settings"] = replace(self.settings, **tunables)
+        if frame_rate_hz is not None or frame_delay_s is not None:
+            cam = self.frame_camera
+            if frame_rate_hz is not None:
+                if not (_num(frame_rate_hz) and frame_rate_hz > 0):
+                    raise ValueError(f"frame_rate_hz must be > 0 (Hz), got {frame_rate_hz!r}")
+                cam = replace(cam, frame_rate_hz=frame_rate_hz, exposure_s=min(cam.exposure_s, 1.0 / frame_rate_hz))
+            if frame_delay_s is not None:
+                cam = replace(cam, delay_s=frame_delay_s)
+            changes["frame_camera"] = cam
         if speed_m_s is not None:
             top = self.target.max_speed_m_s
             if not (_num(speed_m_s) and speed_m_s > 0):

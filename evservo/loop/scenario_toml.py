@@ -16,7 +16,6 @@ except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib  # type: ignore[no-redef]
 
 from ..pipeline.config import PipelineConfig
-from ..sensor import SensorConfig
 from ..world.paths import SEGMENT_KINDS, RobotPath
 from .builtin_scenarios import BUILTIN, builtin
 from .scenario import Scenario
@@ -32,11 +31,14 @@ SCENARIO_KEYS = (
     "dvs_rate_hz",
     "camera_start_xy_m",
     "robot_top",
+    "renderer",
 )
 """Top-level keys that are :class:`Scenario` fields."""
 SETTINGS_KEYS = ("mode", "forced_stage", "lambda_per_s", "lambda_classical_per_s", "feedforward")
 """Top-level keys that are :class:`LoopSettings` fields (the run's starting tunables)."""
 SCALAR_KEYS = SCENARIO_KEYS + SETTINGS_KEYS
+SCENARIO_TABLES = ("sensor", "dvs_sampling", "frame_camera", "arm_drive")
+"""Tables that are :class:`Scenario` fields (frozen configs; a table changes only the keys it names)."""
 PIPELINE_PARTS = ("filter", "classify", "histogram", "cluster", "feature")
 ROBOT_KEYS = ("start_x_m", "start_y_m", "start_yaw_deg", "segments")
 
@@ -140,7 +142,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if ROOT not in data:
         raise ValueError(f"{source}: a scenario file needs a [scenario] table (see docs/scenarios.md)")
     table = dict(data[ROOT])
-    _unknown(table, SCALAR_KEYS + ("extends", "robots", "sensor", "pipeline", "stages"), ROOT)
+    _unknown(table, SCALAR_KEYS + ("extends", "robots", "pipeline", "stages") + SCENARIO_TABLES, ROOT)
     extends = table.pop("extends", None)
     if extends is not None and extends not in BUILTIN:
         raise ValueError(f"{ROOT}.extends must name a built-in scenario {sorted(BUILTIN)}, got {extends!r}")
@@ -163,6 +165,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         "feedforward": False,
         "camera_start_xy_m": None,
         "robot_top": "",
+        "renderer": "",
     }
     changes = {k: _coerce(table[k], like[k], f"{ROOT}.{k}") for k in SCENARIO_KEYS if k in table}
     tunables = {k: _coerce(table[k], like[k], f"{ROOT}.{k}") for k in SETTINGS_KEYS if k in table}
@@ -179,8 +182,10 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
             raise ValueError(f"{ROOT}.robots must be a non-empty array of tables ([[scenario.robots]])")
         changes["robots"] = tuple(_robot(r, f"{ROOT}.robots[{i}]") for i, r in enumerate(robots))
     settings = base.settings if base else LoopSettings()
-    if "sensor" in table:
-        changes["sensor"] = _config(base.sensor if base else SensorConfig(), table["sensor"], f"{ROOT}.sensor")
+    defaults = Scenario("defaults", (RobotPath(0.6, 0.0),), duration_s=1.0)
+    for name in SCENARIO_TABLES:
+        if name in table:
+            changes[name] = _config(getattr(base or defaults, name), table[name], f"{ROOT}.{name}")
     if "pipeline" in table:
         tunables["pipeline"] = _pipeline(settings.pipeline, table["pipeline"], f"{ROOT}.pipeline")
     if "stages" in table:

@@ -44,7 +44,6 @@ class LoopSettings:
       ``classical``: segmentation of the frame camera's image.
     - ``render_rgb``: render the frame camera at its frame rate even when the classical source
       is not needed (for display).
-    - ``max_linear_speed_m_s`` / ``max_angular_speed_rad_s``: the IBVS twist is scaled to these.
     - ``feedforward_smoothing_s``: time constant of the low-pass on the measured target velocity.
     - ``avf_rotation``: the AVF stage commands ωz too (the paper's (vx, vy, ωz)); False keeps
       only (vx, vy) there (the AVF's orientation flips with the direction of relative motion).
@@ -61,8 +60,6 @@ class LoopSettings:
     arm: ArmControllerConfig = field(default_factory=ArmControllerConfig)
     classical: ClassicalConfig = field(default_factory=ClassicalConfig)
     render_rgb: bool = False
-    max_linear_speed_m_s: float = 0.6
-    max_angular_speed_rad_s: float = 1.5
     feedforward_smoothing_s: float = 0.03
     avf_rotation: bool = True
 
@@ -77,13 +74,7 @@ class LoopSettings:
                 raise ValueError(
                     f"LoopSettings.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}"
                 )
-        for name in (
-            "lambda_per_s",
-            "lambda_classical_per_s",
-            "robot_speed_scale",
-            "max_linear_speed_m_s",
-            "max_angular_speed_rad_s",
-        ):
+        for name in ("lambda_per_s", "lambda_classical_per_s", "robot_speed_scale"):
             v = getattr(self, name)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"LoopSettings.{name} must be > 0, got {v!r}")

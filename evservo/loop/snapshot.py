@@ -33,7 +33,8 @@ class Snapshot:
     - ``target_px`` camera name → the tracked robot's true centre (2,) in that image (ground truth);
       ``error_px``: distance of the true centre from its desired place in the DVS image (px);
       ``lost``: the true centre is outside the active camera's image now.
-    - ``event_rate_eps``: raw events per second over the last sample; ``n_events`` that sample's count.
+    - ``event_rate_eps``: raw events per second over the last packet; ``n_events`` that packet's count;
+      ``n_samples``: how many DVS samples (renders) the packet took.
     - ``rtf``: sim seconds per wall second since the reset; ``timing_s``: wall seconds of the last
       step per part (:data:`TIMING_PARTS`); ``timing_total_s``: summed since the reset.
     """
@@ -65,6 +66,7 @@ class Snapshot:
     lost: bool
     event_rate_eps: float
     n_events: int
+    n_samples: int
     rtf: float
     timing_s: dict[str, float]
     timing_total_s: dict[str, float]

@@ -160,7 +160,7 @@ class EventPipeline:
         self._clusters.reconfigure(config.cluster, config.feature.tracked_class, config.feature.window_us)
         self._features.reconfigure(config.feature)
 
-    def process(self, packet: np.ndarray, t_end_us: int | None = None) -> PipelineResult:
+    def process(self, packet: np.ndarray, t_end_us: int | None = None, validated: bool = False) -> PipelineResult:
         """Run one packet (EVENT_DTYPE, time-sorted, after the previous packet) through the chain.
 
         ``t_end_us``: the packet's end time (µs), needed to move the clock on with an empty
@@ -168,7 +168,8 @@ class EventPipeline:
         (or the previous end for an empty packet).
         """
         cfg = self._config
-        validate_events(packet, cfg.sensor_size)
+        if not validated:  # ``validated``: the producer guarantees the dtype, order and bounds (the DVS model)
+            validate_events(packet, cfg.sensor_size)
         t_us = self._end_time(packet, t_end_us)
         if t_end_us is not None and cfg.filter.kind == "median":
             filtered = self._filter.process(packet, t_us)  # windows ending by t_us are complete

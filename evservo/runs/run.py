@@ -12,7 +12,10 @@ camera's image at some step (ground truth, not the features); ``rms_error_px``,
 it was at the onset (None if it never did); ``stage_switch_times_s`` (with ``stage_switches``:
 time, from, to, reason); ``sim_time_s``, ``wall_time_s``, ``rtf``, ``timing_s`` (per part),
 ``seed``, ``mode``, ``scenario``, ``speed_m_s``, ``lambda_per_s``, ``lambda_classical_per_s``,
-``dvs_rate_hz``, ``lost_at_s`` (first lost step), ``camera_reversals`` (:func:`velocity_reversals`),
+``dvs_rate_hz`` (the packet rate) and ``dvs_samples`` (renders fed to the DVS model), ``frame_rate_hz``,
+``frame_exposure_ms``, ``frame_delay_ms``, ``frames`` and ``frame_renders`` (the frame camera's pipeline
+and what it took), ``arm_command_period_ms``, ``renderer``, ``feedforward``, ``peak_camera_speed_m_s``
+(:func:`peak_speed_m_s`), ``lost_at_s`` (first lost step), ``camera_reversals`` (:func:`velocity_reversals`),
 ``max_axis_tilt_deg`` and ``camera_height_range_m`` (the hold terms at work) and ``steps``.
 """
 
@@ -137,6 +140,14 @@ def velocity_reversals(time_s, camera_xy, min_speed_m_s: float = 0.02) -> int:
     return int(np.count_nonzero(sign[1:] != sign[:-1]))
 
 
+def peak_speed_m_s(time_s, camera_xy) -> float:
+    """The camera's highest horizontal speed (m/s) between two consecutive trace rows."""
+    time_s, xy = np.asarray(time_s, dtype=float), np.asarray(camera_xy, dtype=float)
+    if time_s.size < 2:
+        return 0.0
+    return float(np.max(np.linalg.norm(np.diff(xy, axis=0), axis=1) / np.diff(time_s)))
+
+
 def summarise(trace: Trace, switches: list, loop: ClosedLoop, wall_time_s: float, speed_m_s: float | None) -> dict:
     """The summary dict of a finished run (module docstring); ``switches`` as TraceRecorder keeps them."""
     tr = trace.arrays
@@ -155,6 +166,16 @@ def summarise(trace: Trace, switches: list, loop: ClosedLoop, wall_time_s: float
         "lambda_per_s": s.lambda_per_s,
         "lambda_classical_per_s": s.lambda_classical_per_s,
         "dvs_rate_hz": sc.dvs_rate_hz,
+        "dvs_samples": int(loop.dvs_samples),
+        "frame_rate_hz": sc.frame_camera.frame_rate_hz,
+        "frame_exposure_ms": 1e3 * sc.frame_camera.exposure_s,
+        "frame_delay_ms": 1e3 * sc.frame_camera.delay_s,
+        "frames": int(loop.frame_source.frames),
+        "frame_renders": int(loop.frame_source.renders),
+        "arm_command_period_ms": 1e3 * sc.arm_drive.command_period_s,
+        "renderer": sc.renderer,
+        "feedforward": bool(s.feedforward),
+        "peak_camera_speed_m_s": peak_speed_m_s(tr["time_s"], tr["camera_xyz_m"][:, :2]) if err.size else 0.0,
         "lost": bool(lost.any()),
         "lost_at_s": float(tr["time_s"][np.argmax(lost)]) if lost.any() else None,
         "rms_error_px": float(np.sqrt(np.nanmean(err**2))) if err.size else None,

@@ -14,8 +14,9 @@ Per pixel, in the sensor's pixel grid (``x`` column, ``y`` row, origin top-left)
 - between two samples L is interpolated linearly in time, and each event gets the time at
   which that line crosses its level (ceil to whole µs, so it lies in ``(t_prev, t]``);
 - background activity: Poisson shot noise of ``noise_rate_hz`` per pixel, random polarity,
-  uniform in the interval; optional hot pixels (a fixed set) at ``hot_pixel_rate_hz``.
-  Noise events are additive: they do not move ``L_ref``;
+  uniform in time; optional hot pixels (a fixed set) at ``hot_pixel_rate_hz``
+  (:mod:`evservo.sensor.noise`: drawn ahead, so it does not depend on the sampling). Noise events
+  are additive: they do not move ``L_ref``;
 - refractory period: an event less than ``refractory_us`` after the previous *emitted* event
   of its pixel (signal or noise) is dropped. A dropped signal event still moves ``L_ref``: in
   the circuit the differencing amplifier is held in reset and its memorised level follows the
@@ -28,148 +29,15 @@ seed and the same calls give the same events, bit for bit.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
-from dataclasses import dataclass, fields
 
 import numpy as np
-from numba import njit
 
 from ..events import EVENT_DTYPE, SensorSize, empty_events
-
-MIN_THRESHOLD = 0.01
-"""Floor (log units) for a pixel's drawn threshold, as v2e clips its mismatched thresholds."""
-
-CROSSING_TOLERANCE = 1e-9
-"""A level counts as reached when it is missed by less than this fraction of the threshold:
-float round-off must not swallow the event of a change that is an exact multiple of it."""
-
-_LIMITS = {  # field: (kind, lower, upper); kind "f" float, "i" integer µs
-    "threshold_on": ("f", MIN_THRESHOLD, 5.0),
-    "threshold_off": ("f", MIN_THRESHOLD, 5.0),
-    "threshold_sigma": ("f", 0.0, 1.0),
-    "refractory_us": ("i", 0, 1_000_000),
-    "latency_us": ("i", 0, 1_000_000),
-    "noise_rate_hz": ("f", 0.0, 10_000.0),
-    "hot_pixel_fraction": ("f", 0.0, 1.0),
-    "hot_pixel_rate_hz": ("f", 0.0, 100_000.0),
-    "log_eps": ("f", 1e-12, 1_000.0),
-}
-
-
-@dataclass(frozen=True)
-class SensorConfig:
-    """Parameters of the DVS128 model; defaults are a DVS128 at nominal biases.
-
-    - ``threshold_on``, ``threshold_off`` (log units, 0.2): ON/OFF contrast thresholds. Set by
-      biases on the DVS128 (Lichtsteiner 2008); 0.2 is v2e's default (``pos_thres``,
-      ``neg_thres``) and esim_torch's.
-    - ``threshold_sigma`` (log units, 0.02): per-pixel threshold mismatch, one normal draw per
-      pixel and polarity, floored at MIN_THRESHOLD; Lichtsteiner 2008 report about 2 % (2.1 %)
-      contrast-threshold mismatch (v2e's default ``sigma_thres`` is 0.03).
-    - ``refractory_us`` (µs, 100): per-pixel dead time after an event. Bias-set on the chip
-      (Vrefr), so no datasheet value: v2e's command line defaults to 500 µs, ESIM to 0, and the
-      project's real eDVS128 recordings show same-polarity bursts 1–3 µs apart. 100 µs caps a
-      pixel at 10 events per 1 ms sample, which keeps a hard render edge from flooding.
-    - ``latency_us`` (µs, 15): constant delay added to every event; the DVS128's minimum
-      latency at high illumination (Lichtsteiner 2008, the "15 µs" of the title).
-    - ``noise_rate_hz`` (Hz per pixel, 0.2): background activity as Poisson shot noise of
-      random polarity; the project's real DVS128 recordings show about 0.1–0.5 Hz per pixel.
-    - ``hot_pixel_fraction`` (0) and ``hot_pixel_rate_hz`` (Hz, 10): a fixed, seeded set of
-      that share of pixels fires Poisson events of random polarity at that rate on top (a
-      modelling choice: 50× the background rate; real sensors vary).
-    - ``log_eps`` (intensity units, 1e-3): offset in ``log(I + eps)`` for images in 0..1, as
-      ESIM's ``log_eps``; it stands for dark current and bounds the log contrast of black.
-
-    Every field is checked; a bad value raises ``ValueError`` naming it and its range.
-    """
-
-    threshold_on: float = 0.2
-    threshold_off: float = 0.2
-    threshold_sigma: float = 0.02
-    refractory_us: int = 100
-    latency_us: int = 15
-    noise_rate_hz: float = 0.2
-    hot_pixel_fraction: float = 0.0
-    hot_pixel_rate_hz: float = 10.0
-    log_eps: float = 1e-3
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            kind, lo, hi = _LIMITS[f.name]
-            value = getattr(self, f.name)
-            unit = "an integer (µs)" if kind == "i" else "a number"
-            ok_type = (
-                isinstance(value, (int, np.integer)) if kind == "i" else isinstance(value, (int, float, np.number))
-            )
-            if isinstance(value, bool) or not ok_type or not (lo <= value <= hi):
-                raise ValueError(f"SensorConfig.{f.name} must be {unit} in [{lo}, {hi}], got {value!r}")
-
-
-def rgb_to_intensity(rgb_uint8: np.ndarray) -> np.ndarray:
-    """An RGB(A) uint8 render ``(height, width, 3|4)`` → a float64 image in 0..1 (Rec. 601 luma).
-
-    Luma of the encoded values, as v2e feeds its emulator; alpha is ignored.
-    """
-    rgb = np.asarray(rgb_uint8)
-    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] not in (3, 4):
-        raise ValueError(
-            f"rgb_uint8 must be a uint8 array of shape (height, width, 3 or 4), got {rgb.dtype} {rgb.shape}"
-        )
-    weights = np.array([0.299, 0.587, 0.114]) / 255.0
-    return rgb[..., :3] @ weights
-
-
-@njit(cache=True)
-def _threshold_crossings(l_prev, l_new, l_ref, thr_on, thr_off, t0, t1):  # pragma: no cover (jitted)
-    """Events of one sample interval from the flat log images; moves ``l_ref`` in place.
-
-    Returns (pixel index, time µs, polarity), ordered by pixel then time.
-    """
-    n_px = l_new.size
-    counts = np.zeros(n_px, np.int64)
-    total = 0
-    for i in range(n_px):
-        d = l_new[i] - l_ref[i]
-        if d > 0.0:
-            n = int(math.floor(d / thr_on[i] + CROSSING_TOLERANCE))
-        else:
-            n = -int(math.floor(-d / thr_off[i] + CROSSING_TOLERANCE))
-        counts[i] = n
-        total += abs(n)
-    pix = np.empty(total, np.int64)
-    t = np.empty(total, np.int64)
-    p = np.empty(total, np.int8)
-    dt = float(t1 - t0)
-    j = 0
-    for i in range(n_px):
-        n = counts[i]
-        if n == 0:
-            continue
-        step = thr_on[i] if n > 0 else -thr_off[i]
-        span = l_new[i] - l_prev[i]
-        for k in range(1, abs(n) + 1):
-            level = l_ref[i] + k * step
-            f = (level - l_prev[i]) / span if span != 0.0 else 1.0
-            f = min(max(f, 0.0), 1.0)
-            pix[j] = i
-            t[j] = min(max(int(math.ceil(t0 + f * dt)), t0 + 1), t1)
-            p[j] = 1 if n > 0 else 0
-            j += 1
-        l_ref[i] += abs(n) * step
-    return pix, t, p
-
-
-@njit(cache=True)
-def _refractory_keep(pix, t, last_t, refractory_us):  # pragma: no cover (jitted)
-    """Mask of the events (time-ordered) that come ``>= refractory_us`` after their pixel's last kept one."""
-    keep = np.zeros(t.size, np.bool_)
-    for j in range(t.size):
-        i = pix[j]
-        if t[j] - last_t[i] >= refractory_us:
-            keep[j] = True
-            last_t[i] = t[j]
-    return keep
+from ..images import RGB_LUMA_WEIGHTS, rgb_to_intensity  # noqa: F401 (part of the sensor's face)
+from .config import MIN_THRESHOLD, SensorConfig
+from .kernels import all_finite_non_negative, refractory_keep, threshold_crossings
+from .noise import NoiseSource
 
 
 class DVSSensor:
@@ -195,10 +63,13 @@ class DVSSensor:
         self._thr_off = np.maximum(self._rng.normal(c.threshold_off, c.threshold_sigma, n_px), MIN_THRESHOLD)
         n_hot = int(round(c.hot_pixel_fraction * n_px))
         self._hot = np.sort(self._rng.choice(n_px, size=n_hot, replace=False)).astype(np.int64)
-        self._l_ref: np.ndarray | None = None
-        self._l_prev: np.ndarray | None = None
+        self._image: np.ndarray | None = None
+        self._l_prev = self._l_ref = np.empty(0)
         self._t_prev = 0
         self._last_t = np.empty(0, np.int64)
+        self._noise: NoiseSource | None = None
+        self.samples = 0
+        """Samples taken since the last :meth:`reset` (the reset's image not counted)."""
 
     @property
     def thresholds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -211,18 +82,20 @@ class DVSSensor:
         """Flat indices ``y * width + x`` of the hot pixels, ascending."""
         return self._hot.copy()
 
-    def _log_image(self, image, name: str) -> np.ndarray:
+    def _flat_image(self, image, name: str) -> np.ndarray:
         img = np.asarray(image)
         if img.shape != self.sensor_size.shape or not np.issubdtype(img.dtype, np.number):
             raise ValueError(
                 f"{name} must be a numeric array of shape (height, width) = {self.sensor_size.shape}, "
                 f"got {img.dtype} {img.shape}; convert a uint8 RGB render with rgb_to_intensity"
             )
-        flat = img.astype(np.float64, copy=False).ravel()
-        low = flat.min()
-        if not (low >= 0.0 and np.isfinite(flat.max())):
-            raise ValueError(f"{name} must hold finite linear intensities >= 0, got values down to {low}")
-        return np.log(flat + self.config.log_eps)
+        flat = np.ascontiguousarray(img, dtype=np.float64).ravel()
+        if not all_finite_non_negative(flat):
+            raise ValueError(
+                f"{name} must hold finite linear intensities >= 0, got values down to {np.nanmin(flat)} "
+                f"(NaN or inf: {not np.all(np.isfinite(flat))})"
+            )
+        return flat
 
     @staticmethod
     def _check_time(t_us) -> int:
@@ -233,53 +106,53 @@ class DVSSensor:
     def reset(self, t_us: int, image) -> None:
         """Start at ``t_us`` (µs) with every pixel's reference at the log of ``image``; no events."""
         t = self._check_time(t_us)
-        self._l_prev = self._log_image(image, "image")
+        flat = self._flat_image(image, "image")
+        self._image = flat.copy()
+        self._l_prev = np.log(flat + self.config.log_eps)
         self._l_ref = self._l_prev.copy()
         self._t_prev = t
-        self._last_t = np.full(self._l_ref.size, np.iinfo(np.int64).min // 2, np.int64)
+        self._last_t = np.full(flat.size, np.iinfo(np.int64).min // 2, np.int64)
+        c = self.config
+        self._noise = NoiseSource(self._rng, flat.size, c.noise_rate_hz, self._hot, c.hot_pixel_rate_hz, t)
+        self.samples = 0
 
     def step(self, t_us: int, image) -> np.ndarray:
         """Events (EVENT_DTYPE, sorted by t) of the interval since the previous sample, up to ``t_us``.
 
         Event times lie in ``(t_prev, t_us]`` plus ``latency_us``.
         """
-        if self._l_ref is None:
+        if self._image is None:
             raise RuntimeError("DVSSensor.step called before reset(t_us, image): give the sensor a first image")
         t1 = self._check_time(t_us)
         t0 = self._t_prev
         if t1 <= t0:
             raise ValueError(f"t_us must increase from sample to sample: got {t1} µs after {t0} µs")
-        l_new = self._log_image(image, "image")
-        pix_s, t_s, p_s = _threshold_crossings(self._l_prev, l_new, self._l_ref, self._thr_on, self._thr_off, t0, t1)
-        pix_n, t_n, p_n = self._noise(t0, t1)
-        self._l_prev, self._t_prev = l_new, t1
-        pix = np.concatenate((pix_s, pix_n))
-        t = np.concatenate((t_s, t_n))
-        p = np.concatenate((p_s, p_n))
-        order = np.argsort(t, kind="stable")
-        pix, t, p = pix[order], t[order], p[order]
-        if self.config.refractory_us > 0:
-            keep = _refractory_keep(pix, t, self._last_t, self.config.refractory_us)
+        flat = self._flat_image(image, "image")
+        c = self.config
+        pix_s, t_s, p_s = threshold_crossings(
+            flat, self._image, self._l_prev, self._l_ref, self._thr_on, self._thr_off, c.log_eps, t0, t1
+        )
+        pix_n, t_n, p_n = self._noise.take(t1)
+        self._t_prev = t1
+        self.samples += 1
+        if pix_n.size:
+            pix, t, p = np.concatenate((pix_s, pix_n)), np.concatenate((t_s, t_n)), np.concatenate((p_s, p_n))
+        else:
+            pix, t, p = pix_s, t_s, p_s
+        if t.size > 1:
+            order = np.argsort(t, kind="stable")
+            pix, t, p = pix[order], t[order], p[order]
+        if c.refractory_us > 0:
+            keep = refractory_keep(pix, t, self._last_t, c.refractory_us)
             pix, t, p = pix[keep], t[keep], p[keep]
         elif t.size:
             self._last_t[pix] = t  # time-ordered, so the last write per pixel is its latest event
         out = np.empty(t.size, EVENT_DTYPE)
-        out["t"] = t + self.config.latency_us
+        out["t"] = t + c.latency_us
         out["x"] = pix % self.sensor_size.width
         out["y"] = pix // self.sensor_size.width
         out["p"] = p
         return out
-
-    def _noise(self, t0: int, t1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Shot noise on all pixels and hot-pixel events in ``(t0, t1]``; the same draws whatever the rates."""
-        rng, dt_s = self._rng, (t1 - t0) * 1e-6
-        n_px = self._l_ref.size
-        n_noise = int(rng.poisson(self.config.noise_rate_hz * dt_s * n_px))
-        hot_counts = rng.poisson(self.config.hot_pixel_rate_hz * dt_s, size=self._hot.size)
-        pix = np.concatenate((rng.integers(0, n_px, size=n_noise), np.repeat(self._hot, hot_counts)))
-        t = rng.integers(t0 + 1, t1 + 1, size=pix.size)
-        p = rng.integers(0, 2, size=pix.size).astype(np.int8)
-        return pix.astype(np.int64), t.astype(np.int64), p
 
 
 def simulate(

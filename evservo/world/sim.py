@@ -1,11 +1,11 @@
 """The pybullet world: the PA10 with its two hand cameras, the table, and the mobile robots.
 
 A :class:`World` owns one pybullet DIRECT client (never the GUI). The arm is driven by
-joint velocity commands through pybullet's velocity motors (``VELOCITY_CONTROL`` with a
-force far above what the links need, solved by the direct MLCP solver, so the motors
-reach the commanded q̇ within a physics step, like the PA10's velocity servo drives);
-pybullet keeps the joint limits and the arm's contacts with the table. The world does not
-clip joint speeds: that is the controller's job (evservo.control.arm).
+joint velocity commands through pybullet's velocity motors (``VELOCITY_CONTROL``, solved by the
+direct MLCP solver), each motor's torque bounded by its joint's URDF effort (the PA10-7C's rated
+torques: :mod:`evservo.control.arm_drive`), so the arm reaches a commanded speed as fast as its
+motors and inertia allow; pybullet keeps the joint limits and the arm's contacts with the table.
+The world does not clip joint speeds: that is the controller's job (evservo.control.arm).
 The mobile robots are fixed-base bodies placed kinematically by :meth:`World.set_robot_pose`
 (a path module decides where they are); their poses are those of the URDF's base link frame (for
 the mobile robot: on the ground under its centre), not of pybullet's base centre of mass.
@@ -27,10 +27,12 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from ..images import rgb_to_intensity
 from . import assets
 from .cameras import DVS128_SPEC, RGB_SPEC, CameraSpec, project_points, render
+from .renderers import RENDERERS
 
-__all__ = ["WorldConfig", "World", "project_points"]
+__all__ = ["RENDERERS", "WorldConfig", "World", "project_points"]
 
 
 @contextlib.contextmanager
@@ -63,9 +65,12 @@ class WorldConfig:
     ``table_height_m``: world z of the table top. ``table_center_xy_m``: its centre (x, y).
     ``home_q_rad``: the arm's initial joint positions (7, rad), inside the URDF's limits.
     ``dvs_camera`` / ``rgb_camera``: the specs of the ``dvs_optical`` and ``rgb_optical`` cameras.
-    ``motor_force_nm``: the velocity motors' maximum torque (N·m); ``gravity_m_s2`` along −z.
+    ``motor_force_nm``: None (default) bounds each velocity motor's torque by its joint's URDF
+    effort; a number (N·m) bounds all seven by it instead (e.g. a very large one makes the motors
+    reach any q̇ within a physics step). ``gravity_m_s2`` along −z.
     ``robot_top``: the mobile robots' top, one of :data:`evservo.world.assets.ROBOT_TOPS`
-    (``"two_tone"``, the default, or ``"textured"``).
+    (``"two_tone"``, the default, or ``"textured"``). ``renderer``: one of :data:`RENDERERS`, what
+    draws the cameras' images (``"pybullet"``: its TinyRenderer).
     """
 
     physics_dt_s: float = 1e-3
@@ -75,9 +80,10 @@ class WorldConfig:
     home_q_rad: tuple[float, ...] = tuple(float(v) for v in assets.PA10_HOME_Q)
     dvs_camera: CameraSpec = DVS128_SPEC
     rgb_camera: CameraSpec = RGB_SPEC
-    motor_force_nm: float = 5000.0
+    motor_force_nm: float | None = None
     gravity_m_s2: float = 9.81
     robot_top: str = "two_tone"
+    renderer: str = "pybullet"
 
     def __post_init__(self) -> None:
         if not 1e-5 <= self.physics_dt_s <= 0.02:
@@ -93,10 +99,14 @@ class WorldConfig:
             raise ValueError(f"WorldConfig.table_height_m must be finite, got {self.table_height_m!r}")
         if len(self.home_q_rad) != 7 or not all(math.isfinite(v) for v in self.home_q_rad):
             raise ValueError(f"WorldConfig.home_q_rad must be 7 finite joint positions (rad), got {self.home_q_rad!r}")
-        if not self.motor_force_nm > 0:
-            raise ValueError(f"WorldConfig.motor_force_nm must be > 0 N·m, got {self.motor_force_nm!r}")
+        if self.motor_force_nm is not None and not self.motor_force_nm > 0:
+            raise ValueError(
+                f"WorldConfig.motor_force_nm must be > 0 N·m or None (the URDF's efforts), got {self.motor_force_nm!r}"
+            )
         if not self.gravity_m_s2 >= 0:
             raise ValueError(f"WorldConfig.gravity_m_s2 must be >= 0, got {self.gravity_m_s2!r}")
+        if self.renderer not in RENDERERS:
+            raise ValueError(f"WorldConfig.renderer must be one of {RENDERERS}, got {self.renderer!r}")
         if self.robot_top not in assets.ROBOT_TOPS:
             raise ValueError(f"WorldConfig.robot_top must be one of {assets.ROBOT_TOPS}, got {self.robot_top!r}")
 
@@ -144,17 +154,26 @@ class World:
         )
         self._links: dict[str, int] = {}
         joints: dict[str, int] = {}
-        lower, upper = [], []
+        limits: dict[str, tuple[float, float, float, float]] = {}
         for j in range(p.getNumJoints(self.arm_id, physicsClientId=c)):
             info = p.getJointInfo(self.arm_id, j, physicsClientId=c)
             self._links[info[12].decode()] = j
             joints[info[1].decode()] = j
             if info[2] == p.JOINT_REVOLUTE:
-                lower.append(info[8])
-                upper.append(info[9])
+                limits[info[1].decode()] = (info[8], info[9], info[10], info[11])
             p.changeDynamics(self.arm_id, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
         self._joints = [joints[name] for name in assets.ARM_JOINT_NAMES]
-        self.joint_lower_rad, self.joint_upper_rad = np.array(lower), np.array(upper)
+        lim = np.array([limits[name] for name in assets.ARM_JOINT_NAMES])
+        missing = [n for n, (_, _, effort, speed) in zip(assets.ARM_JOINT_NAMES, lim) if not (effort > 0 and speed > 0)]
+        if missing:
+            raise ValueError(
+                f"{paths[0]}: joints {missing} lack a <limit effort=... velocity=...> (N·m, rad/s > 0); "
+                f"the arm's drive needs both (regenerate with `python assets/urdf/make_urdf.py`)"
+            )
+        self.joint_lower_rad, self.joint_upper_rad = lim[:, 0].copy(), lim[:, 1].copy()
+        self.joint_efforts_nm, self.joint_velocity_limits_rad_s = lim[:, 2].copy(), lim[:, 3].copy()
+        force = cfg.motor_force_nm
+        self._motor_forces = list(self.joint_efforts_nm) if force is None else [float(force)] * 7
         home = np.asarray(cfg.home_q_rad, dtype=np.float64)
         if np.any(home < self.joint_lower_rad) or np.any(home > self.joint_upper_rad):
             raise ValueError(
@@ -201,7 +220,7 @@ class World:
             self._joints,
             p.VELOCITY_CONTROL,
             targetVelocities=qdot.tolist(),
-            forces=[self.config.motor_force_nm] * 7,
+            forces=self._motor_forces,
             physicsClientId=c,
         )
         for _ in range(n):
@@ -231,7 +250,7 @@ class World:
             self._joints,
             p.VELOCITY_CONTROL,
             targetVelocities=[0.0] * 7,
-            forces=[self.config.motor_force_nm] * 7,
+            forces=self._motor_forces,
             physicsClientId=self.client,
         )
 
@@ -260,12 +279,18 @@ class World:
         return self.link_pose(name)
 
     def intrinsics(self, name: str) -> np.ndarray:
-        """The 3×3 intrinsics K (pixels) of camera ``name``."""
+        """The 3×3 intrinsics K (pixels) of camera ``name`` (a copy)."""
         return self._spec(name).intrinsics()
 
-    def render(self, name: str) -> np.ndarray:
-        """What camera ``name`` sees now: RGB uint8 ``(H, W, 3)`` (flat lighting, TinyRenderer)."""
-        return render(self.client, self._spec(name), self.camera_pose(name))
+    def render(self, name: str, T_world_camera: np.ndarray | None = None) -> np.ndarray:
+        """What camera ``name`` sees now: RGB uint8 ``(H, W, 3)`` (flat lighting), from its own pose or
+        from ``T_world_camera`` (4×4, OpenCV axes) when given."""
+        T = self.camera_pose(name) if T_world_camera is None else T_world_camera
+        return render(self.client, self._spec(name), T)
+
+    def render_intensity(self, name: str, T_world_camera: np.ndarray | None = None) -> np.ndarray:
+        """The linear grey image ``(H, W)`` float64 in 0..1 (Rec. 601 luma) camera ``name`` sees, for the DVS model."""
+        return rgb_to_intensity(self.render(name, T_world_camera))
 
     # --- mobile robots ---------------------------------------------------------------------
     def _robot(self, i: int) -> int:

@@ -115,19 +115,58 @@ def test_forward_motion_gives_brighter_darker_brighter_at_a_pixel():
 
 
 def test_step_integrates_the_commanded_joint_velocities():
-    with World(WorldConfig(robot_poses=())) as world:
+    """With motors stiff enough to reach any q̇ within a physics step (a large force cap), the world
+    integrates the command exactly; no speed clipping in the world."""
+    with World(WorldConfig(robot_poses=(), motor_force_nm=5000.0)) as world:
         q0 = world.joint_positions()
         qdot = np.array([0.3, -0.2, 0.5, 0.4, -1.0, 0.8, 2.0])
         for _ in range(50):
             world.step(qdot, 0.004)
         assert world.time_s == pytest.approx(0.2)
-        # the velocity motors, solved directly (MLCP), track q̇ exactly; no speed clipping in the world
+        # the velocity motors, solved directly (MLCP), track q̇ exactly
         assert np.allclose(world.joint_positions() - q0, qdot * 0.2, rtol=1e-6, atol=1e-9)
         q1 = world.joint_positions()
         world.step(np.zeros(7), 0.01)
         assert np.allclose(world.joint_positions(), q1, atol=1e-9)  # stops when told
         world.step(np.array([0, 0, 0, 0, 0, 0, 6.0]), 2.0)  # from -1.17 rad: would pass 2π
         assert world.joint_positions()[6] == pytest.approx(2 * math.pi, abs=1e-6)  # held at the W2 limit
+
+
+def test_the_urdf_torques_bound_the_motors_and_the_arm_holds_itself():
+    """By default each motor's torque is its URDF effort (the PA10-7C's rated torques): the arm holds
+    its home pose against gravity, reaches a commanded speed only after a transient, and no joint's
+    applied torque exceeds its effort."""
+    import pybullet as p
+
+    with World(WorldConfig(robot_poses=())) as world:
+        efforts = world.joint_efforts_nm
+        assert efforts.tolist() == pytest.approx([232, 232, 100, 100, 14.5, 14.5, 14.5])
+        q0 = world.joint_positions()
+        for _ in range(500):
+            world.step(np.zeros(7), 0.001)
+        assert np.abs(world.joint_positions() - q0).max() < 1e-9  # gravity does not move it
+        qdot = world.joint_velocity_limits_rad_s.copy()  # every joint at its limit at once
+        world.step(qdot, 0.001)
+        assert np.any(world.joint_velocities() < 0.9 * qdot)  # not reached within one step: finite torques
+        peak = np.zeros(7)
+        for _ in range(200):
+            world.step(qdot, 0.001)
+            torques = [abs(st[3]) for st in p.getJointStates(world.arm_id, world._joints, physicsClientId=world.client)]
+            peak = np.maximum(peak, torques)
+        assert np.all(peak <= efforts * (1 + 1e-6))
+        assert np.allclose(world.joint_velocities(), qdot, rtol=1e-3)  # reached after the transient
+
+
+def test_a_urdf_without_joint_limits_is_a_clear_error(tmp_path, monkeypatch):
+    from evservo.world import assets
+
+    text = assets.pa10_urdf().read_text().replace('effort="232"', 'effort="0"', 1)
+    for name in ("mobile_robot.urdf", "mobile_robot_textured.urdf", "table.urdf"):
+        (tmp_path / name).write_text((assets.assets_dir() / name).read_text())
+    (tmp_path / "pa10.urdf").write_text(text)
+    monkeypatch.setenv(assets.ASSETS_ENV, str(tmp_path))
+    with pytest.raises(ValueError, match=r"joints \['j1'\] lack a <limit effort=\.\.\. velocity=\.\.\.>"):
+        World(WorldConfig(robot_poses=()))
 
 
 def test_step_refuses_bad_input(empty_world):

@@ -1,0 +1,141 @@
+"""The loop's servo: the stage's features → IBVS camera twist → joint velocities → the arm's drive.
+
+Stage 1 holds the arm still. Stage 2 runs IBVS on the AVF every packet; stage 3 on the frame
+camera's features once per new frame (the twist is held until the next frame's features arrive).
+No features: zero twist. The twist becomes q̇ by damped least squares within the joint speed limits
+(:func:`evservo.control.arm.camera_twist_to_qdot`, which also holds the camera's height and axis);
+the arm's drive (:mod:`evservo.control.arm_drive`) takes a new q̇ every command period and holds it.
+
+Feed-forward (``LoopSettings.feedforward``), for both sources alike: the target's image velocity
+measured by the source itself, low-passed with ``feedforward_smoothing_s`` — for the AVF its change
+from packet to packet, for the frame camera its change from frame to frame, each less what the
+camera's own motion (from the arm's kinematics) explains.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+
+from ..control.arm import camera_twist_to_qdot
+from ..control.arm_drive import ArmDriveConfig, limit_acceleration
+from ..control.ibvs import IBVSConfig, ibvs_twist, interaction_matrix, pixels_to_normalised
+from ..world import assets
+
+DVS, RGB = assets.DVS_FRAME, assets.RGB_FRAME
+
+
+class Servo:
+    """Commands of the loop (module docstring); ``dt_s`` is the loop's packet period (s)."""
+
+    def __init__(self, kin, drive: ArmDriveConfig, q_start: np.ndarray, dt_s: float) -> None:
+        self._kin, self._drive, self._dt = kin, drive, dt_s
+        self._q_start = tuple(float(v) for v in q_start)
+        self.qdot_cmd = np.zeros(7)
+        """The newest commanded joint velocities (rad/s)."""
+        self.qdot_applied = np.zeros(7)
+        """What the arm's drive holds now (rad/s)."""
+        self.twist = np.zeros(6)
+        """The camera twist behind the newest command, in its source's camera frame (m/s, rad/s)."""
+        self.s_px: np.ndarray | None = None
+        self._next_tick_s = 0.0
+        self._held_frame_mid: float | None = None
+        self._held_twist = np.zeros(6)
+        self._ff_prev: tuple[np.ndarray, np.ndarray] | None = None
+        self._ff_est: dict[str, np.ndarray | None] = {DVS: None, RGB: None}
+
+    def applied(self, t_s: float) -> np.ndarray:
+        """The joint velocities the drive holds from ``t_s`` on (a new command at each drive tick)."""
+        if t_s >= self._next_tick_s - 1e-9:
+            period = self._drive.command_period_s
+            self.qdot_applied = limit_acceleration(
+                self.qdot_cmd, self.qdot_applied, self._drive.accel_limits_rad_s2, period
+            )
+            while self._next_tick_s <= t_s + 1e-9:
+                self._next_tick_s += period
+        return self.qdot_applied
+
+    def command(self, t_s, stage, result, frames, q, T, sd, depths, s, world) -> None:
+        """The new command from stage ``stage`` at ``t_s`` (s); ``T`` and ``depths`` per camera."""
+        self.s_px = None
+        if stage == 1:
+            self.twist = np.zeros(6)
+            self._forget_feedforward()
+            self.qdot_cmd = np.zeros(7)
+            return
+        source = DVS if stage == 2 else RGB
+        K, Z, goal = world.intrinsics(source), depths[source], sd.get(source)
+        if stage == 2:
+            self._held_frame_mid, self._ff_est[RGB] = None, None
+            twist = self._avf_twist(result, K, Z, goal, T[DVS], s)
+        else:
+            self._ff_prev, self._ff_est[DVS] = None, None
+            twist = self._frame_twist(frames, K, Z, goal, s)
+        self.twist = twist
+        arm = s.arm if s.arm.posture_q_rad is not None else _with_posture(s.arm, self._q_start)
+        self.qdot_cmd = camera_twist_to_qdot(
+            self._kin,
+            q,
+            twist,
+            arm,
+            frame=source,
+            table_z=assets.TABLE_TOP_Z_M,
+            desired_height_m=assets.HOME_CAMERA_HEIGHT_M,
+        )
+
+    def _avf_twist(self, result, K, Z, goal, T_dvs, s) -> np.ndarray:
+        avf = result.avf if result is not None else None
+        if avf is None or goal is None:
+            self._ff_prev, self._ff_est[DVS] = None, None
+            return np.zeros(6)
+        self.s_px = avf.points_px
+        cfg = IBVSConfig(lambda_per_s=s.lambda_per_s, dofs="planar" if s.avf_rotation else "translation")
+        sn = pixels_to_normalised(avf.points_px, K).ravel()
+        ff = self._avf_feedforward(sn, Z, T_dvs, s.feedforward_smoothing_s) if s.feedforward else None
+        return ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
+
+    def _avf_feedforward(self, sn, Z, T_dvs, tau_s) -> np.ndarray | None:
+        """The AVF's change per packet less the camera's own motion since the last packet, low-passed."""
+        prev, self._ff_prev = self._ff_prev, (sn, T_dvs)
+        if prev is None:
+            return self._ff_est[DVS]
+        s_prev, T_prev = prev
+        motion = pin.log6(pin.SE3(np.linalg.inv(T_prev) @ T_dvs)).vector / self._dt
+        raw = (sn - s_prev) / self._dt - interaction_matrix(s_prev.reshape(-1, 2), Z) @ motion
+        return self._smooth(DVS, raw, self._dt, tau_s)
+
+    def _frame_twist(self, frames, K, Z, goal, s) -> np.ndarray:
+        current = frames.current
+        if current is None or current.features is None or goal is None:
+            self._held_frame_mid = None
+            return np.zeros(6)
+        self.s_px = current.features.points_px
+        if self._held_frame_mid != current.mid_s:  # a new frame: a new command
+            cfg = IBVSConfig(lambda_per_s=s.lambda_classical_per_s)
+            sn = pixels_to_normalised(current.features.points_px, K).ravel()
+            ff = None
+            if s.feedforward:
+                raw = frames.target_velocity(K, Z)
+                ff = None if raw is None else self._smooth(RGB, raw, frames.config.period_s, s.feedforward_smoothing_s)
+            self._held_twist = ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
+            self._held_frame_mid = current.mid_s
+        return self._held_twist
+
+    def _smooth(self, source: str, raw: np.ndarray, dt_s: float, tau_s: float) -> np.ndarray:
+        """First-order low-pass of ``source``'s target-velocity estimate (time constant ``tau_s``)."""
+        a = 1.0 if tau_s == 0 else 1.0 - math.exp(-dt_s / tau_s)
+        est = self._ff_est[source]
+        self._ff_est[source] = raw if est is None else est + a * (raw - est)
+        return self._ff_est[source]
+
+    def _forget_feedforward(self) -> None:
+        self._ff_prev = None
+        self._ff_est = {DVS: None, RGB: None}
+
+
+def _with_posture(arm, q_start):
+    """The arm settings with the null-space posture held at the start pose."""
+    return replace(arm, posture_q_rad=q_start)
