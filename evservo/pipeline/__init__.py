@@ -2,6 +2,8 @@
 
 :class:`EventPipeline` (``chain.py``) runs the whole chain packet by packet; each stage
 is also usable alone (pure function core, small stateful class where state crosses packets).
+:class:`EventTracker` (``tracker.py``) is the event-by-event cluster tracker, a feature source
+that needs no transitions; it runs on the filtered events (``PipelineResult.filtered``).
 """
 
 from .chain import EventPipeline, PipelineResult
@@ -17,6 +19,8 @@ from .config import (
 )
 from .features import AVF, FeatureExtractor, avf_from_points
 from .histogram import DtHistogram, HistogramSnapshot, histogram_edges_us, judge_histogram
+from .tracker import TRACKER_CLUSTER_DTYPE, EventTracker, TrackerResult
+from .tracker_config import TrackerConfig
 from .transitions import TRANSITION_DTYPE, TransitionDetector, empty_transitions
 
 __all__ = [
@@ -29,6 +33,7 @@ __all__ = [
     "ClusterTracker",
     "DtHistogram",
     "EventPipeline",
+    "EventTracker",
     "FAST",
     "FeatureConfig",
     "FeatureExtractor",
@@ -39,7 +44,10 @@ __all__ = [
     "PipelineConfig",
     "PipelineResult",
     "SLOW",
+    "TRACKER_CLUSTER_DTYPE",
     "TRANSITION_DTYPE",
+    "TrackerConfig",
+    "TrackerResult",
     "TransitionDetector",
     "WindowMembers",
     "avf_from_points",
