@@ -65,7 +65,8 @@ def track_packet(events, width, height, ids, fs, ist, ctl, par):
         ex = np.float64(events[i].x)
         ey = np.float64(events[i].y)
         if i == 0 or t != t_cached:
-            if np.float64(t - ctl[T_REF]) > RENORMALISE_TAUS * min(par[TAU_POS_US], par[TAU_SUP_US]):
+            shift = np.float64(t - ctl[T_REF])
+            if shift < 0.0 or shift > RENORMALISE_TAUS * min(par[TAU_POS_US], par[TAU_SUP_US]):
                 renormalise(ids, fs, ctl, t, par)
             e_pos = math.exp((t - ctl[T_REF]) / par[TAU_POS_US])
             e_sup = math.exp((t - ctl[T_REF]) / par[TAU_SUP_US])

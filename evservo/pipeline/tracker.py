@@ -160,6 +160,7 @@ class EventTracker:
     def reset(self) -> None:
         """Forget every cluster and the clock; ids go on increasing."""
         self._ids.fill(-1)
+        self._ctl[K.T_REF] = 0
         self._ctl[K.TRACKED] = -1
         self._ctl[K.LAST_EVENT_T] = _NO_EVENT_YET
 
