@@ -9,8 +9,9 @@ on three lines across the heading (front edge, bright/dark line, back edge, at +
 their centroid is the object's centre and their variance along the heading is L²/6, which makes
 the axis length 2·sqrt(3·L²/6) = √2·L. Velocity settles with the α-β loop's time constants (τ_pos
 25 ms, τ_v 100 ms, critically damped): SETTLE_S = 0.35 s (3.5 τ_v) is when the checks start.
-Measured after it (heading 0°, 30°, 135°, −100°): centre error ≤ 0.2 px, velocity error ≤ 1.5 %,
-orientation error ≤ 0.5°, axis length 45.1 px against 45.25.
+Measured after it (heading 0°, 30°, 135°, −100° at 150, 120, 200, 100 px/s): centre error ≤ 0.08, 0.23, 0.56,
+0.31 px, velocity error ≤ 1.1, 2.1, 2.8, 3.4 %, orientation error ≤ 1.1°, axis length 44.6–45.7 px against
+45.25; with filtered noise 0.33 px and 5.2 %; two objects passing 0.06 px, moving apart 0.62 px.
 """
 
 from __future__ import annotations
@@ -132,7 +133,7 @@ def test_two_objects_passing_keep_their_identities():
     ids = [{i for i, _ in nearest[k]} for k in (0, 1)]
     assert len(ids[0]) == len(ids[1]) == 1 and ids[0] != ids[1], f"identities swapped or lost: {ids}"
     worst = [max(d for _, d in nearest[k]) for k in (0, 1)]
-    assert max(worst) <= 1.5, f"worst distance to the object's centre {worst} px"
+    assert max(worst) <= 1.0, f"worst distance to the object's centre {worst} px"
     tracked = {r.tracked_id for r in results if r.t_us >= SETTLE_S * 1e6}
     assert len(tracked) == 1, f"the tracked cluster flickered between {tracked}"
 
