@@ -7,11 +7,13 @@ The reference is the raw events alone (no pipeline): their rate and their centro
 uses them for the AVF (``judge_windows`` there: moving 100 ms windows hold at least 50× the median count,
 quiet ones and the two before them at most 3×).
 
-Measured: the tracked cluster keeps one id per sweep; its mean x per moving window is within 1–3 px of the raw
-mean x in mid-sweep (8.6 px at the first window of the right-to-left sweep, where the pen enters at the edge);
-its x velocity peaks at −242 and +220 px/s; no supported cluster at any of the 3000 packet ends of the quiet
-windows. Where the pen leaves the view the reported centre overshoots the last event column by up to 3 px
-(velocity × τ_pos of extrapolation, see ``tracker.py``).
+Measured: 1436 packet ends are busy (1278 of them with the pen clear of the edges), all tracked; one id per
+sweep; the mean tracked x per moving window is within 3.4 px of the raw mean x, except where the pen enters
+(windows 19, 20: 8.6, 5.2 px) and leaves (window 44: 5.6 px); the mean x velocity per window is −242 to +220
+px/s, against −247 to +231 px/s for the raw centroid's motion from the window before (it lags by up to 40 px/s
+while the sweeps accelerate); no supported cluster at any of the 3000 packet ends of the quiet windows. Where
+the pen leaves the view the reported centre runs past the last event column by up to about v·τ_pos ≈ 3 px (the
+velocity extrapolates, see ``tracker.py``).
 """
 
 from __future__ import annotations

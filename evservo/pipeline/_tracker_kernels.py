@@ -10,8 +10,10 @@ the configuration in kernel units (:func:`evservo.pipeline.tracker.kernel_parame
 Masses are kept relative to the reference time t_ref: a mass m(t) decaying with τ is stored as
 m(t)·e^((t − t_ref)/τ), which does not change between events. An event at t adds E(t) = e^((t − t_ref)/τ)
 to it, and every comparison of masses at t (support threshold, expiry, which is larger) needs no
-per-cluster exponential. The reference moves forward (all stored masses rescaled) once t − t_ref
-exceeds ``RENORMALISE_TAUS`` time constants, at an event: a function of the event sequence only.
+per-cluster exponential. ``clock`` float64 holds E_pos and E_sup at the last event; the next event's are
+these times e^(Δt/τ), from a table for Δt < ``GROWTH_TABLE_US`` µs. The reference moves (all stored masses
+rescaled, the clock back to 1) at the first event, when time goes back before it (after ``reset``), and once
+t − t_ref exceeds ``RENORMALISE_TAUS`` time constants: all at events, a function of the event sequence only.
 The birth weight e^((birth − t_ref)/τ_pos) gives the maturity 1 − e^(−age/τ_pos) = 1 − it / E_pos(t).
 """
 
@@ -28,6 +30,10 @@ LAST_T, BIRTH_T, N_EVENTS = range(3)
 N_INT = 3
 NEXT_ID, TRACKED, LAST_EVENT_T, T_REF = range(4)
 N_CTL = 4
+NO_EVENT_US = np.iinfo(np.int64).min
+"""``ctl[LAST_EVENT_T]`` before the first event."""
+E_POS, E_SUP = range(2)
+GROWTH_TABLE_US = 1024
 (TAU_POS_US, TAU_VEL_S, TAU_SUP_US, THRESHOLD, EXPIRE, LAM0, LAM_MIN, LAM_MAX, CLAIM_SCALE2,
  MIN_SPEED2, MERGE_COS, SWITCH_RATIO) = range(12)
 N_PAR = 12
@@ -53,8 +59,8 @@ def _claim_form(fs, k, dx, dy):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def renormalise(ids, fs, ctl, t, par):
-    """Move the reference time to t: rescale every live slot's stored masses."""
+def renormalise(ids, fs, ctl, clock, t, par):
+    """Move the reference time to t: rescale every live slot's stored masses; the event weights become 1."""
     shift = np.float64(t - ctl[T_REF])
     sup = math.exp(-shift / par[TAU_SUP_US])
     pos = math.exp(-shift / par[TAU_POS_US])
@@ -64,6 +70,13 @@ def renormalise(ids, fs, ctl, t, par):
             fs[k, POS_MASS] *= pos
             fs[k, BIRTH_WEIGHT] *= pos
     ctl[T_REF] = t
+    clock[E_POS] = clock[E_SUP] = 1.0
+
+
+def growth_table(par) -> np.ndarray:
+    """(2, GROWTH_TABLE_US): e^(Δt/τ_pos) and e^(Δt/τ_sup) for Δt = 0, 1, … µs (plain numpy, at construction)."""
+    dt = np.arange(GROWTH_TABLE_US, dtype=np.float64)
+    return np.exp(np.stack((dt / par[TAU_POS_US], dt / par[TAU_SUP_US])))
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")

@@ -17,7 +17,8 @@ import numba as nb
 import numpy as np
 
 from ._tracker_kernels import (
-    BIRTH_T, EXPIRE, HX, HY, LAM_ACROSS, LAM_ALONG, LAST_EVENT_T, N_EVENTS, RENORMALISE_TAUS,
+    BIRTH_T, E_POS, E_SUP, EXPIRE, GROWTH_TABLE_US, HX, HY, LAM_ACROSS, LAM_ALONG, LAST_EVENT_T, N_EVENTS,
+    NO_EVENT_US, RENORMALISE_TAUS,
     SUP_MASS, SWITCH_RATIO, T_REF, TAU_POS_US, TAU_SUP_US, THRESHOLD, TRACKED, VX, VY, _absorb, _claim_form,
     _merge_overlapping, _predicted, _seed, renormalise,
 )
@@ -44,7 +45,7 @@ def tracked_slot(ids, fs, tracked, supported_mass):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def track_packet(events, width, height, ids, fs, ist, ctl, par):
+def track_packet(events, width, height, ids, fs, ist, ctl, clock, growth, par):
     """Process each event at its own time: claim (deepest in a claim ellipse) or seed, merge, track.
 
     Returns (error, index): 0 when done; 1 when event ``index`` lies outside the ``width`` × ``height``
@@ -59,18 +60,23 @@ def track_packet(events, width, height, ids, fs, ist, ctl, par):
             return 2, i
         last = events[i].t
     n_slots = ids.shape[0]
-    t_cached, e_pos, e_sup = np.int64(0), 1.0, 1.0
+    horizon_us = RENORMALISE_TAUS * min(par[TAU_POS_US], par[TAU_SUP_US])
     for i in range(events.shape[0]):
         t = events[i].t
         ex = np.float64(events[i].x)
         ey = np.float64(events[i].y)
-        if i == 0 or t != t_cached:
-            shift = np.float64(t - ctl[T_REF])
-            if shift < 0.0 or shift > RENORMALISE_TAUS * min(par[TAU_POS_US], par[TAU_SUP_US]):
-                renormalise(ids, fs, ctl, t, par)
-            e_pos = math.exp((t - ctl[T_REF]) / par[TAU_POS_US])
-            e_sup = math.exp((t - ctl[T_REF]) / par[TAU_SUP_US])
-            t_cached = t
+        shift = np.float64(t - ctl[T_REF])
+        if ctl[LAST_EVENT_T] == NO_EVENT_US or shift < 0.0 or shift > horizon_us:
+            renormalise(ids, fs, ctl, clock, t, par)
+        else:
+            dt = t - ctl[LAST_EVENT_T]
+            if dt < GROWTH_TABLE_US:
+                clock[E_POS] *= growth[0, dt]
+                clock[E_SUP] *= growth[1, dt]
+            else:
+                clock[E_POS] = math.exp(shift / par[TAU_POS_US])
+                clock[E_SUP] = math.exp(shift / par[TAU_SUP_US])
+        e_pos, e_sup = clock[E_POS], clock[E_SUP]
         ctl[LAST_EVENT_T] = t
         supported_mass, expire_mass = par[THRESHOLD] * e_sup, par[EXPIRE] * e_sup
         ctl[TRACKED] = tracked_slot(ids, fs, ctl[TRACKED], supported_mass)
@@ -103,7 +109,7 @@ def track_packet(events, width, height, ids, fs, ist, ctl, par):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def report(ids, fs, ist, ctl, par, t, out, features):
+def report(ids, fs, ist, ctl, clock, par, t, out, features):
     """Clusters live at t into ``out`` (TRACKER_CLUSTER_DTYPE), sorted by id, and the tracked one's features.
 
     Returns (number of live clusters, the tracked cluster's id or −1). ``features`` (14,) float64
@@ -112,7 +118,10 @@ def report(ids, fs, ist, ctl, par, t, out, features):
     V1, V2 = M ± R90 (P1 − M) with R90 (dx, dy) = (−dy, dx), the construction of ``avf_from_points``).
     Positions are extrapolated and supports decayed to t; the state is not changed.
     """
-    decay = math.exp(-np.float64(t - ctl[T_REF]) / par[TAU_SUP_US])  # support now = stored mass × decay
+    if ctl[LAST_EVENT_T] == NO_EVENT_US:
+        return 0, -1
+    # support now = stored mass × decay, with the clock of the last event (t >= it)
+    decay = 1.0 / (clock[E_SUP] * math.exp(np.float64(t - ctl[LAST_EVENT_T]) / par[TAU_SUP_US]))
     supported_mass = par[THRESHOLD] / decay if decay > 0.0 else math.inf
     live = np.empty(ids.shape[0], dtype=np.int64)
     n = 0

@@ -70,10 +70,6 @@ frame, atan2(dy, dx)); support (events, decayed to the report time); age since b
 events absorbed (merges add); supported (support ≥ threshold)."""
 
 
-_NO_EVENT_YET = np.iinfo(np.int64).min
-"""The last event time before any event."""
-
-
 def kernel_parameters(cfg: TrackerConfig) -> np.ndarray:
     """The configuration in the kernel's units (µs, s, px², (px/s)², a cosine, masses in events)."""
     par = np.zeros(K.N_PAR, dtype=np.float64)
@@ -146,7 +142,9 @@ class EventTracker:
         self._ist = np.zeros((n, K.N_INT), dtype=np.int64)
         self._ctl = np.zeros(K.N_CTL, dtype=np.int64)
         self._ctl[K.TRACKED] = -1
-        self._ctl[K.LAST_EVENT_T] = _NO_EVENT_YET
+        self._ctl[K.LAST_EVENT_T] = K.NO_EVENT_US
+        self._clock = np.ones(2, dtype=np.float64)
+        self._growth = K.growth_table(self._par)
 
     @property
     def config(self) -> TrackerConfig:
@@ -162,7 +160,7 @@ class EventTracker:
         self._ids.fill(-1)
         self._ctl[K.T_REF] = 0
         self._ctl[K.TRACKED] = -1
-        self._ctl[K.LAST_EVENT_T] = _NO_EVENT_YET
+        self._ctl[K.LAST_EVENT_T] = K.NO_EVENT_US
 
     def process(self, events: np.ndarray, t_end_us: int | None = None) -> TrackerResult:
         """Track one packet (EVENT_DTYPE, time-sorted, not before the previous packet's events).
@@ -175,14 +173,14 @@ class EventTracker:
         n = int(events.shape[0])
         newest = int(events["t"][-1]) if n else int(self._ctl[K.LAST_EVENT_T])
         if t_end_us is None:
-            t_end = newest if newest > _NO_EVENT_YET else 0
+            t_end = newest if newest > K.NO_EVENT_US else 0
         else:
             t_end = int(t_end_us)
             if t_end < newest:
                 raise ValueError(f"t_end_us must be >= the last event time so far ({newest} µs), got {t_end}")
         if n:
             error, i = track_packet(events, self.sensor_size.width, self.sensor_size.height,
-                                    self._ids, self._fs, self._ist, self._ctl, self._par)
+                                    self._ids, self._fs, self._ist, self._ctl, self._clock, self._growth, self._par)
             if error:
                 self._raise_bad_event(events, error, i)
         return self._report(t_end, n)
@@ -198,7 +196,8 @@ class EventTracker:
     def _report(self, t_us: int, n_events: int) -> TrackerResult:
         out = np.empty(self._config.max_clusters, dtype=TRACKER_CLUSTER_DTYPE)
         features = np.empty(14, dtype=np.float64)
-        n, tracked_id = report(self._ids, self._fs, self._ist, self._ctl, self._par, np.int64(t_us), out, features)
+        n, tracked_id = report(self._ids, self._fs, self._ist, self._ctl, self._clock, self._par, np.int64(t_us), out,
+                                features)
         clusters = _frozen(out)[:n]
         if tracked_id < 0:
             return TrackerResult(t_us, clusters, -1, None, None, None, None, None, n_events)
