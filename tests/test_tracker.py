@@ -69,7 +69,8 @@ def _check_follows(obj: TwoToneObject, results, done, n_settle: int, velocity_to
         velocity_error = float(np.hypot(*(r.velocity_px_s - v_true)) / obj.speed_px_s)
         orientation_error = math.degrees(angle_error_rad(r.orientation_rad, obj.heading_rad))
         assert centre_error <= 1.0, f"{r.t_us} µs: centre {r.centre_px} is {centre_error:.2f} px off"
-        assert velocity_error <= velocity_tolerance, f"{r.t_us} µs: velocity {r.velocity_px_s} is {velocity_error:.1%} off {v_true}"
+        assert velocity_error <= velocity_tolerance, \
+            f"{r.t_us} µs: velocity {r.velocity_px_s} is {velocity_error:.1%} off {v_true}"
         assert orientation_error <= 2.0, f"{r.t_us} µs: orientation {math.degrees(r.orientation_rad):.1f}° is off"
         assert r.axis_length_px == pytest.approx(math.sqrt(2) * LENGTH_PX, rel=0.03)
         for key, value in zip(worst, (centre_error, velocity_error, orientation_error)):

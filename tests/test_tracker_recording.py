@@ -62,7 +62,7 @@ def test_a_cluster_is_tracked_wherever_the_raw_rate_is_far_above_background(pen)
     t = events["t"]
     judged = boxed = 0
     for r in results:
-        recent = events[np.searchsorted(t, r.t_us - RATE_WINDOW_US, side="left"):np.searchsorted(t, r.t_us, side="left")]
+        recent = events[np.searchsorted(t, r.t_us - RATE_WINDOW_US):np.searchsorted(t, r.t_us)]
         if recent.size < busy:
             continue
         judged += 1
@@ -105,5 +105,6 @@ def test_the_track_follows_both_sweeps_with_one_id_each(pen):
         ids.append(sweep_ids.pop())
         for w, rs, moved in zip(sweep[1:], tracked[1:], np.diff(raw_x)):
             vx = np.mean([r.velocity_px_s[0] for r in rs])
-            assert np.sign(vx) == np.sign(moved), f"window {w}: mean vx {vx:.0f} px/s, raw centroid moved {moved:.1f} px"
+            assert np.sign(vx) == np.sign(moved), \
+                f"window {w}: mean vx {vx:.0f} px/s, raw centroid moved {moved:.1f} px"
     assert ids[0] != ids[1]  # the pen left the view between the sweeps: a new cluster

@@ -74,7 +74,7 @@ def renormalise(ids, fs, ctl, clock, t, par):
 
 
 def growth_table(par) -> np.ndarray:
-    """(2, GROWTH_TABLE_US): e^(Δt/τ_pos) and e^(Δt/τ_sup) for Δt = 0, 1, … µs (plain numpy, at construction)."""
+    """(2, GROWTH_TABLE_US): e^(Δt/τ_pos) and e^(Δt/τ_sup) for Δt = 0, 1, … µs (numpy, at construction)."""
     dt = np.arange(GROWTH_TABLE_US, dtype=np.float64)
     return np.exp(np.stack((dt / par[TAU_POS_US], dt / par[TAU_SUP_US])))
 

@@ -31,7 +31,9 @@ def most_supported(ids, fs, supported_mass):
     for k in range(ids.shape[0]):
         if ids[k] < 0 or not fs[k, SUP_MASS] >= supported_mass:
             continue
-        if best < 0 or fs[k, SUP_MASS] > fs[best, SUP_MASS] or (fs[k, SUP_MASS] == fs[best, SUP_MASS] and ids[k] < ids[best]):
+        if best < 0 or fs[k, SUP_MASS] > fs[best, SUP_MASS] or (
+            fs[k, SUP_MASS] == fs[best, SUP_MASS] and ids[k] < ids[best]
+        ):
             best = k
     return best
 

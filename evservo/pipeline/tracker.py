@@ -4,26 +4,29 @@ Runs on noise-filtered events (``PipelineResult.filtered``, or :mod:`evservo.pip
 and needs no transitions: each event moves its cluster, at the event rate. Image frame: pixels,
 x right, y down, origin at the top-left pixel's centre; times in µs; velocities in px/s.
 
-Per event, at its own time t (a numba kernel, ``_tracker_kernels.py``):
+Per event, at its own time t (numba: ``_tracker_loop.py``, ``_tracker_kernels.py``):
 
 1. *Claim*: every live cluster is extrapolated to t with its velocity; the event goes to the
    cluster in whose claim ellipse (half-extents × ``claim_scale``, along its major axis) it lies
    deepest (smallest scaled distance); ties go to the lower slot.
 2. *Update* (mixing factor α = 1/m, m the cluster's event mass decaying with ``position_tau_us``,
    so a young cluster is a running mean and an old one an exponential average over τ_pos):
-   position x ← x_pred + α (e − x_pred); velocity: a first-order low-pass with
-   ``velocity_tau_us`` of the position's motion over time, v ← v + (1 − e^(−dt/τ_v)) ((x − x_prev)/dt − v),
-   which is v ← v + α (e − x_pred) (1 − e^(−dt/τ_v)) / dt; second moments about the new position
-   by the same α. Position and velocity form an α-β loop with natural frequency 1/sqrt(τ_pos τ_v)
-   and damping ½ sqrt(τ_v / τ_pos), independent of the event rate: critically damped at the
-   defaults (τ_v = 4 τ_pos). With velocity in the prediction the position does not lag a
-   constant-velocity target. The support (event mass, ``support_tau_us``) gains 1.
+   position x ← x_pred + α (e − x_pred); velocity: a first-order low-pass with ``velocity_tau_us``
+   of the position's motion (x − x_prev)/dt, in bilinear form, v ← v + (dt / (τ_v + dt/2))
+   ((x − x_prev)/dt − v), which is v ← v + w α (e − x_pred) / (τ_v + dt/2), weighted by the maturity
+   w = 1 − e^(−age/τ_pos) (a new cluster's mean moves to its events, not with them); second moments
+   about the new position by the same α. Position and velocity form an α-β loop with natural
+   frequency 1/sqrt(τ_pos τ_v) and damping ½ sqrt(τ_v / τ_pos), independent of the event rate:
+   critically damped at the defaults (τ_v = 4 τ_pos); a sudden start settles to 1 px and 5 % in
+   about 0.3 s (``tests/test_tracker.py``). With the velocity in the prediction the position does
+   not lag a constant-velocity target. The support (an event mass decaying with ``support_tau_us``,
+   jAER's "mass") gains 1.
 3. *Seed*: an event no cluster claims starts a cluster (isotropic, ``initial_radius_px``) in a free
    slot; with every slot live it is dropped.
-4. *Merge*: the updated cluster merges with every live cluster whose ellipse (half-extents) reaches
-   its own along the line of centres, unless both are supported, both move faster than
+4. *Merge*: the updated cluster merges with every live cluster it overlaps (the centre of one inside
+   the other's claim ellipse), unless both are supported, both move faster than
    ``heading_min_speed_px_s`` and their headings differ by more than ``merge_max_velocity_angle_deg``.
-   Mass-weighted means; the more supported one keeps its id.
+   Means and moments weighted by the position masses, supports summed; the more supported keeps its id.
 5. *Expire*: a cluster whose support has decayed below ``expire_support`` is gone (its slot freed).
 
 Shape: half-extents a ≥ b are sqrt(3 λ) of the moments' eigenvalues (the half-length of a uniform
@@ -37,13 +40,23 @@ sideways) the end is kept by continuity from the cluster's birth, and the π amb
 Tracked cluster: the most supported supported cluster (support ≥ ``support_threshold``), kept while
 it stays supported unless another supported one's support exceeds its own ``switch_ratio`` times;
 ids follow merges. Features of the tracked cluster: centre M (px), orientation θ, P1 = M + a (cos θ,
-sin θ), P2 = M − a (cos θ, sin θ), V1, V2 on the perpendicular at distance a, built by
-:func:`~evservo.pipeline.features.avf_from_points`: the axis length |P1 − P2| = 2a, the length of
-a uniform bar with the cluster's variance along its major axis.
+sin θ), P2 = M − a (cos θ, sin θ), V1 = M + R90 (P1 − M), V2 = M − R90 (P1 − M): the construction of
+:func:`~evservo.pipeline.features.avf_from_points` (computed in the report kernel; a test checks they
+agree). The axis length |P1 − P2| = 2a is the length of a uniform bar with the cluster's variance
+along its major axis (√2 L for a two-tone top of length L, whose events lie on three lines across it).
+The centre is the centroid of the object's events, not the AVF's M (the midpoint of its two transition
+medians, a quarter length behind the centre on a two-tone top): capture s_d with the tracker itself.
 
 Packets: the state is a function of the event sequence only (nothing is done at packet ends but
 reading it: positions extrapolated and supports decayed to ``t_end_us``), so results do not depend
 on where the stream is cut. Events must come in time order across packets.
+
+Limits (as jAER's): a cluster never splits, so objects that appear together closer than about two
+claim radii stay one cluster; the claim ellipse (2 × the extents) takes in noise around the object,
+and where uniform noise dominates it, the extents grow to ``max_radius_px`` (feed filtered events);
+when events stop (a target that stops, or leaves the view) the centre runs on by about v·τ_pos and
+the velocity decays over τ_v; at a low event rate, whole edges firing in the same µs (a synthetic
+object on the diagonal) pull the centre back and forth, by 1.4 px for a 24 px object at 80 px/s.
 """
 
 from __future__ import annotations

@@ -65,12 +65,14 @@ def measure(events: np.ndarray, sensor_size: SensorSize = DVS128, packet_us: int
         "tracker_ns_per_event": tracker_timing["cpu_s"] / n_raw * 1e9,
         "filter_ns_per_event": filter_timing["cpu_s"] / n_raw * 1e9,
         "pipeline_ns_per_event": pipeline_timing["cpu_s"] / n_raw * 1e9,
-        "tracker_packet_cpu_p50_us": tracker_timing["cpu_p50_us"], "tracker_packet_cpu_p99_us": tracker_timing["cpu_p99_us"],
+        "tracker_packet_cpu_p50_us": tracker_timing["cpu_p50_us"],
+        "tracker_packet_cpu_p99_us": tracker_timing["cpu_p99_us"],
         "tracker_packet_wall_p50_us": tracker_timing["p50_us"], "tracker_packet_wall_p99_us": tracker_timing["p99_us"],
         "pipeline_packet_cpu_p50_us": pipeline_timing["cpu_p50_us"],
         "pipeline_packet_cpu_p99_us": pipeline_timing["cpu_p99_us"],
         "tracker_over_pipeline": tracker_timing["cpu_s"] / pipeline_timing["cpu_s"],
-        "filter_plus_tracker_over_pipeline": (filter_timing["cpu_s"] + tracker_timing["cpu_s"]) / pipeline_timing["cpu_s"],
+        "filter_plus_tracker_over_pipeline":
+            (filter_timing["cpu_s"] + tracker_timing["cpu_s"]) / pipeline_timing["cpu_s"],
         "tracker_busy_fraction": tracker_timing["cpu_s"] / duration_s,
     }
 
@@ -105,7 +107,8 @@ def format_result(name: str, r: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m evservo.pipeline.tracker_bench", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m evservo.pipeline.tracker_bench",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="synthetic stream length (s)")
     parser.add_argument("--rate-meps", type=float, default=2.0, help="synthetic event rate (Meps)")
     parser.add_argument("--packet-us", type=int, default=1000, help="packet length (µs)")

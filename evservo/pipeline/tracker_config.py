@@ -32,9 +32,12 @@ class TrackerConfig:
       ellipse scaled by this (jAER ``surround`` 2, the region whose events pull a cluster).
     - ``position_tau_us`` = 25 000: time constant of the event mass that weights the position
       and shape (mixing factor 1 / mass, so a young cluster is a running mean). *Assumption*:
-      position noise ≈ σ / sqrt(2·rate·τ) against lag; with ``velocity_tau_us`` = 4 × this the
-      position/velocity loop is critically damped (see ``tracker.py``). jAER mixes by a fixed
-      factor per event (``locationMixingFactor`` 0.05).
+      noise against response; with ``velocity_tau_us`` = 4 × this the position/velocity loop is
+      critically damped and a sudden start settles in about 0.3 s (see ``tracker.py``). Measured on
+      the simulator's DVS stream of the robot crossing under the still arm: at 125 px/s (0.6 m/s)
+      the centre jitters by 0.36 px (std) and the speed by 8 %; at 42 px/s (0.2 m/s), where the top's
+      three edges fire in turn, 1.6 px and 38 %; 50 000 / 200 000 µs gives 0.8 px and 10 % there but
+      settles half as fast. jAER mixes by a fixed factor per event (``locationMixingFactor`` 0.05).
     - ``velocity_tau_us`` = 100 000: low-pass of the velocity (jAER ``velocityTauMs`` 100).
     - ``support_tau_us`` = 10 000: decay of the support, an event mass (jAER
       ``clusterMassDecayTauUs`` 10 000).
@@ -70,7 +73,8 @@ class TrackerConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
+            number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+            if not number or not math.isfinite(value):
                 raise ValueError(f"TrackerConfig.{f.name} must be a finite number, got {value!r}")
         _integer_in("max_clusters", self.max_clusters, 1, 256)
         _real_in("min_radius_px", self.min_radius_px, 0.5, 1000.0)
