@@ -52,6 +52,12 @@ BENCHMARKS: list[Benchmark] = [
         "beside dv-processing's and tonic's noise filters",
         "evservo.bench.pipeline",
     ),
+    Benchmark(
+        "tracker",
+        "the event-driven cluster tracker per event and per 1 ms packet at 2 Meps and on the real "
+        "recording, beside the pipeline on the same events",
+        "evservo.bench.tracker",
+    ),
     Benchmark("io", "read/write speed of AEDAT 2.0, AEDAT4 and .npz on the real DVS128 recording", "evservo.bench.io"),
     Benchmark(
         "loop",

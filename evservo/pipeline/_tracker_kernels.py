@@ -34,8 +34,20 @@ NO_EVENT_US = np.iinfo(np.int64).min
 """``ctl[LAST_EVENT_T]`` before the first event."""
 E_POS, E_SUP = range(2)
 GROWTH_TABLE_US = 1024
-(TAU_POS_US, TAU_VEL_S, TAU_SUP_US, THRESHOLD, EXPIRE, LAM0, LAM_MIN, LAM_MAX, CLAIM_SCALE2,
- MIN_SPEED2, MERGE_COS, SWITCH_RATIO) = range(12)
+(
+    TAU_POS_US,
+    TAU_VEL_S,
+    TAU_SUP_US,
+    THRESHOLD,
+    EXPIRE,
+    LAM0,
+    LAM_MIN,
+    LAM_MAX,
+    CLAIM_SCALE2,
+    MIN_SPEED2,
+    MERGE_COS,
+    SWITCH_RATIO,
+) = range(12)
 N_PAR = 12
 HEADING_COS2 = 0.25
 """cos²(60°): the velocity sets the front of the axis only when the axis lies within 60° of it."""

@@ -17,10 +17,34 @@ import numba as nb
 import numpy as np
 
 from ._tracker_kernels import (
-    BIRTH_T, E_POS, E_SUP, EXPIRE, GROWTH_TABLE_US, HX, HY, LAM_ACROSS, LAM_ALONG, LAST_EVENT_T, N_EVENTS,
-    NO_EVENT_US, RENORMALISE_TAUS,
-    SUP_MASS, SWITCH_RATIO, T_REF, TAU_POS_US, TAU_SUP_US, THRESHOLD, TRACKED, VX, VY, _absorb, _claim_form,
-    _merge_overlapping, _predicted, _seed, renormalise,
+    BIRTH_T,
+    E_POS,
+    E_SUP,
+    EXPIRE,
+    GROWTH_TABLE_US,
+    HX,
+    HY,
+    LAM_ACROSS,
+    LAM_ALONG,
+    LAST_EVENT_T,
+    N_EVENTS,
+    NO_EVENT_US,
+    RENORMALISE_TAUS,
+    SUP_MASS,
+    SWITCH_RATIO,
+    T_REF,
+    TAU_POS_US,
+    TAU_SUP_US,
+    THRESHOLD,
+    TRACKED,
+    VX,
+    VY,
+    _absorb,
+    _claim_form,
+    _merge_overlapping,
+    _predicted,
+    _seed,
+    renormalise,
 )
 
 
@@ -31,8 +55,10 @@ def most_supported(ids, fs, supported_mass):
     for k in range(ids.shape[0]):
         if ids[k] < 0 or not fs[k, SUP_MASS] >= supported_mass:
             continue
-        if best < 0 or fs[k, SUP_MASS] > fs[best, SUP_MASS] or (
-            fs[k, SUP_MASS] == fs[best, SUP_MASS] and ids[k] < ids[best]
+        if (
+            best < 0
+            or fs[k, SUP_MASS] > fs[best, SUP_MASS]
+            or (fs[k, SUP_MASS] == fs[best, SUP_MASS] and ids[k] < ids[best])
         ):
             best = k
     return best

@@ -72,11 +72,22 @@ from ._tracker_loop import report, track_packet
 from .features import AVF, avf_from_points
 from .tracker_config import TrackerConfig
 
-TRACKER_CLUSTER_DTYPE = np.dtype([
-    ("id", "<i8"), ("x", "<f8"), ("y", "<f8"), ("vx", "<f8"), ("vy", "<f8"),
-    ("half_length_px", "<f8"), ("half_width_px", "<f8"), ("orientation_rad", "<f8"),
-    ("support", "<f8"), ("age_us", "<i8"), ("n_events", "<i8"), ("supported", "?"),
-])
+TRACKER_CLUSTER_DTYPE = np.dtype(
+    [
+        ("id", "<i8"),
+        ("x", "<f8"),
+        ("y", "<f8"),
+        ("vx", "<f8"),
+        ("vy", "<f8"),
+        ("half_length_px", "<f8"),
+        ("half_width_px", "<f8"),
+        ("orientation_rad", "<f8"),
+        ("support", "<f8"),
+        ("age_us", "<i8"),
+        ("n_events", "<i8"),
+        ("supported", "?"),
+    ]
+)
 """A live tracker cluster at the report time: id; centre x, y (px); velocity vx, vy (px/s);
 half-extents along and across the major axis (px); orientation of the major axis (rad, image
 frame, atan2(dy, dx)); support (events, decayed to the report time); age since birth (µs);
@@ -90,10 +101,11 @@ def kernel_parameters(cfg: TrackerConfig) -> np.ndarray:
     par[K.TAU_VEL_S] = cfg.velocity_tau_us * 1e-6
     par[K.THRESHOLD], par[K.EXPIRE] = cfg.support_threshold, cfg.expire_support
     # variances of a uniform bar of half-length r: r² / 3
-    par[K.LAM0], par[K.LAM_MIN], par[K.LAM_MAX] = (r * r / 3.0 for r in (cfg.initial_radius_px, cfg.min_radius_px,
-                                                                           cfg.max_radius_px))
-    par[K.CLAIM_SCALE2] = 3.0 * cfg.claim_scale ** 2  # claim semi-axis² = (claim_scale · sqrt(3 λ))²
-    par[K.MIN_SPEED2] = cfg.heading_min_speed_px_s ** 2
+    par[K.LAM0], par[K.LAM_MIN], par[K.LAM_MAX] = (
+        r * r / 3.0 for r in (cfg.initial_radius_px, cfg.min_radius_px, cfg.max_radius_px)
+    )
+    par[K.CLAIM_SCALE2] = 3.0 * cfg.claim_scale**2  # claim semi-axis² = (claim_scale · sqrt(3 λ))²
+    par[K.MIN_SPEED2] = cfg.heading_min_speed_px_s**2
     par[K.MERGE_COS] = math.cos(math.radians(cfg.merge_max_velocity_angle_deg))
     par[K.SWITCH_RATIO] = cfg.switch_ratio
     return par
@@ -192,8 +204,18 @@ class EventTracker:
             if t_end < newest:
                 raise ValueError(f"t_end_us must be >= the last event time so far ({newest} µs), got {t_end}")
         if n:
-            error, i = track_packet(events, self.sensor_size.width, self.sensor_size.height,
-                                    self._ids, self._fs, self._ist, self._ctl, self._clock, self._growth, self._par)
+            error, i = track_packet(
+                events,
+                self.sensor_size.width,
+                self.sensor_size.height,
+                self._ids,
+                self._fs,
+                self._ist,
+                self._ctl,
+                self._clock,
+                self._growth,
+                self._par,
+            )
             if error:
                 self._raise_bad_event(events, error, i)
         return self._report(t_end, n)
@@ -201,19 +223,31 @@ class EventTracker:
     def _raise_bad_event(self, events: np.ndarray, error: int, i: int) -> None:
         if error == 2:
             before = int(events["t"][i - 1]) if i else int(self._ctl[K.LAST_EVENT_T])
-            raise ValueError(f"EventTracker: event {i} at t={int(events['t'][i])} µs comes before the event preceding "
-                             f"it ({before} µs); feed packets in time order, or call reset() to start a new stream")
+            raise ValueError(
+                f"EventTracker: event {i} at t={int(events['t'][i])} µs comes before the event preceding "
+                f"it ({before} µs); feed packets in time order, or call reset() to start a new stream"
+            )
         validate_events(events, self.sensor_size)  # names the coordinate out of range
         raise AssertionError("unreachable")
 
     def _report(self, t_us: int, n_events: int) -> TrackerResult:
         out = np.empty(self._config.max_clusters, dtype=TRACKER_CLUSTER_DTYPE)
         features = np.empty(14, dtype=np.float64)
-        n, tracked_id = report(self._ids, self._fs, self._ist, self._ctl, self._clock, self._par, np.int64(t_us), out,
-                                features)
+        n, tracked_id = report(
+            self._ids, self._fs, self._ist, self._ctl, self._clock, self._par, np.int64(t_us), out, features
+        )
         clusters = _frozen(out)[:n]
         if tracked_id < 0:
             return TrackerResult(t_us, clusters, -1, None, None, None, None, None, n_events)
         _frozen(features)  # the views below are read-only too
-        return TrackerResult(t_us, clusters, int(tracked_id), features[0:2], float(features[2]), features[4:6],
-                             float(features[3]), features[6:14].reshape(4, 2), n_events)
+        return TrackerResult(
+            t_us,
+            clusters,
+            int(tracked_id),
+            features[0:2],
+            float(features[2]),
+            features[4:6],
+            float(features[3]),
+            features[6:14].reshape(4, 2),
+            n_events,
+        )

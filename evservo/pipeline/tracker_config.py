@@ -79,15 +79,23 @@ class TrackerConfig:
         _integer_in("max_clusters", self.max_clusters, 1, 256)
         _real_in("min_radius_px", self.min_radius_px, 0.5, 1000.0)
         _real_in("max_radius_px", self.max_radius_px, self.min_radius_px, 1000.0, "min_radius_px")
-        _real_in("initial_radius_px", self.initial_radius_px, self.min_radius_px, self.max_radius_px,
-                 "min_radius_px", "max_radius_px")
+        _real_in(
+            "initial_radius_px",
+            self.initial_radius_px,
+            self.min_radius_px,
+            self.max_radius_px,
+            "min_radius_px",
+            "max_radius_px",
+        )
         _real_in("claim_scale", self.claim_scale, 1.0, 10.0)
         for name in ("position_tau_us", "velocity_tau_us", "support_tau_us"):
             _integer_in(name, getattr(self, name), 1, 60_000_000)
         _real_in("support_threshold", self.support_threshold, 1.0, 1e6)
         if not 0.0 < self.expire_support < self.support_threshold:
-            raise ValueError(f"TrackerConfig.expire_support must be in (0, support_threshold = "
-                             f"{self.support_threshold}) events, got {self.expire_support!r}")
+            raise ValueError(
+                f"TrackerConfig.expire_support must be in (0, support_threshold = "
+                f"{self.support_threshold}) events, got {self.expire_support!r}"
+            )
         _real_in("heading_min_speed_px_s", self.heading_min_speed_px_s, 0.0, 1e6)
         _real_in("merge_max_velocity_angle_deg", self.merge_max_velocity_angle_deg, 0.0, 180.0)
         _real_in("switch_ratio", self.switch_ratio, 1.0, 1e3)

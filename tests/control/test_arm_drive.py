@@ -28,8 +28,15 @@ def test_no_limit_passes_the_command_through():
     assert np.array_equal(limit_acceleration(new, np.zeros(7), None, 0.002), new)
 
 
-@pytest.mark.parametrize("kwargs", [{"command_period_s": 0.0}, {"command_period_s": 1.0},
-                                    {"accel_limits_rad_s2": (1.0,) * 6}, {"accel_limits_rad_s2": (1.0,) * 6 + (-1.0,)}])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"command_period_s": 0.0},
+        {"command_period_s": 1.0},
+        {"accel_limits_rad_s2": (1.0,) * 6},
+        {"accel_limits_rad_s2": (1.0,) * 6 + (-1.0,)},
+    ],
+)
 def test_bad_drive_configs_name_the_field(kwargs):
     with pytest.raises(ValueError, match="ArmDriveConfig"):
         ArmDriveConfig(**kwargs)

@@ -28,6 +28,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
+from recording_windows import WINDOW_US, judge_windows
 from evservo.cli import main as cli_main
 from evservo.events import DVS128, EVENT_DTYPE, packets_by_time
 from evservo.io import read_aedat2, write_events
@@ -37,7 +38,6 @@ from evservo.runs.replay import DT_EDGES_US, iter_packets
 
 TAU1_US, TAU2_US = 5_000, 60_000
 CORRELATION_US = 2_000  # FilterConfig's default correlation time of the background-activity filter
-WINDOW_US = 100_000
 PNGS = ("event_windows.png", "dt_histogram.png", "cluster_tracks.png")
 
 
@@ -61,27 +61,6 @@ def cli_replay(tmp_path_factory):
 
 def _summary(out) -> dict:
     return json.loads((out / "summary.json").read_text())
-
-
-def judge_windows(events: np.ndarray, window_us: int = WINDOW_US, lifetime_windows: int = 2):
-    """Judge the 100 ms windows from the raw event rate alone (no pipeline).
-
-    Background level: the median raw event count per window over the recording (37 events per
-    100 ms here, about 0.02 Hz per pixel; the bar is in view in less than half the windows).
-    *Moving*: the window holds at least 50× that. *Quiet*: the window and the ``lifetime_windows``
-    before it hold at most 3× that (a cluster lives up to 150 ms after its last member, so the
-    activity of a busy window can keep a cluster alive into the next two). Windows that are
-    neither (entry and exit of the sweeps, the top-edge activity) are not judged.
-    On the short recording: moving 19–25 and 37–44; quiet 3–17, 30–36, 48–55.
-    """
-    counts = np.bincount((events["t"] - events["t"][0]) // window_us)
-    background = np.median(counts)
-    low = counts <= 3 * background
-    quiet = low.copy()
-    for lag in range(1, lifetime_windows + 1):
-        quiet[lag:] &= low[:-lag]
-        quiet[:lag] = False
-    return np.flatnonzero(counts >= 50 * background), np.flatnonzero(quiet)
 
 
 def _central_box(events: np.ndarray, lo: float = 5, hi: float = 95):

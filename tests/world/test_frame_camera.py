@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evservo.world.frame_camera import DEFAULT_DELAY_S, FrameCameraConfig, FrameExposure, TRANSFER_S
+from evservo.world.frame_camera import DEFAULT_DELAY_S, TRANSFER_S, FrameCameraConfig, FrameExposure
 
 
 def test_the_default_delay_is_half_the_exposure_plus_transfer_and_processing():

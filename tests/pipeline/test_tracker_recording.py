@@ -1,9 +1,9 @@
 """The event tracker on the real DVS128 recording of a hand-moved pen (``DVS128-2017-03-21-short.aedat``).
 
-The recording is described in ``test_replay.py``: the pen (a vertical bar about 70 px long) is swept right to
+The recording (``tests/recording_windows.py``): the pen (a vertical bar about 70 px long) is swept right to
 left from about 1.9 s and left to right from about 3.7 s. The tracker runs as the loop would run it: 1 ms
 packets, the background-activity filter at its default correlation time, the tracker on the filtered events.
-The reference is the raw events alone (no pipeline): their rate and their centroid, as ``test_replay.py``
+The reference is the raw events alone (no pipeline): their rate and their centroid, as ``tests/runs/test_replay.py``
 uses them for the AVF (``judge_windows`` there: moving 100 ms windows hold at least 50× the median count,
 quiet ones and the two before them at most 3×).
 
@@ -20,14 +20,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import SHORT_RECORDING
+from recording_windows import WINDOW_US, judge_windows
 
 from evservo.events import packets_by_time
 from evservo.io import open_events
 from evservo.pipeline import EventTracker, FilterConfig
 from evservo.pipeline.filters import BackgroundActivityFilter
-
-from conftest import SHORT_RECORDING
-from test_replay import WINDOW_US, judge_windows
 
 PACKET_US = 1000
 RATE_WINDOW_US = 10_000
@@ -43,8 +42,10 @@ def pen():
     t0 = int(events["t"][0])
     noise_filter = BackgroundActivityFilter(source.sensor_size, FilterConfig().correlation_time_us)
     tracker = EventTracker(None, source.sensor_size)
-    results = [tracker.process(noise_filter.process(p), t0 + (k + 1) * PACKET_US)
-               for k, p in enumerate(packets_by_time(events, PACKET_US, t0))]
+    results = [
+        tracker.process(noise_filter.process(p), t0 + (k + 1) * PACKET_US)
+        for k, p in enumerate(packets_by_time(events, PACKET_US, t0))
+    ]
     return events, t0, results, source.sensor_size
 
 
@@ -62,7 +63,7 @@ def test_a_cluster_is_tracked_wherever_the_raw_rate_is_far_above_background(pen)
     t = events["t"]
     judged = boxed = 0
     for r in results:
-        recent = events[np.searchsorted(t, r.t_us - RATE_WINDOW_US):np.searchsorted(t, r.t_us)]
+        recent = events[np.searchsorted(t, r.t_us - RATE_WINDOW_US) : np.searchsorted(t, r.t_us)]
         if recent.size < busy:
             continue
         judged += 1
@@ -105,6 +106,7 @@ def test_the_track_follows_both_sweeps_with_one_id_each(pen):
         ids.append(sweep_ids.pop())
         for w, rs, moved in zip(sweep[1:], tracked[1:], np.diff(raw_x)):
             vx = np.mean([r.velocity_px_s[0] for r in rs])
-            assert np.sign(vx) == np.sign(moved), \
+            assert np.sign(vx) == np.sign(moved), (
                 f"window {w}: mean vx {vx:.0f} px/s, raw centroid moved {moved:.1f} px"
+            )
     assert ids[0] != ids[1]  # the pen left the view between the sweeps: a new cluster

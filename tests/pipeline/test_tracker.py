@@ -20,12 +20,11 @@ import math
 
 import numpy as np
 import pytest
+from synthetic import TwoToneObject, noise_events, stream
 
 from evservo.events import DVS128, empty_events, packets_by_time
 from evservo.pipeline import EventTracker, TrackerConfig, avf_from_points
 from evservo.pipeline.filters import background_activity_filter
-
-from synthetic import TwoToneObject, noise_events, stream
 
 SETTLE_S = 0.35
 LENGTH_PX, WIDTH_PX = 32.0, 16.0
@@ -69,8 +68,9 @@ def _check_follows(obj: TwoToneObject, results, done, n_settle: int, velocity_to
         velocity_error = float(np.hypot(*(r.velocity_px_s - v_true)) / obj.speed_px_s)
         orientation_error = math.degrees(angle_error_rad(r.orientation_rad, obj.heading_rad))
         assert centre_error <= 1.0, f"{r.t_us} µs: centre {r.centre_px} is {centre_error:.2f} px off"
-        assert velocity_error <= velocity_tolerance, \
+        assert velocity_error <= velocity_tolerance, (
             f"{r.t_us} µs: velocity {r.velocity_px_s} is {velocity_error:.1%} off {v_true}"
+        )
         assert orientation_error <= 2.0, f"{r.t_us} µs: orientation {math.degrees(r.orientation_rad):.1f}° is off"
         assert r.axis_length_px == pytest.approx(math.sqrt(2) * LENGTH_PX, rel=0.03)
         for key, value in zip(worst, (centre_error, velocity_error, orientation_error)):
@@ -173,8 +173,9 @@ def test_tracked_cluster_switches_only_past_the_ratio(width_ratio, switches):
     ids_by_object = {}
     for name, obj in (("a", a), ("b", b)):
         c = obj.centre_px(final.t_us)
-        ids_by_object[name] = int(final.clusters["id"][np.argmin(np.hypot(final.clusters["x"] - c[0],
-                                                                          final.clusters["y"] - c[1]))])
+        ids_by_object[name] = int(
+            final.clusters["id"][np.argmin(np.hypot(final.clusters["x"] - c[0], final.clusters["y"] - c[1]))]
+        )
     assert before == {ids_by_object["a"]}
     assert final.tracked_id == (ids_by_object["b"] if switches else ids_by_object["a"])
     after = [r.tracked_id for r in results if r.t_us >= 200_000]

@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from synthetic import TwoToneObject, noise_events, stream
 
 from evservo.events import DVS128, EVENT_DTYPE, SensorSize, empty_events
 from evservo.pipeline import EventTracker, TrackerConfig
-
-from synthetic import TwoToneObject, noise_events, stream
 
 DURATION_US = 150_000
 CONFIGS = (TrackerConfig(), TrackerConfig(max_clusters=3, support_threshold=4.0, switch_ratio=1.1))
@@ -45,8 +44,11 @@ def _same(a, b) -> None:
     assert a.orientation_rad == b.orientation_rad and a.axis_length_px == b.axis_length_px
 
 
-@given(st.lists(st.integers(0, EVENTS.size), max_size=12), st.lists(st.integers(0, 3000), min_size=13, max_size=13),
-       st.sampled_from(CONFIGS))
+@given(
+    st.lists(st.integers(0, EVENTS.size), max_size=12),
+    st.lists(st.integers(0, 3000), min_size=13, max_size=13),
+    st.sampled_from(CONFIGS),
+)
 @settings(max_examples=40, deadline=None)
 def test_results_do_not_depend_on_packet_cuts(cuts, slack_us, config):
     """Cut anywhere (empty packets too), report at any time after each packet's last event: each report equals
@@ -66,20 +68,39 @@ def test_results_do_not_depend_on_packet_cuts(cuts, slack_us, config):
 def test_the_scene_fills_the_slots_and_switches_the_tracked_cluster():
     """The small tracker of the hypothesis test fills its slots and changes its tracked cluster."""
     tracker = EventTracker(CONFIGS[1], DVS128)
-    tracked = [tracker.process(EVENTS[(EVENTS["t"] >= t) & (EVENTS["t"] < t + 1000)], t + 1000).tracked_id
-               for t in range(0, DURATION_US, 1000)]
+    tracked = [
+        tracker.process(EVENTS[(EVENTS["t"] >= t) & (EVENTS["t"] < t + 1000)], t + 1000).tracked_id
+        for t in range(0, DURATION_US, 1000)
+    ]
     assert len(set(tracked) - {-1}) >= 2
     full = EventTracker(CONFIGS[1], DVS128)
-    assert max(full.process(EVENTS[k:k + 100]).clusters.size for k in range(0, EVENTS.size, 100)) == 3
+    assert max(full.process(EVENTS[k : k + 100]).clusters.size for k in range(0, EVENTS.size, 100)) == 3
 
 
 BAD = [
-    ("max_clusters", 0), ("max_clusters", 257), ("max_clusters", 2.5), ("max_clusters", True),
-    ("initial_radius_px", 3.0), ("initial_radius_px", 60.0), ("min_radius_px", 0.1), ("max_radius_px", 3.0),
-    ("claim_scale", 0.9), ("claim_scale", 11.0), ("position_tau_us", 0), ("position_tau_us", 2.5),
-    ("velocity_tau_us", -1), ("support_tau_us", 0), ("support_threshold", 0.5), ("expire_support", 0.0),
-    ("expire_support", 10.0), ("heading_min_speed_px_s", -1.0), ("merge_max_velocity_angle_deg", 181.0),
-    ("switch_ratio", 0.99), ("switch_ratio", float("nan")), ("support_tau_us", float("inf")), ("claim_scale", "2"),
+    ("max_clusters", 0),
+    ("max_clusters", 257),
+    ("max_clusters", 2.5),
+    ("max_clusters", True),
+    ("initial_radius_px", 3.0),
+    ("initial_radius_px", 60.0),
+    ("min_radius_px", 0.1),
+    ("max_radius_px", 3.0),
+    ("claim_scale", 0.9),
+    ("claim_scale", 11.0),
+    ("position_tau_us", 0),
+    ("position_tau_us", 2.5),
+    ("velocity_tau_us", -1),
+    ("support_tau_us", 0),
+    ("support_threshold", 0.5),
+    ("expire_support", 0.0),
+    ("expire_support", 10.0),
+    ("heading_min_speed_px_s", -1.0),
+    ("merge_max_velocity_angle_deg", 181.0),
+    ("switch_ratio", 0.99),
+    ("switch_ratio", float("nan")),
+    ("support_tau_us", float("inf")),
+    ("claim_scale", "2"),
 ]
 
 
@@ -110,18 +131,18 @@ def test_bad_packets_are_rejected_and_leave_the_state_unchanged():
     half = EVENTS.size // 2
     tracker.process(EVENTS[:half], int(EVENTS["t"][half - 1]))
     before = tracker.process(empty_events(), int(EVENTS["t"][half - 1]))
-    outside = EVENTS[half:half + 10].copy()
+    outside = EVENTS[half : half + 10].copy()
     outside["x"][5] = 128
     with pytest.raises(ValueError, match="'x'"):
         tracker.process(outside)
-    back = EVENTS[half:half + 10].copy()
+    back = EVENTS[half : half + 10].copy()
     back["t"][7] = back["t"][6] - 1
     with pytest.raises(ValueError, match="event 7 .* comes before"):
         tracker.process(back)
     with pytest.raises(ValueError, match="event 0 .* comes before"):
         tracker.process(EVENTS[:10])
     with pytest.raises(ValueError, match="t_end_us must be >="):
-        tracker.process(EVENTS[half:half + 10], int(EVENTS["t"][half + 9]) - 1)
+        tracker.process(EVENTS[half : half + 10], int(EVENTS["t"][half + 9]) - 1)
     with pytest.raises(ValueError, match="EVENT_DTYPE"):
         tracker.process(np.zeros(3, dtype=[("t", "<i8"), ("x", "<u2"), ("y", "<u2")]))
     _same(tracker.process(empty_events(), int(EVENTS["t"][half - 1])), before)

@@ -1,11 +1,11 @@
-"""Benchmark of the event tracker beside the event pipeline (``python -m evservo.pipeline.tracker_bench``).
+"""Benchmark of the event tracker beside the event pipeline (``evservo bench tracker``).
 
 On the same events in the same run, cut into ``packet_us`` packets (1 ms: the DVS128 drivers'
 packet, see DESIGN.md): :class:`EventPipeline` on the raw packets (its own background-activity
 filter, transitions, classes, histogram, clusters, AVF); the background-activity filter alone
 (the pipeline's ``FilterConfig``); and :class:`EventTracker` on the filtered packets, reporting at
 each packet end. Inputs: a synthetic scene at about ``rate_meps`` (two-tone objects crossing the
-DVS128 plus 0.2 Hz/px background, :func:`evservo.pipeline.benchmark.synthetic_scene`; 2 Meps is
+DVS128 plus 0.2 Hz/px background, :func:`evservo.bench.pipeline.synthetic_scene`; 2 Meps is
 the DVS128's peak) and the real recording ``../shared/data/dvs128/DVS128-2017-03-21-short.aedat``
 (skipped when absent). Figures are CPU time of the calling thread (the machine may be shared;
 wall-clock percentiles beside them), after a warm-up that loads or compiles the numba kernels.
@@ -19,11 +19,11 @@ import time
 import numpy as np
 
 from ..events import DVS128, SensorSize, packets_by_time
-from .benchmark import RECORDING, _timed, run_chain, synthetic_scene
-from .config import PipelineConfig
-from .filters import make_filter
-from .tracker import EventTracker
-from .tracker_config import TrackerConfig
+from ..pipeline.config import PipelineConfig
+from ..pipeline.filters import make_filter
+from ..pipeline.tracker import EventTracker
+from ..pipeline.tracker_config import TrackerConfig
+from .pipeline import RECORDING, _timed, run_chain, synthetic_scene
 
 
 def _filtered_packets(events: np.ndarray, packet_us: int, config: PipelineConfig):
@@ -38,8 +38,13 @@ def _filtered_packets(events: np.ndarray, packet_us: int, config: PipelineConfig
     return list(zip(kept, ends)), timing
 
 
-def measure(events: np.ndarray, sensor_size: SensorSize = DVS128, packet_us: int = 1000,
-            tracker_config: TrackerConfig | None = None, pipeline_config: PipelineConfig | None = None) -> dict:
+def measure(
+    events: np.ndarray,
+    sensor_size: SensorSize = DVS128,
+    packet_us: int = 1000,
+    tracker_config: TrackerConfig | None = None,
+    pipeline_config: PipelineConfig | None = None,
+) -> dict:
     """Costs of the pipeline, the filter and the tracker on one stream; see the module docstring.
 
     Returns counts, per-event costs (ns CPU: the tracker's per filtered event and per raw event),
@@ -59,7 +64,10 @@ def measure(events: np.ndarray, sensor_size: SensorSize = DVS128, packet_us: int
     n_kept = int(sum(p.size for p, _ in filtered))
     duration_s = (int(events["t"][-1]) - int(events["t"][0])) * 1e-6
     return {
-        "events": n_raw, "events_filtered": n_kept, "duration_s": duration_s, "packets": len(filtered),
+        "events": n_raw,
+        "events_filtered": n_kept,
+        "duration_s": duration_s,
+        "packets": len(filtered),
         "rate_meps": n_raw / duration_s / 1e6,
         "tracker_ns_per_filtered_event": tracker_timing["cpu_s"] / max(n_kept, 1) * 1e9,
         "tracker_ns_per_event": tracker_timing["cpu_s"] / n_raw * 1e9,
@@ -67,12 +75,13 @@ def measure(events: np.ndarray, sensor_size: SensorSize = DVS128, packet_us: int
         "pipeline_ns_per_event": pipeline_timing["cpu_s"] / n_raw * 1e9,
         "tracker_packet_cpu_p50_us": tracker_timing["cpu_p50_us"],
         "tracker_packet_cpu_p99_us": tracker_timing["cpu_p99_us"],
-        "tracker_packet_wall_p50_us": tracker_timing["p50_us"], "tracker_packet_wall_p99_us": tracker_timing["p99_us"],
+        "tracker_packet_wall_p50_us": tracker_timing["p50_us"],
+        "tracker_packet_wall_p99_us": tracker_timing["p99_us"],
         "pipeline_packet_cpu_p50_us": pipeline_timing["cpu_p50_us"],
         "pipeline_packet_cpu_p99_us": pipeline_timing["cpu_p99_us"],
         "tracker_over_pipeline": tracker_timing["cpu_s"] / pipeline_timing["cpu_s"],
-        "filter_plus_tracker_over_pipeline":
-            (filter_timing["cpu_s"] + tracker_timing["cpu_s"]) / pipeline_timing["cpu_s"],
+        "filter_plus_tracker_over_pipeline": (filter_timing["cpu_s"] + tracker_timing["cpu_s"])
+        / pipeline_timing["cpu_s"],
         "tracker_busy_fraction": tracker_timing["cpu_s"] / duration_s,
     }
 
@@ -106,14 +115,14 @@ def format_result(name: str, r: dict) -> str:
     )
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m evservo.pipeline.tracker_bench",
-                                     description=__doc__.split("\n")[0])
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=2.0, help="synthetic stream length (s)")
     parser.add_argument("--rate-meps", type=float, default=2.0, help="synthetic event rate (Meps)")
     parser.add_argument("--packet-us", type=int, default=1000, help="packet length (µs)")
     parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> None:
     t0 = time.perf_counter()
     results = run_benchmark(args.seconds, args.rate_meps, args.seed, args.packet_us)
     print(format_result("synthetic", results["synthetic"]))
@@ -122,8 +131,3 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(format_result(f"real DVS128 ({RECORDING.name})", results["recording"]))
     print(f"(total {time.perf_counter() - t0:.1f} s)")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
