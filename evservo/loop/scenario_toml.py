@@ -16,6 +16,7 @@ except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib  # type: ignore[no-redef]
 
 from ..pipeline.config import PipelineConfig
+from ..pipeline.tracker_config import TrackerConfig
 from ..world.paths import SEGMENT_KINDS, RobotPath
 from .builtin_scenarios import BUILTIN, builtin
 from .scenario import Scenario
@@ -39,7 +40,7 @@ SETTINGS_KEYS = ("mode", "forced_stage", "lambda_per_s", "lambda_classical_per_s
 SCALAR_KEYS = SCENARIO_KEYS + SETTINGS_KEYS
 SCENARIO_TABLES = ("sensor", "dvs_sampling", "frame_camera", "arm_drive")
 """Tables that are :class:`Scenario` fields (frozen configs; a table changes only the keys it names)."""
-PIPELINE_PARTS = ("filter", "classify", "histogram", "cluster", "feature")
+PIPELINE_PARTS = ("filter", "classify", "histogram", "cluster", "feature", "tracker")
 ROBOT_KEYS = ("start_x_m", "start_y_m", "start_yaw_deg", "segments")
 
 
@@ -132,8 +133,12 @@ def _pipeline(base: PipelineConfig, table, where: str) -> PipelineConfig:
     if not isinstance(table, dict):
         raise ValueError(f"{where} must be a table, got {table!r}")
     _unknown(table, PIPELINE_PARTS, where)
-    parts = {k: _config(getattr(base, k), v, f"{where}.{k}") for k, v in table.items()}
+    parts = {k: _config(getattr(base, k) or _PART_DEFAULTS[k](), v, f"{where}.{k}") for k, v in table.items()}
     return _located(where, "PipelineConfig", dataclasses.replace, base, **parts)
+
+
+_PART_DEFAULTS = {"tracker": TrackerConfig}
+"""Parts that are off (None) by default: a table turns them on with their defaults and its keys."""
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:

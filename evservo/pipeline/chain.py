@@ -21,7 +21,8 @@ window or kernel) builds a new filter whose memory starts empty, so for up to on
 correlation time (or median window) after the change it keeps fewer events; the events a
 median filter still held back are flushed and lead the next packet's output, so none are
 lost. A new tracked class empties the member windows (the AVF returns after one feature
-window); a new ``max_clusters`` drops the clusters; a new sensor size resets everything.
+window); a new ``max_clusters`` drops the clusters; a new tracker config starts the tracker
+afresh; a new sensor size resets everything.
 Cluster ids are never reused by one pipeline object, across :meth:`reset` too.
 """
 
@@ -37,6 +38,7 @@ from .clusters import ClusterTracker
 from .config import PipelineConfig
 from .features import AVF, FeatureExtractor
 from .histogram import DtHistogram
+from .tracker import EventTracker, TrackerResult
 from .transitions import TransitionDetector
 
 
@@ -50,7 +52,8 @@ class PipelineResult:
     the Δt histogram of the window (``histogram_counts``, ``histogram_edges_us``,
     ``tau_b_us`` or None, ``histogram_flat``); ``clusters`` live at ``t_us`` (CLUSTER_DTYPE);
     ``avf`` or None; ``tracked_cluster_id`` (−1 none); ``class_counts`` (3,) transitions of
-    this packet per class.
+    this packet per class; ``tracker``: the event tracker's result at ``t_us`` when the config
+    runs it, else None.
     """
 
     t_us: int
@@ -67,6 +70,7 @@ class PipelineResult:
     avf: AVF | None
     tracked_cluster_id: int
     class_counts: np.ndarray
+    tracker: TrackerResult | None = None
 
     @property
     def n_fast(self) -> int:
@@ -104,6 +108,7 @@ class EventPipeline:
             cfg.cluster, cfg.sensor_size, cfg.feature.tracked_class, cfg.feature.window_us, first_id=first_id
         )
         self._features = FeatureExtractor(cfg.feature)
+        self._tracker = None if cfg.tracker is None else EventTracker(cfg.tracker, cfg.sensor_size)
         self._t_us: int | None = None
         self._carry = None  # events a replaced filter still held back; they lead the next output
 
@@ -156,6 +161,8 @@ class EventPipeline:
                 held = self._filter.flush()
                 self._carry = held if held.size else None
                 self._filter = _make_filter(config.filter, config.sensor_size)
+        if config.tracker != old.tracker:  # a new tracker config starts the tracker afresh
+            self._tracker = None if config.tracker is None else EventTracker(config.tracker, config.sensor_size)
         self._histogram.reconfigure(config.histogram)
         self._clusters.reconfigure(config.cluster, config.feature.tracked_class, config.feature.window_us)
         self._features.reconfigure(config.feature)
@@ -196,6 +203,7 @@ class EventPipeline:
         self._clusters.advance(t_us)
         live = self._clusters.live_clusters(t_us)
         avf = self._features.update(self._clusters.window_members(), t_us)
+        tracked = None if self._tracker is None else self._tracker.process(filtered, t_us)
         self._t_us = t_us
         return PipelineResult(
             t_us,
@@ -212,6 +220,7 @@ class EventPipeline:
             avf,
             self._features.tracked_id,
             counts,
+            tracked,
         )
 
     def _end_time(self, packet: np.ndarray, t_end_us: int | None) -> int:

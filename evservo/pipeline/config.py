@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ..events import DVS128, SensorSize
+from .tracker_config import TrackerConfig
 
 FILTER_KINDS = ("background_activity", "median", "none")
 
@@ -152,7 +153,9 @@ class FeatureConfig:
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """The whole chain: filter → transitions → classify → histogram → clusters → AVF."""
+    """The whole chain: filter → transitions → classify → histogram → clusters → AVF, and, when
+    ``tracker`` is set (a :class:`~evservo.pipeline.tracker_config.TrackerConfig`), the event-driven
+    cluster tracker on the filtered events beside it (None: not run)."""
 
     sensor_size: SensorSize = DVS128
     filter: FilterConfig = field(default_factory=FilterConfig)
@@ -160,3 +163,10 @@ class PipelineConfig:
     histogram: HistogramConfig = field(default_factory=HistogramConfig)
     cluster: ClusterConfig = field(default_factory=ClusterConfig)
     feature: FeatureConfig = field(default_factory=FeatureConfig)
+    tracker: TrackerConfig | None = None
+
+    def __post_init__(self) -> None:
+        if self.tracker is not None and not isinstance(self.tracker, TrackerConfig):
+            raise ValueError(
+                f"PipelineConfig.tracker must be a TrackerConfig or None, got {type(self.tracker).__name__}"
+            )

@@ -1,5 +1,5 @@
 """The closed loop: scene set-up, the hold terms, zero command without features, the frame
-camera's one-frame latency, settings and forcing, s_d capture, and the two-robot classes."""
+camera's pipeline delay, settings and forcing, s_d capture, and the two-robot classes."""
 
 from __future__ import annotations
 
@@ -79,12 +79,13 @@ def test_camera_holds_its_height_and_looks_down_while_tracking(classical_run):
         assert np.degrees(np.arccos(np.clip(-T[2, 2], -1, 1))) < 1.0
 
 
-def test_classical_servo_uses_the_frame_of_one_period_earlier():
-    """At each new frame (30 Hz), the features in use are those of the *previous* frame: they equal
-    the extractor's output on the previous image, and trail the new image's features by the robot's
-    true image motion over one frame period (ground truth)."""
+def test_frame_features_are_used_only_from_exposure_midpoint_plus_delay():
+    """Each frame's features come into use at the first step at or after its exposure midpoint plus
+    the pipeline's delay, never sooner; they are the extractor's output on that (blurred) frame, and
+    trail the robot's true image position by its true image motion since the exposure midpoint."""
     sc = builtin("arm-still").with_settings(mode="classical")  # the arm is held (stage 1), frames still come
     loop = ClosedLoop(sc)
+    cam = sc.frame_camera
     K, T = loop.world.intrinsics(RGB), loop.world.camera_pose(RGB)
 
     def true_px(t):
@@ -93,20 +94,36 @@ def test_classical_servo_uses_the_frame_of_one_period_earlier():
 
     checked, prev = 0, None
     for s in _run(loop, 2.5):
-        if s.rgb is None or (prev is not None and s.rgb_time_s == prev.rgb_time_s):
-            continue
-        if prev is not None and s.classical is not None and 70 < true_px(s.sim_time_s)[0] < 250:
-            assert 0.03 <= s.rgb_time_s - prev.rgb_time_s <= 0.041
-            old = classical_features(prev.rgb, loop.settings.classical)
-            new = classical_features(s.rgb, loop.settings.classical)
-            assert np.array_equal(s.classical.points_px, old.points_px)
-            lag = new.centre_px - s.classical.centre_px
-            motion = true_px(s.rgb_time_s) - true_px(prev.rgb_time_s)
-            assert np.linalg.norm(lag - motion) < 1.0 and np.linalg.norm(motion) > 2.5
-            checked += 1
+        new_frame = s.rgb_time_s is not None and (prev is None or prev.rgb_time_s != s.rgb_time_s)
+        if new_frame:
+            ready = s.rgb_time_s + cam.delay_s
+            assert ready - 1e-9 <= s.sim_time_s < ready + loop.dt_s  # not before it exists, not later than a step
+            if s.classical is not None and 70 < true_px(s.sim_time_s)[0] < 250:
+                assert np.array_equal(
+                    s.classical.points_px, classical_features(s.rgb, loop.settings.classical).points_px
+                )
+                lag = true_px(s.sim_time_s) - s.classical.centre_px
+                motion = true_px(s.sim_time_s) - true_px(s.rgb_time_s)
+                assert np.linalg.norm(lag - motion) < 1.0 and np.linalg.norm(motion) > 1.0
+                checked += 1
         prev = s
     loop.close()
     assert checked >= 10
+
+
+def test_a_frame_source_never_commands_before_its_first_frame_plus_its_delay():
+    cam_delay_s = 0.067
+    sc = builtin("sudden-start").with_overrides(mode="classical", frame_delay_s=cam_delay_s, duration_s=0.7)
+    loop = ClosedLoop(sc)
+    first = None
+    for s in _run(loop, 0.7):
+        if np.any(s.twist_cmd):
+            first = s
+            break
+    loop.close()
+    assert first is not None and first.rgb_time_s is not None
+    assert first.sim_time_s >= sc.frame_camera.exposure_s / 2 + cam_delay_s - 1e-9
+    assert first.sim_time_s >= first.rgb_time_s + cam_delay_s - 1e-9
 
 
 def test_no_features_means_zero_twist_and_a_still_camera():
