@@ -32,6 +32,7 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "ArmKinematics": ".kinematics",
         "view_pose_q": ".kinematics",
         "MODES": ".stages",
+        "EVENT_SOURCES": ".stages",
         "STAGE_NAMES": ".stages",
         "StageConfig": ".stages",
         "StageDecision": ".stages",

@@ -5,10 +5,11 @@ the camera, and the features seen when the robot's centre is at the event camera
 centre are stored. Per source (camera name → :class:`DesiredFeatures`):
 
 - ``"dvs_optical"``: the AVF's four points (P1, P2, V1, V2), DVS pixels;
-- ``"rgb_optical"``: the classical four points at the same robot position, frame-camera pixels.
+- ``"rgb_optical"``: the classical four points at the same robot position, frame-camera pixels;
+- ``"dvs_optical:tracker"``: the event tracker's four points, DVS pixels.
 
 ``target_centre_px`` is where the robot's true centre (from the simulator) projected in that
-camera at the capture: the reference of the image error a run reports. Both sources describe
+camera at the capture: the reference of the image error a run reports. Every source describes
 the same arm pose over the robot, so a switch of source does not move the goal.
 
 The default lives in ``assets/sd_default.json``, written by ``assets/capture_sd.py``; the
@@ -24,7 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..world.assets import CAMERA_FRAMES as SOURCES
+from ..world.assets import CAMERA_FRAMES, DVS_FRAME
+
+TRACKER_SD = DVS_FRAME + ":tracker"
+"""The s_d of the event tracker's four points (DVS pixels): its centre is the events' centroid, not
+the AVF's, so it has its own entry."""
+SOURCES = CAMERA_FRAMES + (TRACKER_SD,)
+"""The feature sources that have an s_d: the AVF (DVS), the frame camera and the event tracker."""
 
 DEFAULT_SD_PATH = Path(__file__).resolve().parents[2] / "assets" / "sd_default.json"
 SD_PATHS = {"two_tone": DEFAULT_SD_PATH, "textured": DEFAULT_SD_PATH.with_name("sd_textured.json")}

@@ -20,7 +20,8 @@ Mode ``classical`` runs stage 3 from the start. :meth:`StageMachine.force` pins 
 
 The machine reads only these attributes of a pipeline result (duck-typed, so tests can hand
 it plain objects): ``histogram_flat`` (bool), ``tau_b_us`` (float or None), ``classes``
-(int array, one class per transition of the packet, 1 = band) and ``avf`` (None when invalid).
+(int array, one class per transition of the packet, 1 = band) and ``avf`` (None when invalid),
+and, with the tracker as source, ``tracker`` (its result: ``points_px`` None when no cluster).
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 
 MODES = ("auto", "events", "classical")
+EVENT_SOURCES = ("avf", "tracker")
+"""Where stage 2 takes its features: the paper's active visual features, or the event tracker."""
 STAGE_NAMES = {1: "detect", 2: "AVF servo", 3: "classical servo"}
 BAND_CLASS = 1
 _TIME_TOL_S = 1e-9  # float sums of packet periods: 40 × 0.005 is 0.19999…
@@ -83,6 +86,12 @@ class StageDecision:
     forced: bool = False
 
 
+def _check_source(source: str) -> str:
+    if source not in EVENT_SOURCES:
+        raise ValueError(f"source must be one of {EVENT_SOURCES}, got {source!r}")
+    return source
+
+
 def _check_mode(mode: str) -> str:
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -97,12 +106,17 @@ class StageMachine:
     """Decides the stage from pipeline results; holds only timers, counters and the band.
 
     ``mode`` (one of :data:`MODES`) says which stages it may use: ``auto`` all three, ``events``
-    stages 1–2, ``classical`` stage 3 only.
+    stages 1–2, ``classical`` stage 3 only. ``source`` (one of :data:`EVENT_SOURCES`) is where
+    stage 2 takes its features: ``"avf"`` (the paper's, rules above) or ``"tracker"`` (the event
+    tracker, ``result.tracker``): then stage 1 hands over to stage 2 as soon as the tracker has a
+    supported cluster (no band is placed: the tracker needs no transitions), and the features count
+    as lost while it has none (``lost_hold_s`` as for the AVF).
     """
 
-    def __init__(self, config: StageConfig | None = None, mode: str = "auto") -> None:
+    def __init__(self, config: StageConfig | None = None, mode: str = "auto", source: str = "avf") -> None:
         self.config = StageConfig() if config is None else config
         self.mode = _check_mode(mode)
+        self.source = _check_source(source)
         self.reset()
 
     # ----------------------------------------------------------------- control
@@ -121,9 +135,11 @@ class StageMachine:
             self._set(1, "start: detecting with the arm still")
         self._switched = False
 
-    def reconfigure(self, config: StageConfig, mode: str | None = None) -> None:
-        """Take new parameters (and a new ``mode``, None: keep it); a mode change moves the stage
-        where that mode needs it."""
+    def reconfigure(self, config: StageConfig, mode: str | None = None, source: str | None = None) -> None:
+        """Take new parameters (and a new ``mode`` or ``source``, None: keep it); a mode change moves
+        the stage where that mode needs it."""
+        if source is not None:
+            self.source = _check_source(source)
         mode = self.mode if mode is None else _check_mode(mode)
         old_mode, self.config, self.mode = self.mode, config, mode
         if config.band_fixed_by_user:
@@ -203,6 +219,11 @@ class StageMachine:
             self._counts.popleft()
         if result is None:
             return False, ""
+        if self.source == "tracker":
+            tracked = getattr(result, "tracker", None)
+            return (
+                (False, "") if tracked is not None and tracked.points_px is not None else (True, "no tracked cluster")
+            )
         n_band = sum(n for _, n in self._counts)
         if result.histogram_flat:
             return True, "histogram flat"
@@ -234,6 +255,11 @@ class StageMachine:
 
     def _detect(self, t_s: float, result) -> None:
         if result is None:
+            return
+        if self.source == "tracker":
+            tracked = getattr(result, "tracker", None)
+            if tracked is not None and tracked.points_px is not None:
+                self._set(2, f"tracker: cluster {tracked.tracked_id} supported")
             return
         band_ok = self._place_band(t_s, result)
         if band_ok and t_s > self._band_set_at_s and not result.histogram_flat and result.avf is not None:

@@ -30,12 +30,13 @@ from dataclasses import replace
 import numpy as np
 
 from ..control.classical import classical_features
-from ..control.desired import DesiredFeatures, default_sd_path, load_sd
+from ..control.desired import TRACKER_SD, DesiredFeatures, default_sd_path, load_sd
 from ..control.kinematics import ArmKinematics, view_pose_q
 from ..control.stages import StageMachine
 from ..events import DVS128, concatenate, seconds_to_us
 from ..pipeline.chain import EventPipeline
 from ..pipeline.config import ClassifyConfig
+from ..pipeline.tracker_config import TrackerConfig
 from ..sensor import DVSSensor
 from ..sensor.sampling import samples_per_packet
 from ..world import assets
@@ -110,16 +111,20 @@ class ClosedLoop:
     def capture_sd(self, fresh_frame: bool = False) -> dict[str, DesiredFeatures]:
         """Store the features seen now as s_d (per source that has some) and return them.
 
-        The AVF of the last packet gives the DVS s_d; the frame camera's features in use give the
-        classical one (``fresh_frame``: render the frame camera now instead, no blur, no delay).
-        The true target centre in each image becomes the error's reference. Raises RuntimeError
-        when no source has features (move the robot under the still camera first).
+        The AVF of the last packet gives the DVS s_d, the event tracker's points (when it runs) the
+        tracker's; the frame camera's features in use give the classical one (``fresh_frame``: render
+        the frame camera now instead, no blur, no delay). The true target centre in each image becomes
+        the error's reference. Raises RuntimeError when no source has features (move the robot under
+        the still camera first).
         """
         got: dict[str, DesiredFeatures] = {}
         truth = self._target_px()
         avf = self._result.avf if self._result is not None else None
         if avf is not None:
             got[DVS] = DesiredFeatures(avf.points_px, truth[DVS])
+        tracked = self._result.tracker if self._result is not None else None
+        if tracked is not None and tracked.points_px is not None:
+            got[TRACKER_SD] = DesiredFeatures(tracked.points_px, truth[DVS])
         feats = self._frames.current.features if self._frames.current is not None else None
         if fresh_frame:
             feats = classical_features(self._world.render(RGB), self.settings.classical)
@@ -168,8 +173,8 @@ class ClosedLoop:
         self._T = {name: self._kin.camera_pose(self._q, name) for name in (DVS, RGB)}
         self._sensor = DVSSensor(sc.sensor, DVS128, sc.seed)
         self._sensor.reset(0, w.render_intensity(DVS))
-        self._pipeline = EventPipeline(s.pipeline)
-        self._machine = StageMachine(s.stages, s.mode)
+        self._pipeline = EventPipeline(self._effective_pipeline(None))
+        self._machine = StageMachine(s.stages, s.mode, s.source)
         self._applied_forced = s.forced_stage
         if s.forced_stage is not None:
             self._machine.force(s.forced_stage)
@@ -304,15 +309,20 @@ class ClosedLoop:
         if new.forced_stage != self._applied_forced:
             self._machine.force(new.forced_stage)
             self._applied_forced = new.forced_stage
-        if new.stages != old.stages or new.mode != old.mode:
-            self._machine.reconfigure(new.stages, new.mode)
+        if new.stages != old.stages or new.mode != old.mode or new.source != old.source:
+            self._machine.reconfigure(new.stages, new.mode, new.source)
         self._pipeline.reconfigure(self._effective_pipeline(self._machine_band()))
 
     def _machine_band(self):
         return None if self.settings.stages.band_fixed_by_user else self._band
 
     def _effective_pipeline(self, band):
-        cfg = self.settings.pipeline
+        """The user's pipeline with the machine's band (None: the user's own), the tracker run when
+        it is stage 2's source."""
+        s = self.settings
+        cfg = s.pipeline
+        if s.source == "tracker" and cfg.tracker is None:
+            cfg = replace(cfg, tracker=TrackerConfig())
         if band is None:
             return cfg
         return replace(cfg, classify=ClassifyConfig(tau1_us=band[0], tau2_us=band[1]))
@@ -348,7 +358,7 @@ class ClosedLoop:
         t = self._k * self.dt_s
         res = self._result
         cfg = self._pipeline.config
-        sd_src = self._sd.get(source)
+        sd_src = self._sd.get(RGB if stage == 3 else (TRACKER_SD if s.source == "tracker" else DVS))
         frame = self._frames.current
         return Snapshot(
             sim_time_s=t,
@@ -371,7 +381,7 @@ class ClosedLoop:
             rgb_time_s=None if frame is None else frame.mid_s,
             source=source,
             s_px=None if sv.s_px is None else np.array(sv.s_px, dtype=float),
-            s_d_px=None if sd_src is None else self._sd_px[source],
+            s_d_px=None if sd_src is None else np.asarray(sd_src.points_px),
             sd_px={k: v.points_px.copy() for k, v in self._sd.items()},
             target_px=truth,
             error_px=error,

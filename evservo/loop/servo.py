@@ -1,6 +1,7 @@
 """The loop's servo: the stage's features → IBVS camera twist → joint velocities → the arm's drive.
 
-Stage 1 holds the arm still. Stage 2 runs IBVS on the AVF every packet; stage 3 on the frame
+Stage 1 holds the arm still. Stage 2 runs IBVS on the AVF (or the event tracker's four points,
+``LoopSettings.source``) every packet; stage 3 on the frame
 camera's features once per new frame (the twist is held until the next frame's features arrive).
 No features: zero twist. The twist becomes q̇ by damped least squares within the joint speed limits
 (:func:`evservo.control.arm.camera_twist_to_qdot`, which also holds the camera's height and axis);
@@ -8,8 +9,9 @@ the arm's drive (:mod:`evservo.control.arm_drive`) takes a new q̇ every command
 
 Feed-forward (``LoopSettings.feedforward``), for both sources alike: the target's image velocity
 measured by the source itself, low-passed with ``feedforward_smoothing_s`` — for the AVF its change
-from packet to packet, for the frame camera its change from frame to frame, each less what the
-camera's own motion (from the arm's kinematics) explains.
+from packet to packet, for the event tracker its own velocity estimate, for the frame camera its
+change from frame to frame, each less what the camera's own motion (from the arm's kinematics)
+explains.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import pinocchio as pin
 
 from ..control.arm import camera_twist_to_qdot
 from ..control.arm_drive import ArmDriveConfig, limit_acceleration
+from ..control.desired import TRACKER_SD
 from ..control.ibvs import IBVSConfig, ibvs_twist, interaction_matrix, pixels_to_normalised
 from ..world import assets
 
@@ -67,13 +70,16 @@ class Servo:
             self.qdot_cmd = np.zeros(7)
             return
         source = DVS if stage == 2 else RGB
-        K, Z, goal = world.intrinsics(source), depths[source], sd.get(source)
-        if stage == 2:
+        K, Z = world.intrinsics(source), depths[source]
+        if stage == 2 and s.source == "tracker":
             self._held_frame_mid, self._ff_est[RGB] = None, None
-            twist = self._avf_twist(result, K, Z, goal, T[DVS], s)
+            twist = self._tracker_twist(result, K, Z, sd.get(TRACKER_SD), T[DVS], s)
+        elif stage == 2:
+            self._held_frame_mid, self._ff_est[RGB] = None, None
+            twist = self._avf_twist(result, K, Z, sd.get(DVS), T[DVS], s)
         else:
             self._ff_prev, self._ff_est[DVS] = None, None
-            twist = self._frame_twist(frames, K, Z, goal, s)
+            twist = self._frame_twist(frames, K, Z, sd.get(RGB), s)
         self.twist = twist
         arm = s.arm if s.arm.posture_q_rad is not None else _with_posture(s.arm, self._q_start)
         self.qdot_cmd = camera_twist_to_qdot(
@@ -96,6 +102,30 @@ class Servo:
         sn = pixels_to_normalised(avf.points_px, K).ravel()
         ff = self._avf_feedforward(sn, Z, T_dvs, s.feedforward_smoothing_s) if s.feedforward else None
         return ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
+
+    def _tracker_twist(self, result, K, Z, goal, T_dvs, s) -> np.ndarray:
+        tracked = result.tracker if result is not None else None
+        if tracked is None or tracked.points_px is None or goal is None:
+            self._ff_prev, self._ff_est[DVS] = None, None
+            return np.zeros(6)
+        self.s_px = tracked.points_px
+        cfg = IBVSConfig(lambda_per_s=s.lambda_per_s, dofs="planar" if s.avf_rotation else "translation")
+        sn = pixels_to_normalised(tracked.points_px, K).ravel()
+        ff = None
+        if s.feedforward:
+            ff = self._tracker_feedforward(sn, tracked.velocity_px_s, K, Z, T_dvs, s.feedforward_smoothing_s)
+        return ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
+
+    def _tracker_feedforward(self, sn, velocity_px_s, K, Z, T_dvs, tau_s) -> np.ndarray | None:
+        """The tracker's own image velocity (a translation of its four points) less the camera's own
+        motion since the last packet, low-passed."""
+        prev, self._ff_prev = self._ff_prev, (sn, T_dvs)
+        if prev is None:
+            return self._ff_est[DVS]
+        motion = pin.log6(pin.SE3(np.linalg.inv(prev[1]) @ T_dvs)).vector / self._dt
+        image = np.tile(np.asarray(velocity_px_s, dtype=float) / np.array([K[0, 0], K[1, 1]]), 4)
+        raw = image - interaction_matrix(sn.reshape(-1, 2), Z) @ motion
+        return self._smooth(DVS, raw, self._dt, tau_s)
 
     def _avf_feedforward(self, sn, Z, T_dvs, tau_s) -> np.ndarray | None:
         """The AVF's change per packet less the camera's own motion since the last packet, low-passed."""

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from ..control.arm import ArmControllerConfig
 from ..control.classical import ClassicalConfig
-from ..control.stages import MODES, StageConfig
+from ..control.stages import EVENT_SOURCES, MODES, StageConfig
 from ..pipeline.config import FilterConfig, PipelineConfig
 
 DEFAULT_PIPELINE = PipelineConfig(filter=FilterConfig(correlation_time_us=20_000))
@@ -34,7 +34,10 @@ class LoopSettings:
       stable gain: 20 /s is the highest stable classical gain of the sudden-start sweep
       (``scripts/sweep_lambda.py``); on the two-tone top the AVF servo hardly depends on λ
       (docs/results.md).
-    - ``mode``: ``auto`` (the paper's three stages), ``events`` (AVF only) or ``classical``
+    - ``source``: where stage 2 takes its features, one of :data:`~evservo.control.stages.EVENT_SOURCES`:
+      ``"avf"`` (the paper's active visual features) or ``"tracker"`` (the event tracker, run with
+      ``pipeline.tracker`` or its defaults).
+    - ``mode``: ``auto`` (the paper's three stages), ``events`` (event features only) or ``classical``
       (frame camera only); ``forced_stage``: 1, 2, 3 or None. A change of ``forced_stage``
       between two applied settings forces (or releases) the stage.
     - ``robot_speed_scale``: the robots' paths play this much faster (> 0): path time runs at
@@ -53,6 +56,7 @@ class LoopSettings:
     lambda_per_s: float = 60.0
     lambda_classical_per_s: float = 20.0
     mode: str = "auto"
+    source: str = "avf"
     forced_stage: int | None = None
     robot_speed_scale: float = 1.0
     feedforward: bool = False
@@ -84,6 +88,8 @@ class LoopSettings:
             )
         if self.mode not in MODES:
             raise ValueError(f"LoopSettings.mode must be one of {MODES}, got {self.mode!r}")
+        if self.source not in EVENT_SOURCES:
+            raise ValueError(f"LoopSettings.source must be one of {EVENT_SOURCES}, got {self.source!r}")
         if self.forced_stage not in (None, 1, 2, 3):
             raise ValueError(f"LoopSettings.forced_stage must be 1, 2, 3 or None, got {self.forced_stage!r}")
         for name in ("feedforward", "render_rgb", "avf_rotation"):
