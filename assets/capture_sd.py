@@ -6,16 +6,17 @@
 
 The arm stays still in its home pose (stage 1 forced) while the mobile robot crosses under the
 camera at SPEED_M_S, heading -90° (to the right of the event camera's image), the direction and
-speed of the built-in sudden start. At the DVS sample where the robot's true centre is nearest
-the DVS image centre, the AVF of that packet is the DVS s_d and the frame camera's features of an
-image rendered at that instant are the classical s_d; the true centre in each image is the
-reference of the reported image error.
+speed of the built-in sudden start. At the DVS packet where the robot's true centre is nearest
+the DVS image centre, the AVF of that packet is the DVS s_d, the event tracker's four points the
+tracker's, and the frame camera's features of an image rendered at that instant are the classical
+s_d; the true centre in each image is the reference of the reported image error.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,8 +24,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from evservo.control.desired import SD_PATHS, default_sd_path, sd_to_json  # noqa: E402
+from evservo.control.desired import SD_PATHS, SOURCES, default_sd_path, sd_to_json  # noqa: E402
 from evservo.loop import DVS, DVS_HOME_VIEW_XY_M, ClosedLoop, LoopSettings, Scenario  # noqa: E402
+from evservo.pipeline.tracker_config import TrackerConfig  # noqa: E402
 from evservo.world.paths import Accelerate, Cruise, RobotPath  # noqa: E402
 
 SPEED_M_S = 0.3
@@ -34,9 +36,8 @@ START_OFFSET_M = 0.25  # start this far to the image's left of the centre (world
 def capture(robot_top: str = "two_tone") -> tuple[dict, dict]:
     x, y = DVS_HOME_VIEW_XY_M
     path = RobotPath(x, y + START_OFFSET_M, -90.0, (Accelerate(SPEED_M_S, 5.0), Cruise(distance_m=0.6)))
-    sc = Scenario(
-        "capture-sd", (path,), duration_s=2.0, seed=0, robot_top=robot_top, settings=LoopSettings(forced_stage=1)
-    )
+    settings = LoopSettings(forced_stage=1, pipeline=replace(LoopSettings().pipeline, tracker=TrackerConfig()))
+    sc = Scenario("capture-sd", (path,), duration_s=2.0, seed=0, robot_top=robot_top, settings=settings)
     loop = ClosedLoop(sc, sd={})
     cx = loop.world.intrinsics(DVS)[0, 2]
     snap = loop.snapshot
@@ -63,7 +64,7 @@ if __name__ == "__main__":
     ap.add_argument("--robot-top", default="two_tone", choices=sorted(SD_PATHS))
     top = ap.parse_args().robot_top
     sd, meta = capture(top)
-    missing = {"dvs_optical", "rgb_optical"} - set(sd)
+    missing = set(SOURCES) - set(sd)
     if missing:
         raise SystemExit(f"capture failed: no features for {sorted(missing)}")
     out = default_sd_path(top)

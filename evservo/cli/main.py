@@ -21,7 +21,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from ..control.stages import MODES
+from ..control.stages import EVENT_SOURCES, MODES
 from ..world.renderers import RENDERERS
 from .replay import add_replay_parser, main_replay
 from .reproduce import add_reproduce_parser, main_reproduce
@@ -78,6 +78,9 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
         help="add the target's image velocity, measured by each source itself, to both servos",
     )
     p.add_argument("--renderer", choices=RENDERERS, help="what draws the cameras' images")
+    p.add_argument(
+        "--source", choices=EVENT_SOURCES, help="stage 2's features: the paper's AVF or the event tracker (default avf)"
+    )
     p.add_argument("--out", type=Path, help="output directory")
 
 
@@ -138,6 +141,7 @@ def _scenario(args, mode=None, speed=None):
         frame_rate_hz=args.frame_rate,
         frame_delay_s=None if args.frame_delay_ms is None else args.frame_delay_ms / 1000.0,
         renderer=args.renderer,
+        source=args.source,
     )
 
 

@@ -144,6 +144,7 @@ class Scenario:
         self,
         *,
         mode: str | None = None,
+        source: str | None = None,
         speed_m_s: float | None = None,
         seed: int | None = None,
         duration_s: float | None = None,
@@ -165,6 +166,7 @@ class Scenario:
             k: v
             for k, v in (
                 ("mode", mode),
+                ("source", source),
                 ("lambda_per_s", lambda_per_s),
                 ("lambda_classical_per_s", lambda_classical_per_s),
                 ("feedforward", feedforward),

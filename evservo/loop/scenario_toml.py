@@ -35,7 +35,7 @@ SCENARIO_KEYS = (
     "renderer",
 )
 """Top-level keys that are :class:`Scenario` fields."""
-SETTINGS_KEYS = ("mode", "forced_stage", "lambda_per_s", "lambda_classical_per_s", "feedforward")
+SETTINGS_KEYS = ("mode", "source", "forced_stage", "lambda_per_s", "lambda_classical_per_s", "feedforward")
 """Top-level keys that are :class:`LoopSettings` fields (the run's starting tunables)."""
 SCALAR_KEYS = SCENARIO_KEYS + SETTINGS_KEYS
 SCENARIO_TABLES = ("sensor", "dvs_sampling", "frame_camera", "arm_drive")
@@ -161,6 +161,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         "description": "",
         "duration_s": 0.0,
         "mode": "",
+        "source": "",
         "seed": 0,
         "forced_stage": None,
         "target_robot": 0,
