@@ -28,6 +28,7 @@ import pybullet as p
 
 from . import assets
 from .cameras import DVS128_SPEC, RGB_SPEC, CameraSpec, project_points, render
+from .raster import REC601_LUMA, FastRenderer, check_renderer
 
 __all__ = ["WorldConfig", "World", "project_points"]
 
@@ -65,6 +66,9 @@ class WorldConfig:
     ``motor_force_nm``: the velocity motors' maximum torque (N·m); ``gravity_m_s2`` along −z.
     ``robot_top``: the mobile robots' top, one of :data:`evservo.world.assets.ROBOT_TOPS`
     (``"two_tone"``, the default, or ``"textured"``).
+    ``renderer``: how the hand cameras are rendered, one of :data:`evservo.world.raster.RENDERERS`:
+    ``"fast"`` (the default: the scene's primitives with exact area coverage, :mod:`evservo.world.raster`)
+    or ``"pybullet"`` (the TinyRenderer, kept as the reference).
     """
 
     physics_dt_s: float = 1e-3
@@ -77,8 +81,10 @@ class WorldConfig:
     motor_force_nm: float = 5000.0
     gravity_m_s2: float = 9.81
     robot_top: str = "two_tone"
+    renderer: str = "fast"
 
     def __post_init__(self) -> None:
+        check_renderer(self.renderer, "WorldConfig.renderer")
         if not 1e-5 <= self.physics_dt_s <= 0.02:
             raise ValueError(f"WorldConfig.physics_dt_s must be in [1e-5, 0.02] s, got {self.physics_dt_s!r}")
         if not 0 <= len(self.robot_poses) <= 8:
@@ -156,6 +162,7 @@ class World:
         for i, (x, y, yaw) in enumerate(cfg.robot_poses):
             self.set_robot_pose(i, x, y, yaw)
         self._specs = {assets.DVS_FRAME: cfg.dvs_camera, assets.RGB_FRAME: cfg.rgb_camera}
+        self._fast = FastRenderer(c) if cfg.renderer == "fast" else None
         self._step_count = 0
 
     # --- time and stepping -------------------------------------------------------------
@@ -233,8 +240,28 @@ class World:
         return self._spec(name).intrinsics()
 
     def render(self, name: str) -> np.ndarray:
-        """What camera ``name`` sees now: RGB uint8 ``(H, W, 3)`` (flat lighting, TinyRenderer)."""
-        return render(self.client, self._spec(name), self.camera_pose(name))
+        """What camera ``name`` sees now: RGB uint8 ``(H, W, 3)``, flat lighting, by ``config.renderer``
+        (fast: each pixel the mean over its square, truncated to 8 bits like the TinyRenderer's)."""
+        spec, T = self._spec(name), self.camera_pose(name)
+        if self._fast is not None:
+            return self._fast.render_rgb(spec, T)
+        return render(self.client, spec, T)
+
+    def render_intensity(self, name: str) -> np.ndarray:
+        """What camera ``name`` sees now as linear grey intensities 0..1, float64 ``(H, W)``: Rec. 601
+        luma (the weights of ``evservo.sensor.rgb_to_intensity``) of the material colours, not
+        quantised (fast renderer), or of the TinyRenderer's 8-bit render (pybullet)."""
+        spec, T = self._spec(name), self.camera_pose(name)
+        if self._fast is not None:
+            return self._fast.render_float(spec, T, grey=True)
+        return render(self.client, spec, T) @ (np.array(REC601_LUMA) / 255.0)
+
+    def refresh_render_scene(self) -> None:
+        """Make the fast renderer read every body's visual shapes again at its next render. Bodies
+        added or removed are noticed on their own; call this after ``changeVisualShape``, or when a
+        removed body's id was reused by a new one. (Nothing to do for the TinyRenderer.)"""
+        if self._fast is not None:
+            self._fast.refresh()
 
     # --- mobile robots ---------------------------------------------------------------------
     def _robot(self, i: int) -> int:

@@ -1,0 +1,143 @@
+"""The fast renderer of the hand cameras: the scene's own primitives, exact area coverage.
+
+:class:`FastRenderer` draws what a pinhole camera (:class:`~evservo.world.cameras.CameraSpec`, pose
+``T_world_camera`` with OpenCV axes) sees of every visual primitive in a pybullet client, under the
+flat lighting :func:`evservo.world.cameras.render` uses (each surface exactly its material colour),
+so that it stands in for the TinyRenderer (kept as the reference, ``renderer="pybullet"``).
+
+- Geometry: boxes exactly, cylinders, spheres and capsules as convex polyhedra within
+  ``facet_tolerance_m`` of the true surface (:mod:`evservo.world.raster_shapes`), posed per render
+  by pybullet's own link states (:mod:`evservo.world.raster_scene`).
+- Pixels: each pixel is the mean of the scene over its unit square (exact polygon coverage), so
+  that sub-pixel motion changes pixel values smoothly, as on a real sensor; composited front to
+  back with saturation (:mod:`evservo.world.raster_coverage` states the one approximation).
+- Bodies added or removed since the last render are picked up at the next one; a body whose
+  visual shapes change in place (``changeVisualShape``, or a new body reusing a removed body's
+  id) needs :meth:`FastRenderer.refresh`.
+- No far plane (everything beyond ``near_m`` is drawn); the TinyRenderer's is 5 m away, beyond
+  the 4 m surround.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cameras import CameraSpec
+from .raster_finish import finish_float, finish_uint8
+from .raster_frame import render_frame
+from .raster_scene import SceneDescription
+from .raster_parts import new_buffers
+
+RENDERERS = ("fast", "pybullet")
+"""Renderer names for ``WorldConfig.renderer``: ``fast`` (this module) or ``pybullet`` (TinyRenderer)."""
+
+REC601_LUMA = (0.299, 0.587, 0.114)
+"""Rec. 601 luma weights (R, G, B), the weights of ``evservo.sensor.rgb_to_intensity`` (a test checks it)."""
+
+TINY_RENDERER_BACKGROUND_RGB = (1.0, 1.0, 1.0)
+"""What the TinyRenderer shows where no surface is: white (measured, 255 in every channel)."""
+
+
+def check_renderer(name, parameter: str = "renderer") -> str:
+    """``name`` if it is one of :data:`RENDERERS`, else a ValueError naming ``parameter``, the value and the choices."""
+    if not isinstance(name, str) or name not in RENDERERS:
+        raise ValueError(f"{parameter} must be one of {RENDERERS}, got {name!r}")
+    return name
+
+
+@dataclass(frozen=True)
+class RasterConfig:
+    """Parameters of the fast renderer.
+
+    ``facet_tolerance_m``: how far a faceted cylinder or sphere may stray from the true surface
+    (m). 2e-5 m is 0.012 px for the 320 × 240 camera (f = 290 px) at 0.5 m, about the nearest the
+    robot's top comes to a hand camera in the closed loop (0.6 m − 0.06 m): well below 0.1 px.
+    ``contact_m``: primitives that overlap by less than this (m) count as touching when their
+    order is settled (facets and rounding make touching shapes overlap by ~``facet_tolerance_m``).
+    ``background_rgb``: colour (0..1) where no surface is; the TinyRenderer's white by default.
+    """
+
+    facet_tolerance_m: float = 2e-5
+    contact_m: float = 1e-4
+    background_rgb: tuple[float, float, float] = TINY_RENDERER_BACKGROUND_RGB
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.facet_tolerance_m, (int, float)) and 1e-7 <= self.facet_tolerance_m <= 1e-2):
+            raise ValueError(f"RasterConfig.facet_tolerance_m must be in [1e-7, 1e-2] m, got {self.facet_tolerance_m!r}")
+        if not (isinstance(self.contact_m, (int, float)) and 0.0 <= self.contact_m <= 1e-2):
+            raise ValueError(f"RasterConfig.contact_m must be in [0, 1e-2] m, got {self.contact_m!r}")
+        rgb = tuple(self.background_rgb)
+        if len(rgb) != 3 or not all(isinstance(v, (int, float)) and 0.0 <= v <= 1.0 for v in rgb):
+            raise ValueError(f"RasterConfig.background_rgb must be 3 values in [0, 1], got {self.background_rgb!r}")
+
+
+class FastRenderer:
+    """Renders pybullet ``client``'s scene for any :class:`CameraSpec` and pose (see the module docstring)."""
+
+    def __init__(self, client: int, config: RasterConfig | None = None) -> None:
+        self.client = client
+        self.config = config if config is not None else RasterConfig()
+        self._scene: SceneDescription | None = None
+        self._buffers: dict = {}
+
+    def refresh(self) -> None:
+        """Read every body's visual shapes again at the next render."""
+        self._scene = None
+
+    def scene(self) -> SceneDescription:
+        """The current scene description, read again when bodies were added or removed."""
+        if self._scene is None or not self._scene.is_current():
+            self._scene = SceneDescription(self.client, self.config.facet_tolerance_m, self.config.contact_m)
+            arrays = self._scene.arrays
+            self._colours = {3: np.ascontiguousarray(arrays.part_rgb),
+                             1: np.ascontiguousarray((arrays.part_rgb @ np.array(REC601_LUMA))[:, None])}
+        return self._scene
+
+    def render_float(self, spec: CameraSpec, T_world_camera: np.ndarray, grey: bool = False) -> np.ndarray:
+        """Linear intensities 0..1, no quantisation: ``(H, W)`` float64 Rec. 601 luma of the material
+        colours when ``grey``, else ``(H, W, 3)`` float64 RGB; each pixel the mean over its square."""
+        channels = 1 if grey else 3
+        image = np.empty((spec.height, spec.width, channels))
+        self._render(spec, T_world_camera, finish_float, image)
+        return image[:, :, 0] if grey else image
+
+    def render_rgb(self, spec: CameraSpec, T_world_camera: np.ndarray) -> np.ndarray:
+        """RGB uint8 ``(H, W, 3)`` like :func:`evservo.world.cameras.render`: floor(255 · the float image)."""
+        image = np.empty((spec.height, spec.width, 3), dtype=np.uint8)
+        self._render(spec, T_world_camera, finish_uint8, image)
+        return image
+
+    def _render(self, spec: CameraSpec, T_world_camera: np.ndarray, finish, out: np.ndarray) -> None:
+        T = np.asarray(T_world_camera, dtype=np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ValueError(f"T_world_camera must be a finite 4×4 homogeneous matrix, got shape {T.shape}")
+        scene = self.scene()
+        a = scene.arrays
+        K = spec.intrinsics()
+        channels = out.shape[2]
+        key = (spec.width, spec.height, channels)
+        if key not in self._buffers:
+            self._buffers[key] = new_buffers(spec.width, spec.height, channels)
+        acc, taken, row_open, touch, buf, mbuf, spans, rows = self._buffers[key]
+        bg = np.array(self.config.background_rgb, dtype=np.float64)
+        background = bg if channels == 3 else np.array([bg @ np.array(REC601_LUMA)])
+        T_camera_world = _rigid_inverse(T)
+        intr = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], spec.near_m])
+        colours = self._colours[channels]
+        rest = render_frame(scene.poses(), a.group_offset, T_camera_world, intr, a.prim_int, a.prim_sphere, a.vertices,
+                            a.face_plane, a.face_loop, a.face_parts, a.part_loop, colours, a.loops, a.sep, a.sep_kind,
+                            float(self.config.contact_m), a.max_loop, acc, taken, row_open, touch, buf, mbuf, spans, rows)
+        finish(acc, taken, row_open, touch, colours[rest] if rest >= 0 else background, out)
+
+
+def _rigid_inverse(T: np.ndarray) -> np.ndarray:
+    R, t = T[:3, :3], T[:3, 3]
+    out = np.eye(4)
+    out[:3, :3] = R.T
+    out[:3, 3] = -R.T @ t
+    return out
+
+
+__all__ = ["RENDERERS", "REC601_LUMA", "RasterConfig", "FastRenderer", "check_renderer"]

@@ -1,0 +1,201 @@
+"""One frame of the fast renderer (numba): pose the primitives, cull them, order them front to
+back (:mod:`evservo.world.raster_order`) and composite them with exact area coverage
+(:mod:`evservo.world.raster_coverage`, :mod:`evservo.world.raster_parts`).
+
+Camera frame as OpenCV (z forward, x right, y down); ``T_camera_world`` maps world to camera.
+Pixel (k, r) is the unit square centred on ``u = fx·X/Z + cx = k``, ``v = fy·Y/Z + cy = r``.
+
+A primitive of one colour wholly in front of the near plane is drawn as its outline
+(:mod:`evservo.world.raster_outline`); one whose outline covers the whole image ends the frame:
+everything after it in the order is behind it, so its colour becomes the background (the table
+top, seen from above). Other primitives are drawn face by face (back faces culled, faces clipped
+to the near plane), a face of several parts in one pass.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .raster_coverage import clip_rect, fill_polygon
+from .raster_order import front_to_back
+from .raster_outline import covers_image, outline
+from .raster_parts import accumulate_part, composite_parts, region_saturated
+
+
+@njit(cache=True)
+def _group_to_camera(poses, group_offset, T_camera_world):  # pragma: no cover (jitted)
+    """(G, 3, 4): each group frame in the camera frame, from pybullet's (position, quaternion x y z w)."""
+    G = poses.shape[0]
+    out = np.empty((G, 3, 4))
+    T = np.empty((3, 4))
+    A = np.empty((3, 4))
+    C = T_camera_world
+    for g in range(G):
+        x, y, z, w = poses[g, 3], poses[g, 4], poses[g, 5], poses[g, 6]
+        T[0, 0], T[0, 1], T[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+        T[1, 0], T[1, 1], T[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+        T[2, 0], T[2, 1], T[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+        T[0, 3], T[1, 3], T[2, 3] = poses[g, 0], poses[g, 1], poses[g, 2]
+        O = group_offset[g]
+        for r in range(3):  # A = T · offset (world ← group)
+            for c in range(4):
+                A[r, c] = T[r, 0] * O[0, c] + T[r, 1] * O[1, c] + T[r, 2] * O[2, c] + (T[r, 3] if c == 3 else 0.0)
+        for r in range(3):  # camera ← group
+            for c in range(4):
+                out[g, r, c] = C[r, 0] * A[0, c] + C[r, 1] * A[1, c] + C[r, 2] * A[2, c] + (C[r, 3] if c == 3 else 0.0)
+    return out
+
+
+@njit(cache=True)
+def _transform(M, vertices, vc, start, stop):  # pragma: no cover (jitted)
+    for v in range(start, stop):
+        for r in range(3):
+            vc[v, r] = M[r, 0] * vertices[v, 0] + M[r, 1] * vertices[v, 1] + M[r, 2] * vertices[v, 2] + M[r, 3]
+
+
+@njit(cache=True)
+def visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc):  # pragma: no cover (jitted)
+    """The primitives that may show (bounding sphere in the view, not all behind the near plane):
+    their indices, nearest hull vertex depth (m) and pixel bounding box (u0, u1, v0, v1; a little
+    wide); their hull vertices are written to ``vc`` in camera coordinates."""
+    fx, fy, cx, cy, near = intr[0], intr[1], intr[2], intr[3], intr[4]
+    P = prim_int.shape[0]
+    vis, key, box = np.empty(P, dtype=np.int64), np.empty(P), np.empty((P, 4), dtype=np.int64)
+    sides = np.array([[fx, 0.0, cx + 1.5], [-fx, 0.0, width + 0.5 - cx], [0.0, fy, cy + 1.5],
+                      [0.0, -fy, height + 0.5 - cy]])  # the view's side planes, 1.5 px outside the image
+    for k in range(4):
+        sides[k] /= math.sqrt(sides[k, 0] ** 2 + sides[k, 1] ** 2 + sides[k, 2] ** 2)
+    n_vis = 0
+    for i in range(P):
+        R, s = M[prim_int[i, 0]], prim_sphere[i]
+        c0 = R[0, 0] * s[0] + R[0, 1] * s[1] + R[0, 2] * s[2] + R[0, 3]
+        c1 = R[1, 0] * s[0] + R[1, 1] * s[1] + R[1, 2] * s[2] + R[1, 3]
+        c2 = R[2, 0] * s[0] + R[2, 1] * s[1] + R[2, 2] * s[2] + R[2, 3]
+        if c2 + s[3] < near:
+            continue
+        culled = False
+        for k in range(4):
+            culled |= sides[k, 0] * c0 + sides[k, 1] * c1 + sides[k, 2] * c2 < -s[3]
+        if culled:
+            continue
+        v0 = prim_int[i, 1]
+        _transform(R, vertices, vc, v0, v0 + prim_int[i, 5])
+        u0, u1, w0, w1, depth = 1e300, -1e300, 1e300, -1e300, 1e300
+        for v in range(v0, v0 + prim_int[i, 5]):
+            z = vc[v, 2]
+            depth = min(depth, z)
+            if z > near:
+                u, w = fx * vc[v, 0] / z + cx, fy * vc[v, 1] / z + cy
+                u0, u1, w0, w1 = min(u0, u), max(u1, u), min(w0, w), max(w1, w)
+        if depth <= near:  # crosses the near plane: its image may reach anywhere
+            u0, u1, w0, w1 = -1.0, width + 0.0, -1.0, height + 0.0
+        if u1 < -1.0 or u0 > width or w1 < -1.0 or w0 > height:
+            continue
+        box[n_vis, 0], box[n_vis, 1] = int(math.floor(max(u0, -2.0))) - 1, int(math.ceil(min(u1, width + 1.0))) + 1
+        box[n_vis, 2], box[n_vis, 3] = int(math.floor(max(w0, -2.0))) - 1, int(math.ceil(min(w1, height + 1.0))) + 1
+        key[n_vis], vis[n_vis] = depth, i
+        n_vis += 1
+    return vis[:n_vis], key[:n_vis], box[:n_vis]
+
+
+@njit(cache=True)
+def render_frame(poses, group_offset, T_camera_world, intr, prim_int, prim_sphere, vertices, face_plane, face_loop,
+                 face_parts, part_loop, colours, loops, sep, sep_kind, contact_m, max_loop, acc, taken, row_open,
+                 touch, buf, mbuf, spans, rows):  # pragma: no cover (jitted)
+    """Composite the scene into the work arrays of :func:`~evservo.world.raster_parts.new_buffers`
+    (ready for a frame): ``acc`` (C, H, W) the colour gathered per pixel, ``taken`` (H, W) the area
+    covered (0..1); ``colours`` (Q, C): each part's colour; ``intr`` = (fx, fy, cx, cy, near_m).
+    Returns the part whose colour fills the rest of the image, or −1 for the background;
+    :mod:`evservo.world.raster_finish` then writes the image."""
+    height, width = taken.shape
+    channels = acc.shape[0]
+    M = _group_to_camera(poses, group_offset, T_camera_world)
+    vc = np.empty_like(vertices)
+    vis, key, box = visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc)
+    order = front_to_back(vis, key, box, M, prim_int, face_plane, vc, sep, sep_kind, contact_m)
+    cap = max_loop + 8
+    px, py, pz, qx, qy, qz = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap)
+    weights = np.ones(channels + 1)
+    for a in order:
+        i = vis[a]
+        if region_saturated(taken, row_open, box[a, 0], box[a, 1], box[a, 2], box[a, 3]):
+            continue  # hidden behind what is drawn already
+        R, v0 = M[prim_int[i, 0]], prim_int[i, 1]
+        uniform = prim_int[i, 6]
+        if uniform >= 0 and key[a] > intr[4]:
+            n = outline(vc, v0, prim_int[i, 5], intr, px, py)
+            if n < 3:
+                continue
+            if covers_image(px, py, n, width, height):
+                return uniform
+            n = _clipped_to_view(px, py, n, width, height, qx, qy)
+            if n >= 3:
+                fill_polygon(px, py, n, colours[uniform], acc, taken, row_open, touch, buf, spans)
+            continue
+        _transform(R, vertices, vc, v0 + prim_int[i, 5], v0 + prim_int[i, 2])  # the parts' own vertices
+        for f in range(prim_int[i, 3], prim_int[i, 3] + prim_int[i, 4]):
+            nx = R[0, 0] * face_plane[f, 0] + R[0, 1] * face_plane[f, 1] + R[0, 2] * face_plane[f, 2]
+            ny = R[1, 0] * face_plane[f, 0] + R[1, 1] * face_plane[f, 1] + R[1, 2] * face_plane[f, 2]
+            nz = R[2, 0] * face_plane[f, 0] + R[2, 1] * face_plane[f, 1] + R[2, 2] * face_plane[f, 2]
+            first = loops[face_loop[f, 0]]
+            if nx * vc[first, 0] + ny * vc[first, 1] + nz * vc[first, 2] >= 0.0:
+                continue  # back face (or edge-on)
+            q0, nq = face_parts[f, 0], face_parts[f, 1]
+            for q in range(q0, q0 + nq):
+                n = _near_clipped(vc, loops, part_loop[q, 0], part_loop[q, 1], intr, px, py, pz, qx, qy, qz)
+                n = _clipped_to_view(px, py, n, width, height, qx, qy) if n >= 3 else 0
+                if n < 3:
+                    continue
+                if nq == 1:
+                    fill_polygon(px, py, n, colours[q], acc, taken, row_open, touch, buf, spans)
+                else:
+                    for c in range(channels):
+                        weights[c + 1] = colours[q, c]
+                    accumulate_part(px, py, n, weights, mbuf, spans, rows)
+            if nq > 1:
+                composite_parts(acc, taken, row_open, touch, mbuf, spans, rows)
+    return -1
+
+
+@njit(cache=True)
+def _clipped_to_view(px, py, n, width, height, qx, qy):  # pragma: no cover (jitted)
+    """The projected polygon (px, py)[:n] clipped to [−1, W] × [−1, H]; its new size (0: outside)."""
+    x_lo, x_hi, y_lo, y_hi = px[:n].min(), px[:n].max(), py[:n].min(), py[:n].max()
+    if x_hi < -1.0 or x_lo > width or y_hi < -1.0 or y_lo > height:
+        return 0
+    if x_lo < -1.0 or x_hi > width or y_lo < -1.0 or y_hi > height:
+        return clip_rect(px, py, n, -1.0, width + 0.0, -1.0, height + 0.0, qx, qy)
+    return n
+
+
+@njit(cache=True)
+def _near_clipped(vc, loops, start, count, intr, px, py, pz, qx, qy, qz):  # pragma: no cover (jitted)
+    """Polygon ``loops[start:start+count]`` (camera coordinates) clipped to z ≥ near and projected to
+    pixels, into (px, py); returns its vertex count."""
+    fx, fy, cx, cy, near = intr[0], intr[1], intr[2], intr[3], intr[4]
+    all_in = True
+    for k in range(count):
+        v = loops[start + k]
+        px[k], py[k], pz[k] = vc[v, 0], vc[v, 1], vc[v, 2]
+        all_in &= pz[k] >= near
+    m = count
+    if not all_in:
+        m = 0
+        for k in range(count):
+            j = (k + 1) % count
+            di, dj = pz[k] - near, pz[j] - near
+            if di >= 0.0:
+                qx[m], qy[m], qz[m] = px[k], py[k], pz[k]
+                m += 1
+            if (di >= 0.0) != (dj >= 0.0):
+                t = di / (di - dj)
+                qx[m], qy[m], qz[m] = px[k] + t * (px[j] - px[k]), py[k] + t * (py[j] - py[k]), near
+                m += 1
+        for k in range(m):
+            px[k], py[k], pz[k] = qx[k], qy[k], qz[k]
+    for k in range(m):
+        px[k], py[k] = fx * px[k] / pz[k] + cx, fy * py[k] / pz[k] + cy
+    return m

@@ -1,0 +1,98 @@
+"""Faces made of several coloured parts, occlusion tests and the work arrays (numba kernels).
+
+A face of a merged primitive (:mod:`evservo.world.raster_merge`) is covered by convex parts of
+different colours that abut one another. All parts go into one accumulation buffer with
+C + 1 planes (coverage, and coverage × each colour channel), so that their shared edges cancel
+exactly and a single pass over the rows composites the face: in each pixel the parts cover
+``a_face`` of it with mean colour ``Σ colourᵢ·aᵢ / a_face``, taken with the same saturating rule
+as one polygon (:mod:`evservo.world.raster_coverage`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .raster_coverage import SATURATED, accumulate_edge, signed_area2
+
+
+@njit(cache=True)
+def accumulate_part(xs, ys, n, weights, mbuf, spans, rows):  # pragma: no cover (jitted)
+    """Add the convex part (xs, ys)[:n] (pixel coordinates) to ``mbuf`` with ``weights`` = (1, colour…);
+    ``rows`` (2,) widens to the part's rows."""
+    area2 = signed_area2(xs, ys, n)
+    if abs(area2) < 1e-12:
+        return
+    sign = 1.0 if area2 < 0.0 else -1.0
+    for i in range(n):
+        j = (i + 1) % n
+        accumulate_edge(xs[i], ys[i], xs[j], ys[j], sign, weights, mbuf, spans)
+    rows[0] = min(rows[0], int(math.floor(ys[:n].min() + 0.5)))
+    rows[1] = max(rows[1], int(math.floor(ys[:n].max() + 0.5)))
+
+
+@njit(cache=True)
+def composite_parts(acc, taken, row_open, touch, mbuf, spans, rows):  # pragma: no cover (jitted)
+    """Composite what :func:`accumulate_part` gathered over ``rows`` (first, last), front to back;
+    leaves ``mbuf`` zero, ``spans`` empty and ``rows`` reset."""
+    channels, height, width = acc.shape
+    run = np.zeros(channels + 1)
+    for r in range(rows[0], rows[1] + 1):
+        ri = r + 1
+        lo, hi = min(spans[ri, 0], spans[ri, 2]), max(spans[ri, 1], spans[ri, 3])
+        spans[ri, 0], spans[ri, 1], spans[ri, 2], spans[ri, 3] = 1 << 30, -(1 << 30), 1 << 30, -(1 << 30)
+        if lo > hi:
+            continue
+        live = 0 <= r < height and row_open[r] > 0
+        run[:] = 0.0
+        newly = 0
+        for k in range(lo, hi + 1):
+            for c in range(channels + 1):
+                run[c] += mbuf[c, ri, k + 1]
+                mbuf[c, ri, k + 1] = 0.0
+            cover = run[0]
+            if live and 0 <= k < width and cover > 1e-12:
+                a = taken[r, k]
+                t = min(min(cover, 1.0), 1.0 - a)
+                if t > 0.0:
+                    scale = t / cover
+                    for c in range(channels):
+                        acc[c, r, k] += run[c + 1] * scale
+                    taken[r, k] = a + t
+                    if a + t >= SATURATED:
+                        newly += 1
+        if live:
+            row_open[r] -= newly
+            touch[r, 0], touch[r, 1] = min(touch[r, 0], max(lo, 0)), max(touch[r, 1], min(hi, width - 1))
+    rows[0], rows[1] = 1 << 30, -(1 << 30)
+
+
+@njit(cache=True)
+def region_saturated(taken, row_open, u0, u1, v0, v1):  # pragma: no cover (jitted)
+    """True when every pixel with column in [u0, u1] and row in [v0, v1] (clamped to the image) is
+    already fully covered: whatever lies behind there cannot show."""
+    height, width = taken.shape
+    for r in range(max(v0, 0), min(v1, height - 1) + 1):
+        if row_open[r] == 0:
+            continue
+        for k in range(max(u0, 0), min(u1, width - 1) + 1):
+            if taken[r, k] < SATURATED:
+                return False
+    return True
+
+
+def new_buffers(width: int, height: int, channels: int):
+    """Work arrays for a W × H image with C channels, ready for a frame: ``(acc (C, H, W) zero,
+    taken (H, W) zero, row_open (H,) = W, touch (H, 2) empty, buf (1, H + 2, W + 3) zero,
+    mbuf (C + 1, H + 2, W + 3) zero, spans (H + 2, 4) empty, rows (2,) empty)``."""
+    acc = np.zeros((channels, height, width))
+    taken = np.zeros((height, width))
+    row_open = np.full(height, width, dtype=np.int64)
+    touch = np.tile(np.array([1 << 30, -(1 << 30)], dtype=np.int64), (height, 1))
+    buf = np.zeros((1, height + 2, width + 3))
+    mbuf = np.zeros((channels + 1, height + 2, width + 3))
+    spans = np.tile(np.array([1 << 30, -(1 << 30), 1 << 30, -(1 << 30)], dtype=np.int64), (height + 2, 1))
+    rows = np.array([1 << 30, -(1 << 30)], dtype=np.int64)
+    return acc, taken, row_open, touch, buf, mbuf, spans, rows
