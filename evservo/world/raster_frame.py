@@ -115,7 +115,7 @@ def render_frame(poses, group_offset, T_camera_world, intr, prim_int, prim_spher
     M = _group_to_camera(poses, group_offset, T_camera_world)
     vc = np.empty_like(vertices)
     vis, key, box = visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc)
-    order = front_to_back(vis, key, box, M, prim_int, face_plane, vc, sep, sep_kind, contact_m)
+    order = front_to_back(vis, key, box, intr, M, prim_int, face_plane, vc, sep, sep_kind, contact_m)
     cap = max_loop + 8
     px, py, pz, qx, qy, qz = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap)
     weights = np.ones(channels + 1)

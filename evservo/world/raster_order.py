@@ -6,9 +6,12 @@ For disjoint convex bodies a separating plane exists, and along every ray from t
 body on the camera's side of that plane comes first. For two primitives of one rigid group the
 plane is found once (:mod:`evservo.world.raster_scene`); across groups a face plane of either is
 searched here, in the camera frame. The primitives are then taken in a topological order of
-those relations, the nearest (smallest depth of any hull vertex) first among the free ones;
-pairs with no separating face plane (interpenetrating, or separated only by an edge-edge plane)
-follow that depth rule only, and so does a cycle, broken at its nearest member.
+those relations, the nearest (smallest depth of any hull vertex) first among the free ones.
+A pair with no separating face plane (the two interpenetrate, like a wheel's hub poking out of
+its tyre or the surround passing through the table's slab, or are separated only by an
+edge-edge plane) is settled by a ray through a point where both bounding boxes overlap: the
+primitive the ray enters first is in front there (exact if their images overlap only where the
+ray tells the truth). A cycle is broken at its nearest member.
 """
 
 from __future__ import annotations
@@ -42,8 +45,41 @@ def _separated(planes_of, a, b, M, prim_int, face_plane, vc, contact_m):  # prag
 
 
 @njit(cache=True)
+def _entry_depth(i, d, M, prim_int, face_plane):  # pragma: no cover (jitted)
+    """Where the ray t·d (camera frame, t = depth) enters primitive i; inf if it misses."""
+    R = M[prim_int[i, 0]]
+    t_in, t_out = 0.0, np.inf
+    for f in range(prim_int[i, 3], prim_int[i, 3] + prim_int[i, 4]):
+        nx = R[0, 0] * face_plane[f, 0] + R[0, 1] * face_plane[f, 1] + R[0, 2] * face_plane[f, 2]
+        ny = R[1, 0] * face_plane[f, 0] + R[1, 1] * face_plane[f, 1] + R[1, 2] * face_plane[f, 2]
+        nz = R[2, 0] * face_plane[f, 0] + R[2, 1] * face_plane[f, 1] + R[2, 2] * face_plane[f, 2]
+        off = face_plane[f, 3] + nx * R[0, 3] + ny * R[1, 3] + nz * R[2, 3]
+        nd = nx * d[0] + ny * d[1] + nz * d[2]
+        if nd > 0.0:
+            t_out = min(t_out, off / nd)
+        elif nd < 0.0:
+            t_in = max(t_in, off / nd)
+        elif off < 0.0:
+            return np.inf
+    return t_in if t_in <= t_out else np.inf
+
+
+@njit(cache=True)
+def _ray_verdict(i, j, box_i, box_j, intr, M, prim_int, face_plane):  # pragma: no cover (jitted)
+    """+1 if j is nearer than i along a ray through the middle of their boxes' overlap, −1 if i is, 0 if
+    the ray misses either."""
+    u = 0.5 * (max(box_i[0], box_j[0]) + min(box_i[1], box_j[1]))
+    v = 0.5 * (max(box_i[2], box_j[2]) + min(box_i[3], box_j[3]))
+    d = np.array([(u - intr[2]) / intr[0], (v - intr[3]) / intr[1], 1.0])
+    ti, tj = _entry_depth(i, d, M, prim_int, face_plane), _entry_depth(j, d, M, prim_int, face_plane)
+    if ti == np.inf or tj == np.inf or ti == tj:
+        return 0
+    return 1 if tj < ti else -1
+
+
+@njit(cache=True)
 def _verdict(i, j, M, prim_int, face_plane, vc, sep, sep_kind, contact_m):  # pragma: no cover (jitted)
-    """+1 if primitive j is in front of i, −1 if i is in front of j, 0 if unknown."""
+    """+1 if primitive j is in front of i, −1 if i is in front of j, 0 if no face plane separates them."""
     if sep_kind[i, j] == 1:
         Mg = M[prim_int[i, 0]]
         s = -sep[i, j, 3]  # the camera's signed distance to the plane, in the group frame
@@ -59,9 +95,10 @@ def _verdict(i, j, M, prim_int, face_plane, vc, sep, sep_kind, contact_m):  # pr
 
 
 @njit(cache=True)
-def front_to_back(vis, key, box, M, prim_int, face_plane, vc, sep, sep_kind, contact_m):  # pragma: no cover (jitted)
+def front_to_back(vis, key, box, intr, M, prim_int, face_plane, vc, sep, sep_kind,
+                  contact_m):  # pragma: no cover (jitted)
     """Indices into ``vis`` (the primitives in view), front to back; ``key``: nearest depth (m),
-    ``box``: pixel bounding boxes (u0, u1, v0, v1)."""
+    ``box``: pixel bounding boxes (u0, u1, v0, v1); ``intr`` = (fx, fy, cx, cy, near_m)."""
     n = len(vis)
     behind = np.zeros((n, n), dtype=np.bool_)  # behind[a, b]: b is behind a (a must come first)
     indeg = np.zeros(n, dtype=np.int64)
@@ -70,6 +107,8 @@ def front_to_back(vis, key, box, M, prim_int, face_plane, vc, sep, sep_kind, con
             if box[a, 0] > box[b, 1] or box[b, 0] > box[a, 1] or box[a, 2] > box[b, 3] or box[b, 2] > box[a, 3]:
                 continue
             verdict = _verdict(vis[a], vis[b], M, prim_int, face_plane, vc, sep, sep_kind, contact_m)
+            if verdict == 0:
+                verdict = _ray_verdict(vis[a], vis[b], box[a], box[b], intr, M, prim_int, face_plane)
             if verdict == 1:
                 behind[b, a] = True
                 indeg[a] += 1

@@ -11,7 +11,8 @@ gives child link frames directly (``worldLinkFrame``, fields 4 and 5).
 A *group* is a set of links that move together: the base with every link joined to it by fixed
 joints only, and each link behind a moving joint with its own fixed descendants. Primitives are
 stored in their group's frame, so that one pose query per group places them all; boxes that tile
-a larger box are merged (:mod:`evservo.world.raster_merge`).
+a larger box are merged (:mod:`evservo.world.raster_merge`) and shapes nested in another are
+carved down to what sticks out (:mod:`evservo.world.raster_carve`).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from .raster_carve import carve
 from .raster_merge import Primitive, box_frame, merge_boxes, plain
 from .raster_shapes import polyhedron_for
 
@@ -84,7 +86,8 @@ class SceneDescription:
         prims: list[Primitive] = []
         for body in self.body_ids:
             self._read_body(body, tolerance_m, offsets, prims)
-        self.arrays = _pack(offsets, merge_boxes(prims), contact_m)
+        prims = carve(merge_boxes(prims), lambda a, b: not _separable(a.hull, b.hull, contact_m))
+        self.arrays = _pack(offsets, prims, contact_m)
 
     @staticmethod
     def current_ids(client: int) -> tuple:
@@ -181,6 +184,15 @@ def _pack(offsets: list, prims: list[Primitive], contact_m: float) -> SceneArray
                        face_plane, ints(face_loop), ints(face_parts), ints(part_loop),
                        np.array(part_rgb).reshape(-1, 3), np.array(loops, dtype=np.int64), sep, kind,
                        max([n for _, n in part_loop + face_loop] + [int(n) for n in prim_int[:, 5]] + [3]))
+
+
+def _separable(a, b, contact_m: float) -> bool:
+    """True when a face plane of convex polyhedron a or b has the other outside it (to ``contact_m``)."""
+    for one, other in ((a, b), (b, a)):
+        gaps = other.vertices @ one.normals.T - one.offsets  # (V_other, F_one)
+        if np.any(gaps.min(axis=0) >= -contact_m):
+            return True
+    return False
 
 
 def _separating_planes(prim_int: np.ndarray, vertices: np.ndarray, face_plane: np.ndarray, contact_m: float):
