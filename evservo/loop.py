@@ -38,7 +38,7 @@ from .events import DVS128, seconds_to_us
 from .loop_types import TIMING_PARTS, LoopSettings, Snapshot
 from .pipeline.chain import EventPipeline
 from .pipeline.config import ClassifyConfig
-from .sensor import DVSSensor, rgb_to_intensity
+from .sensor import DVSSensor
 from .world import assets
 from .world.cameras import RGB_FRAME_RATE_HZ, project_points
 from .scene_setup import add_table_surround, view_pose_q
@@ -136,12 +136,13 @@ class ClosedLoop:
         n_sub = max(1, math.ceil(self.dt_s / MAX_PHYSICS_DT_S - 1e-9))
         self._q_start = self._kin.home_q if sc.camera_start_xy_m is None else view_pose_q(self._kin, sc.camera_start_xy_m)
         self._world = World(WorldConfig(physics_dt_s=self.dt_s / n_sub, robot_poses=starts,
-                                        home_q_rad=tuple(float(v) for v in self._q_start), robot_top=sc.robot_top))
+                                        home_q_rad=tuple(float(v) for v in self._q_start), robot_top=sc.robot_top,
+                                        renderer=sc.renderer))
         w = self._world
         add_table_surround(w)
         self._feature_height_m = w.robot_top_height_m(sc.target_robot)  # the plane of the top, from the URDF
         self._sensor = DVSSensor(sc.sensor, DVS128, sc.seed)
-        self._sensor.reset(0, rgb_to_intensity(w.render(DVS)))
+        self._sensor.reset(0, w.render_intensity(DVS))
         s = self.settings
         self._pipeline = EventPipeline(s.pipeline)
         self._machine = StageMachine(s.stages)
@@ -185,9 +186,9 @@ class ClosedLoop:
             st = path.state_at(self._path_t)
             w.set_robot_pose(i, st.x_m, st.y_m, st.yaw_rad)
         t1 = clock()
-        image = w.render(DVS)
+        image = w.render_intensity(DVS)  # linear grey, unquantised with the fast renderer
         t2 = clock()
-        events = self._sensor.step(seconds_to_us(t), rgb_to_intensity(image))
+        events = self._sensor.step(seconds_to_us(t), image)
         t3 = clock()
         self._result = self._pipeline.process(events, seconds_to_us(t) + self.scenario.sensor.latency_us)
         t4 = clock()

@@ -36,6 +36,7 @@ README "Headless runs"):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -56,6 +57,10 @@ def _summary(mode: str, speed: float) -> dict:
     sc = builtin("sudden-start").with_overrides(
         mode=mode, speed_m_s=speed, lambda_per_s=LAMBDA_EVENTS, lambda_classical_per_s=LAMBDA_CLASSICAL
     )
+    # The figures above were measured with the TinyRenderer (point-sampled pixels). With the fast
+    # renderer's area coverage auto holds 1.0 m/s by a hair (max error 63.4 of 64 DVS px; classical
+    # still loses it, 64.3 px): to be measured again before these claims move to it.
+    sc = dataclasses.replace(sc, renderer="pybullet")
     return run_scenario(sc, speed_m_s=speed).summary
 
 

@@ -34,7 +34,8 @@ def _background(world: World, surround: int, wheels: bool) -> list:
     ``wheels`` (the TinyRenderer draws cylinders ~1 mm too large, see test_agrees_with_tinyrenderer)."""
     parts = [(world.table_id, -1), (surround, -1)]
     if wheels:
-        parts += [(world.robot_ids[0], link) for link in range(p.getNumJoints(world.robot_ids[0], physicsClientId=world.client))]
+        robot = world.robot_ids[0]
+        parts += [(robot, link) for link in range(p.getNumJoints(robot, physicsClientId=world.client))]
     return parts
 
 
@@ -156,7 +157,8 @@ def test_coverage_agrees_with_supersampled_tinyrenderer(scene):
         ours, fine = _coverage_fast(world, camera, silhouette), _coverage_tiny(world, camera, silhouette, factor)
         m_ours, m_fine = _moments(ours, axes), _moments(fine, axes)
         perimeter = 4.0 * (m_ours[3] + m_ours[4])
-        assert np.all(np.abs(m_ours[[0, 1, 3, 4]] - m_fine[[0, 1, 3, 4]]) < COVERAGE_TOLERANCE_PX), (camera, m_ours, m_fine)
+        close = np.abs(m_ours[[0, 1, 3, 4]] - m_fine[[0, 1, 3, 4]]) < COVERAGE_TOLERANCE_PX
+        assert np.all(close), (camera, m_ours, m_fine)
         assert abs(m_ours[2] - m_fine[2]) / perimeter < COVERAGE_TOLERANCE_PX
         # pixel by pixel: the fine render's own quantisation (1/factor of an edge's run per pixel) and no more
         assert np.abs(ours - fine).max() <= 1.0 / factor + 0.02, camera
@@ -329,7 +331,8 @@ FRAMES_URDF = """<?xml version="1.0"?>
     <visual><origin xyz="0.02 0.01 0" rpy="0 0 0.2"/><geometry><box size="0.04 0.04 0.03"/></geometry>
       <material name="blue"><color rgba="0 0 1 1"/></material></visual>
   </link>
-  <joint name="fixed" type="fixed"><parent link="arm"/><child link="tip"/><origin xyz="0.14 0 0.01" rpy="0 0 -0.6"/></joint>
+  <joint name="fixed" type="fixed"><parent link="arm"/><child link="tip"/>
+    <origin xyz="0.14 0 0.01" rpy="0 0 -0.6"/></joint>
 </robot>
 """
 

@@ -91,7 +91,11 @@ def test_top_tiles_the_rectangle_with_two_thin_lines_and_a_bright_front():
 def still_run():
     """The arm held still (stage 1) while the textured robot starts suddenly to SPEED_M_S."""
     sc = builtin("sudden-start-textured").with_overrides(speed_m_s=SPEED_M_S, duration_s=1.0)
-    sc = dataclasses.replace(sc, forced_stage=1)
+    # The analytic case is point sampling: a pixel switches when an edge crosses its centre. Under the
+    # fast renderer's area coverage a 5 mm line on a 4.8 mm pixel ramps the pixel up and down instead
+    # (measured at 0.2 m/s: band Δt 27.6 ms, not 25; AVF orientation up to 0.21 rad), so this case
+    # keeps the TinyRenderer until its expectations are derived for area coverage.
+    sc = dataclasses.replace(sc, forced_stage=1, renderer="pybullet")
     loop = ClosedLoop(sc, sd={})
     w = loop.world
     K, T = w.intrinsics(DVS), w.camera_pose(DVS)

@@ -65,7 +65,8 @@ class RasterConfig:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.facet_tolerance_m, (int, float)) and 1e-7 <= self.facet_tolerance_m <= 1e-2):
-            raise ValueError(f"RasterConfig.facet_tolerance_m must be in [1e-7, 1e-2] m, got {self.facet_tolerance_m!r}")
+            raise ValueError(
+                f"RasterConfig.facet_tolerance_m must be in [1e-7, 1e-2] m, got {self.facet_tolerance_m!r}")
         if not (isinstance(self.contact_m, (int, float)) and 0.0 <= self.contact_m <= 1e-2):
             raise ValueError(f"RasterConfig.contact_m must be in [0, 1e-2] m, got {self.contact_m!r}")
         rgb = tuple(self.background_rgb)
@@ -128,7 +129,8 @@ class FastRenderer:
         colours = self._colours[channels]
         rest = render_frame(scene.poses(), a.group_offset, T_camera_world, intr, a.prim_int, a.prim_sphere, a.vertices,
                             a.face_plane, a.face_loop, a.face_parts, a.part_loop, colours, a.loops, a.sep, a.sep_kind,
-                            float(self.config.contact_m), a.max_loop, acc, taken, row_open, touch, buf, mbuf, spans, rows)
+                            float(self.config.contact_m), a.max_loop, acc, taken, row_open, touch, buf, mbuf, spans,
+                            rows)
         finish(acc, taken, row_open, touch, colours[rest] if rest >= 0 else background, out)
 
 

@@ -41,7 +41,8 @@ class SceneArrays:
     ``group_offset`` (G, 4, 4): the group frame in the frame pybullet reports for it (the base's
     inertial frame or the link frame). ``prim_int`` (P, 7): group, first vertex, vertex count,
     first face, face count, hull vertex count (the hull's vertices come first; the rest are the
-    parts'), and the part whose colour the whole primitive has (−1: several colours). ``prim_sphere`` (P, 4): bounding sphere centre and radius. ``vertices`` (V, 3).
+    parts'), and the part whose colour the whole primitive has (−1: several colours).
+    ``prim_sphere`` (P, 4): bounding sphere centre and radius. ``vertices`` (V, 3).
     ``face_plane`` (F, 4): outward normal and offset. ``face_loop`` (F, 2): first index into
     ``loops`` and count of the hull face; ``face_parts`` (F, 2): first part and count.
     ``part_loop`` (Q, 2): first index into ``loops`` and count; ``part_rgb`` (Q, 3): its colour 0..1.
@@ -92,7 +93,8 @@ class SceneDescription:
     @staticmethod
     def current_ids(client: int) -> tuple:
         """The body ids in ``client`` now, in pybullet's order."""
-        return tuple(p.getBodyUniqueId(i, physicsClientId=client) for i in range(p.getNumBodies(physicsClientId=client)))
+        count = p.getNumBodies(physicsClientId=client)
+        return tuple(p.getBodyUniqueId(i, physicsClientId=client) for i in range(count))
 
     def is_current(self) -> bool:
         """False when bodies were added or removed since this description was read. (A body removed
@@ -121,7 +123,8 @@ class SceneDescription:
         offsets.append(base_offset)
         offsets.extend(np.eye(4) for _ in moving)
         for shape in shapes:
-            link, geometry, dims, local_pos, local_orn, rgba = shape[1], shape[2], shape[3], shape[5], shape[6], shape[7]
+            link, geometry, dims = shape[1], shape[2], shape[3]
+            local_pos, local_orn, rgba = shape[5], shape[6], shape[7]
             group = group_of[link]
             T_group_shape = np.linalg.inv(link_pose[group]) @ link_pose[link] @ _matrix(local_pos, local_orn)
             try:
@@ -171,7 +174,8 @@ def _pack(offsets: list, prims: list[Primitive], contact_m: float) -> SceneArray
         colours = [rgb for parts in prim.parts for _, rgb in parts]
         one = all(np.array_equal(c, colours[0]) for c in colours)
         first_part = len(part_rgb) - len(colours)
-        prim_int.append((prim.group, v0, len(local), f0, len(hull.faces), len(hull.vertices), first_part if one else -1))
+        prim_int.append((prim.group, v0, len(local), f0, len(hull.faces), len(hull.vertices),
+                         first_part if one else -1))
         centre = hull.vertices.mean(axis=0)
         spheres.append((*centre, np.linalg.norm(hull.vertices - centre, axis=1).max()))
     P = len(prims)

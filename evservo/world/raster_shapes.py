@@ -116,7 +116,8 @@ def latlong(radius_m: float, half_length_m: float, n: int) -> Polyhedron:
     first = lambda i: 1 + i * n  # noqa: E731 (index of ring i's first vertex)
     loops = [(0, first(0) + k, first(0) + (k + 1) % n) for k in range(n)]
     for i in range(len(rings) - 1):
-        loops += [(first(i) + k, first(i + 1) + k, first(i + 1) + (k + 1) % n, first(i) + (k + 1) % n) for k in range(n)]
+        a, b = first(i), first(i + 1)
+        loops += [(a + k, b + k, b + (k + 1) % n, a + (k + 1) % n) for k in range(n)]
     last = first(len(rings) - 1)
     loops += [(south, last + (k + 1) % n, last + k) for k in range(n)]
     return _oriented(vertices, loops)

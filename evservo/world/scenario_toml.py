@@ -25,6 +25,7 @@ ROOT = "scenario"
 SCALAR_KEYS = (
     "name", "description", "duration_s", "mode", "seed", "forced_stage", "target_robot",
     "lambda_per_s", "lambda_classical_per_s", "dvs_rate_hz", "feedforward", "camera_start_xy_m", "robot_top",
+    "renderer",
 )
 PIPELINE_PARTS = ("filter", "classify", "histogram", "cluster", "feature")
 ROBOT_KEYS = ("start_x_m", "start_y_m", "start_yaw_deg", "segments")
@@ -139,7 +140,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     changes: dict = {}
     like = {"name": "", "description": "", "duration_s": 0.0, "mode": "", "seed": 0, "forced_stage": None,
             "target_robot": 0, "lambda_per_s": 0.0, "lambda_classical_per_s": 0.0, "dvs_rate_hz": 0.0,
-            "feedforward": False, "camera_start_xy_m": None, "robot_top": ""}
+            "feedforward": False, "camera_start_xy_m": None, "robot_top": "", "renderer": ""}
     for key in SCALAR_KEYS:
         if key in table:
             changes[key] = _coerce(table[key], like[key], f"{ROOT}.{key}")

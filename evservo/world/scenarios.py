@@ -19,6 +19,7 @@ from ..pipeline.config import ClassifyConfig, FilterConfig, PipelineConfig
 from ..sensor import SensorConfig
 from .assets import ROBOT_TOPS
 from .paths import Accelerate, Cruise, RobotPath, Stop, Turn, Wait
+from .raster import RENDERERS
 
 DVS_HOME_VIEW_XY_M = (0.65, -0.03)
 """Where the DVS's optical axis meets the table in the home pose (the cameras sit 6 cm apart
@@ -67,6 +68,8 @@ class Scenario:
     - ``robot_top``: the mobile robots' top, one of :data:`~evservo.world.assets.ROBOT_TOPS`:
       ``"two_tone"`` (default; front half white, back half black) or ``"textured"`` (two 5 mm
       lines, at the front edge and the mid-line, on filler regions; it has its own default s_d).
+    - ``renderer``: how the hand cameras are rendered, one of :data:`~evservo.world.raster.RENDERERS`:
+      ``"fast"`` (default; area coverage, :mod:`evservo.world.raster`) or ``"pybullet"`` (TinyRenderer).
     """
 
     name: str
@@ -86,6 +89,7 @@ class Scenario:
     pipeline: PipelineConfig = DEFAULT_PIPELINE
     stages: StageConfig = field(default_factory=StageConfig)
     robot_top: str = "two_tone"
+    renderer: str = "fast"
 
     def __post_init__(self) -> None:
         _check(isinstance(self.name, str) and bool(self.name), "name", "a non-empty string", self.name)
@@ -115,6 +119,7 @@ class Scenario:
                    f"inside x {lo_x}..{hi_x}, y {lo_y}..{hi_y} m (where the arm reaches at the home height)", xy)
             object.__setattr__(self, "camera_start_xy_m", (float(xy[0]), float(xy[1])))
         _check(self.robot_top in ROBOT_TOPS, "robot_top", f"one of {ROBOT_TOPS}", self.robot_top)
+        _check(self.renderer in RENDERERS, "renderer", f"one of {RENDERERS}", self.renderer)
         for name, cls in (("sensor", SensorConfig), ("pipeline", PipelineConfig), ("stages", StageConfig)):
             _check(isinstance(getattr(self, name), cls), name, f"a {cls.__name__}", getattr(self, name))
         if self.stages.mode != self.mode:
