@@ -92,8 +92,11 @@ class FastRenderer:
         if self._scene is None or not self._scene.is_current():
             self._scene = SceneDescription(self.client, self.config.facet_tolerance_m, self.config.contact_m)
             arrays = self._scene.arrays
+            luma = np.array(REC601_LUMA)
             self._colours = {3: np.ascontiguousarray(arrays.part_rgb),
-                             1: np.ascontiguousarray((arrays.part_rgb @ np.array(REC601_LUMA))[:, None])}
+                             1: np.ascontiguousarray((arrays.part_rgb @ luma)[:, None])}
+            self._seg_weights = {3: np.column_stack((arrays.seg_cover, arrays.seg_rgb)),
+                                 1: np.column_stack((arrays.seg_cover, arrays.seg_rgb @ luma))}
         return self._scene
 
     def render_float(self, spec: CameraSpec, T_world_camera: np.ndarray, grey: bool = False) -> np.ndarray:
@@ -128,7 +131,8 @@ class FastRenderer:
         intr = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], spec.near_m])
         colours = self._colours[channels]
         rest = render_frame(scene.poses(), a.group_offset, T_camera_world, intr, a.prim_int, a.prim_sphere, a.vertices,
-                            a.face_plane, a.face_loop, a.face_parts, a.part_loop, colours, a.loops, a.sep, a.sep_kind,
+                            a.face_plane, a.face_loop, a.face_parts, a.part_loop, colours, a.loops, a.face_segs,
+                            a.seg_ends, self._seg_weights[channels], a.sep, a.sep_kind,
                             float(self.config.contact_m), a.max_loop, acc, taken, row_open, touch, buf, mbuf, spans,
                             rows)
         finish(acc, taken, row_open, touch, colours[rest] if rest >= 0 else background, out)

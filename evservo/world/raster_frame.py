@@ -22,7 +22,7 @@ from numba import njit
 from .raster_coverage import clip_rect, fill_polygon
 from .raster_order import front_to_back
 from .raster_outline import covers_image, outline
-from .raster_parts import accumulate_part, composite_parts, region_saturated
+from .raster_parts import accumulate_part, accumulate_segment, composite_parts, region_saturated
 
 
 @njit(cache=True)
@@ -103,11 +103,12 @@ def visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc):  # pra
 
 @njit(cache=True)
 def render_frame(poses, group_offset, T_camera_world, intr, prim_int, prim_sphere, vertices, face_plane, face_loop,
-                 face_parts, part_loop, colours, loops, sep, sep_kind, contact_m, max_loop, acc, taken, row_open,
-                 touch, buf, mbuf, spans, rows):  # pragma: no cover (jitted)
+                 face_parts, part_loop, colours, loops, face_segs, seg_ends, seg_weights, sep, sep_kind, contact_m,
+                 max_loop, acc, taken, row_open, touch, buf, mbuf, spans, rows):  # pragma: no cover (jitted)
     """Composite the scene into the work arrays of :func:`~evservo.world.raster_parts.new_buffers`
     (ready for a frame): ``acc`` (C, H, W) the colour gathered per pixel, ``taken`` (H, W) the area
-    covered (0..1); ``colours`` (Q, C): each part's colour; ``intr`` = (fx, fy, cx, cy, near_m).
+    covered (0..1); ``colours`` (Q, C): each part's colour; ``seg_weights`` (S, C + 1): each segment's
+    (coverage, colour) weights; ``intr`` = (fx, fy, cx, cy, near_m).
     Returns the part whose colour fills the rest of the image, or −1 for the background;
     :mod:`evservo.world.raster_finish` then writes the image."""
     height, width = taken.shape
@@ -144,6 +145,11 @@ def render_frame(poses, group_offset, T_camera_world, intr, prim_int, prim_spher
             if nx * vc[first, 0] + ny * vc[first, 1] + nz * vc[first, 2] >= 0.0:
                 continue  # back face (or edge-on)
             q0, nq = face_parts[f, 0], face_parts[f, 1]
+            if nq > 1 and face_segs[f, 1] > 0 and key[a] > intr[4]:  # in front of the near plane: by segments
+                _accumulate_segments(f, vc, loops, face_loop, face_segs, seg_ends, seg_weights, intr, width, height,
+                                     mbuf, spans, rows)
+                composite_parts(acc, taken, row_open, touch, mbuf, spans, rows)
+                continue
             for q in range(q0, q0 + nq):
                 n = _near_clipped(vc, loops, part_loop[q, 0], part_loop[q, 1], intr, px, py, pz, qx, qy, qz)
                 n = _clipped_to_view(px, py, n, width, height, qx, qy) if n >= 3 else 0
@@ -158,6 +164,25 @@ def render_frame(poses, group_offset, T_camera_world, intr, prim_int, prim_spher
             if nq > 1:
                 composite_parts(acc, taken, row_open, touch, mbuf, spans, rows)
     return -1
+
+
+@njit(cache=True)
+def _accumulate_segments(f, vc, loops, face_loop, face_segs, seg_ends, seg_weights, intr, width, height, mbuf,
+                         spans, rows):  # pragma: no cover (jitted)
+    """Face f's weighted segments into ``mbuf``, signed by the winding of the face's image."""
+    fx, fy, cx, cy = intr[0], intr[1], intr[2], intr[3]
+    area2 = 0.0
+    start, count = face_loop[f, 0], face_loop[f, 1]
+    for k in range(count):
+        i, j = loops[start + k], loops[start + (k + 1) % count]
+        ui, vi = fx * vc[i, 0] / vc[i, 2] + cx, fy * vc[i, 1] / vc[i, 2] + cy
+        uj, vj = fx * vc[j, 0] / vc[j, 2] + cx, fy * vc[j, 1] / vc[j, 2] + cy
+        area2 += ui * vj - uj * vi
+    sign = 1.0 if area2 < 0.0 else -1.0
+    for s in range(face_segs[f, 0], face_segs[f, 0] + face_segs[f, 1]):
+        i, j = seg_ends[s, 0], seg_ends[s, 1]
+        accumulate_segment(fx * vc[i, 0] / vc[i, 2] + cx, fy * vc[i, 1] / vc[i, 2] + cy, fx * vc[j, 0] / vc[j, 2] + cx,
+                           fy * vc[j, 1] / vc[j, 2] + cy, sign, seg_weights[s], mbuf, spans, rows, width, height)
 
 
 @njit(cache=True)

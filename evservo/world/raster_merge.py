@@ -6,7 +6,8 @@ face, the face itself in the shape's colour. Boxes of one rigid group that share
 and a slab (the same extent along one of their axes), touch one another and exactly fill their
 common bounding box (no overlap, no gap: the sum of their volumes is the box's) merge into one
 primitive: the bounding box, its faces carrying the member boxes' faces that lie on them (the
-faces inside the union are dropped). The textured top's 49 boxes become one 0.18 × 0.12 × 0.01 m
+faces inside the union are dropped; their corners snapped to a 1e-9 m grid along the box axes, so
+that the corners neighbours share are the same numbers). The textured top's 49 boxes become one 0.18 × 0.12 × 0.01 m
 slab whose top face has 49 parts: one convex body to order and cull, one pass to composite.
 """
 
@@ -111,12 +112,13 @@ def _merged(members: list[Primitive]) -> Primitive:
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, R @ ((lo + hi) / 2)
     hull = box((hi - lo) / 2).transformed(T)
+    snap = lambda x: (np.round(x @ R / _SAME_M) * _SAME_M) @ R.T  # noqa: E731 (on a 1e-9 m grid along the box axes)
     parts = []
     for normal, offset in zip(hull.normals, hull.offsets):
         on_face = []
         for m in members:
             for f, loop in enumerate(m.hull.faces):
                 if m.hull.normals[f] @ normal > 1 - 1e-9 and abs(m.hull.offsets[f] - offset) < _SAME_M:
-                    on_face.append((m.hull.vertices[list(loop)], m.parts[f][0][1]))
+                    on_face.append((snap(m.hull.vertices[list(loop)]), m.parts[f][0][1]))
         parts.append(tuple(on_face))
     return Primitive(members[0].group, hull, tuple(parts), (R, lo, hi))

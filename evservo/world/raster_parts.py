@@ -34,6 +34,45 @@ def accumulate_part(xs, ys, n, weights, mbuf, spans, rows):  # pragma: no cover 
 
 
 @njit(cache=True)
+def accumulate_segment(x0, y0, x1, y1, sign, weights, mbuf, spans, rows, width, height):  # pragma: no cover (jitted)
+    """Add one weighted segment of a face (:mod:`evservo.world.raster_edges`; pixel coordinates, any
+    extent) to ``mbuf``. Rows outside [−1, H] are dropped; a stretch left of x = −1 (right of x = W)
+    moves onto that line, which gives the image's pixels the same coverage."""
+    if y0 == y1:
+        return
+    t_a, t_b = (-1.0 - y0) / (y1 - y0), (height - y0) / (y1 - y0)
+    t_lo, t_hi = max(0.0, min(t_a, t_b)), min(1.0, max(t_a, t_b))
+    if t_lo >= t_hi:
+        return
+    xa, ya = x0 + t_lo * (x1 - x0), y0 + t_lo * (y1 - y0)
+    xb, yb = x0 + t_hi * (x1 - x0), y0 + t_hi * (y1 - y0)
+    cuts = np.array([0.0, 1.0, 1.0, 1.0])
+    n = 1
+    if xa != xb:
+        for bound in (-1.0, width + 0.0):
+            t = (bound - xa) / (xb - xa)
+            if 0.0 < t < 1.0:
+                cuts[n] = t
+                n += 1
+    cuts[n] = 1.0
+    cuts[:n + 1].sort()
+    for k in range(n):
+        s0, s1 = cuts[k], cuts[k + 1]
+        if s1 <= s0:
+            continue
+        px0, py0 = xa + s0 * (xb - xa), ya + s0 * (yb - ya)
+        px1, py1 = xa + s1 * (xb - xa), ya + s1 * (yb - ya)
+        mid = 0.5 * (px0 + px1)
+        if mid < -1.0:
+            px0 = px1 = -1.0
+        elif mid > width:
+            px0 = px1 = width + 0.0
+        accumulate_edge(px0, py0, px1, py1, sign, weights, mbuf, spans)
+    rows[0] = min(rows[0], int(math.floor(min(ya, yb) + 0.5)))
+    rows[1] = max(rows[1], int(math.floor(max(ya, yb) + 0.5)))
+
+
+@njit(cache=True)
 def composite_parts(acc, taken, row_open, touch, mbuf, spans, rows):  # pragma: no cover (jitted)
     """Composite what :func:`accumulate_part` gathered over ``rows`` (first, last), front to back;
     leaves ``mbuf`` zero, ``spans`` empty and ``rows`` reset."""

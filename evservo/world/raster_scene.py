@@ -23,6 +23,7 @@ import numpy as np
 import pybullet as p
 
 from .raster_carve import carve
+from .raster_edges import face_segments
 from .raster_merge import Primitive, box_frame, merge_boxes, plain
 from .raster_shapes import polyhedron_for
 
@@ -46,7 +47,10 @@ class SceneArrays:
     ``face_plane`` (F, 4): outward normal and offset. ``face_loop`` (F, 2): first index into
     ``loops`` and count of the hull face; ``face_parts`` (F, 2): first part and count.
     ``part_loop`` (Q, 2): first index into ``loops`` and count; ``part_rgb`` (Q, 3): its colour 0..1.
-    ``loops`` (L,): vertex indices, counter-clockwise from outside. ``sep`` (P, P, 4): for primitives i, j of one
+    ``loops`` (L,): vertex indices, counter-clockwise from outside. ``face_segs`` (F, 2): first segment
+    and count of a face of several parts (0 for one part): ``seg_ends`` (S, 2) vertex indices,
+    ``seg_cover`` (S,) and ``seg_rgb`` (S, 3) their weights (:mod:`evservo.world.raster_edges`).
+    ``sep`` (P, P, 4): for primitives i, j of one
     group, a plane (n, d) with i inside (n·x ≤ d) and j outside, where ``sep_kind`` is 1; kind 2:
     the pair has no separating face plane (they interpenetrate); kind 0: different groups.
     """
@@ -61,6 +65,10 @@ class SceneArrays:
     part_loop: np.ndarray
     part_rgb: np.ndarray
     loops: np.ndarray
+    face_segs: np.ndarray
+    seg_ends: np.ndarray
+    seg_cover: np.ndarray
+    seg_rgb: np.ndarray
     sep: np.ndarray
     sep_kind: np.ndarray
     max_loop: int
@@ -151,6 +159,7 @@ class SceneDescription:
 
 def _pack(offsets: list, prims: list[Primitive], contact_m: float) -> SceneArrays:
     prim_int, spheres, verts, planes, face_loop, face_parts, part_loop, part_rgb, loops = ([] for _ in range(9))
+    face_segs, seg_ends, seg_cover, seg_rgb = [], [], [], []
     for prim in prims:
         hull, v0, f0 = prim.hull, sum(len(v) for v in verts), len(planes)
         index = {tuple(v): i for i, v in enumerate(hull.vertices)}
@@ -159,16 +168,25 @@ def _pack(offsets: list, prims: list[Primitive], contact_m: float) -> SceneArray
             face_loop.append((len(loops), len(loop)))
             loops.extend(v0 + i for i in loop)
             face_parts.append((len(part_loop), len(parts)))
+            part_ids = []
             for polygon, rgb in parts:
                 ids = []
                 for v in polygon:
                     if tuple(v) not in index:
                         index[tuple(v)] = len(local)
                         local.append(v)
-                    ids.append(v0 + index[tuple(v)])
+                    ids.append(index[tuple(v)])
                 part_loop.append((len(loops), len(ids)))
-                loops.extend(ids)
+                loops.extend(v0 + i for i in ids)
                 part_rgb.append(rgb)
+                part_ids.append(ids)
+            face_segs.append((len(seg_ends), 0))
+            if len(parts) > 1:
+                ends, cover, colour = face_segments(part_ids, [rgb for _, rgb in parts], np.array(local))
+                face_segs[-1] = (len(seg_ends), len(ends))
+                seg_ends.extend((v0 + a, v0 + b) for a, b in ends)
+                seg_cover.extend(cover)
+                seg_rgb.extend(colour)
         planes.extend(np.column_stack((hull.normals, hull.offsets)))
         verts.append(np.array(local))
         colours = [rgb for parts in prim.parts for _, rgb in parts]
@@ -186,7 +204,8 @@ def _pack(offsets: list, prims: list[Primitive], contact_m: float) -> SceneArray
     ints = lambda rows: np.array(rows, dtype=np.int64).reshape(-1, 2)  # noqa: E731
     return SceneArrays(np.array(offsets).reshape(-1, 4, 4), prim_int, np.array(spheres).reshape(P, 4), vertices,
                        face_plane, ints(face_loop), ints(face_parts), ints(part_loop),
-                       np.array(part_rgb).reshape(-1, 3), np.array(loops, dtype=np.int64), sep, kind,
+                       np.array(part_rgb).reshape(-1, 3), np.array(loops, dtype=np.int64), ints(face_segs),
+                       ints(seg_ends), np.array(seg_cover, dtype=np.float64), np.array(seg_rgb).reshape(-1, 3), sep, kind,
                        max([n for _, n in part_loop + face_loop] + [int(n) for n in prim_int[:, 5]] + [3]))
 
 
