@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -14,7 +15,8 @@ from evservo.scene_setup import add_table_surround
 from evservo.sensor import rgb_to_intensity
 from evservo.world import assets
 from evservo.world.cameras import CameraSpec, project_points, render
-from evservo.world.raster import REC601_LUMA, RENDERERS
+from evservo.world.raster import REC601_LUMA, RENDERERS, RasterConfig
+from evservo.world.scenarios import builtin
 from evservo.world.sim import World, WorldConfig
 
 GREYS = (0.5, 0.2)
@@ -268,10 +270,23 @@ def test_a_square_lands_where_project_points_puts_it_with_its_exact_area(camera)
             assert np.allclose(_centroid(coverage), centre[0], atol=1.0 / (8.0 * side_px) + 0.001)
 
 
-def test_unknown_renderer_is_refused_by_name():
+def test_unknown_renderer_and_bad_parameters_are_refused_by_name():
     with pytest.raises(ValueError, match=r"WorldConfig\.renderer must be one of \('fast', 'pybullet'\), got 'opengl'"):
         WorldConfig(renderer="opengl")
+    with pytest.raises(ValueError, match=r"Scenario\.renderer must be one of \('fast', 'pybullet'\)"):
+        dataclasses.replace(builtin("sudden-start"), renderer="tiny")
     assert RENDERERS == ("fast", "pybullet") and WorldConfig().renderer == "fast"
+    with pytest.raises(ValueError, match=r"RasterConfig\.facet_tolerance_m must be in \[1e-7, 1e-2\] m, got 0"):
+        RasterConfig(facet_tolerance_m=0)
+    with pytest.raises(ValueError, match=r"RasterConfig\.background_rgb must be 3 values in \[0, 1\]"):
+        RasterConfig(background_rgb=(1.0, 2.0, 0.0))
+    with World(WorldConfig(robot_poses=())) as world:
+        T = world.camera_pose(DVS)
+        T[0, 3] = math.nan
+        with pytest.raises(ValueError, match="T_world_camera must be a finite 4×4"):
+            world._fast.render_rgb(world.camera_spec(DVS), T)
+        with pytest.raises(ValueError, match="T_world_camera must be a finite 4×4"):
+            world._fast.render_float(world.camera_spec(DVS), np.eye(3))
 
 
 def test_render_intensity_is_rec601_luma_in_both_renderers(textured):

@@ -26,7 +26,7 @@ import numpy as np
 
 from .cameras import CameraSpec
 from .raster_finish import finish_float, finish_uint8
-from .raster_frame import render_frame
+from .raster_frame import NOT_FINITE, render_frame
 from .raster_scene import SceneDescription
 from .raster_parts import new_buffers
 
@@ -81,7 +81,7 @@ class FastRenderer:
         self.client = client
         self.config = config if config is not None else RasterConfig()
         self._scene: SceneDescription | None = None
-        self._buffers: dict = {}
+        self._per_spec: dict = {}
 
     def refresh(self) -> None:
         """Read every body's visual shapes again at the next render."""
@@ -115,35 +115,26 @@ class FastRenderer:
 
     def _render(self, spec: CameraSpec, T_world_camera: np.ndarray, finish, out: np.ndarray) -> None:
         T = np.asarray(T_world_camera, dtype=np.float64)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        if T.shape != (4, 4):
             raise ValueError(f"T_world_camera must be a finite 4×4 homogeneous matrix, got shape {T.shape}")
         scene = self.scene()
         a = scene.arrays
-        K = spec.intrinsics()
         channels = out.shape[2]
-        key = (spec.width, spec.height, channels)
-        if key not in self._buffers:
-            self._buffers[key] = new_buffers(spec.width, spec.height, channels)
-        acc, taken, row_open, touch, buf, mbuf, spans, rows = self._buffers[key]
-        bg = np.array(self.config.background_rgb, dtype=np.float64)
-        background = bg if channels == 3 else np.array([bg @ np.array(REC601_LUMA)])
-        T_camera_world = _rigid_inverse(T)
-        intr = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], spec.near_m])
+        if (spec, channels) not in self._per_spec:  # work arrays, intrinsics and background, kept per camera
+            K = spec.intrinsics()
+            bg = np.array(self.config.background_rgb, dtype=np.float64)
+            self._per_spec[(spec, channels)] = (
+                new_buffers(spec.width, spec.height, channels), np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], spec.near_m]),
+                bg if channels == 3 else np.array([bg @ np.array(REC601_LUMA)]))
+        (acc, taken, row_open, touch, buf, mbuf, spans, rows), intr, background = self._per_spec[(spec, channels)]
         colours = self._colours[channels]
-        rest = render_frame(scene.poses(), a.group_offset, T_camera_world, intr, a.prim_int, a.prim_sphere, a.vertices,
-                            a.face_plane, a.face_loop, a.face_parts, a.part_loop, colours, a.loops, a.face_segs,
-                            a.seg_ends, self._seg_weights[channels], a.sep, a.sep_kind,
-                            float(self.config.contact_m), a.max_loop, acc, taken, row_open, touch, buf, mbuf, spans,
-                            rows)
+        rest = render_frame(scene.poses(), a.group_offset, T, intr, a.prim_int, a.prim_sphere, a.vertices, a.face_plane,
+                            a.face_loop, a.face_parts, a.part_loop, colours, a.loops, a.face_segs, a.seg_ends,
+                            self._seg_weights[channels], a.sep, a.sep_kind, float(self.config.contact_m), a.max_loop,
+                            acc, taken, row_open, touch, buf, mbuf, spans, rows)
+        if rest == NOT_FINITE:
+            raise ValueError(f"T_world_camera must be a finite 4×4 homogeneous matrix, got {T.tolist()}")
         finish(acc, taken, row_open, touch, colours[rest] if rest >= 0 else background, out)
-
-
-def _rigid_inverse(T: np.ndarray) -> np.ndarray:
-    R, t = T[:3, :3], T[:3, 3]
-    out = np.eye(4)
-    out[:3, :3] = R.T
-    out[:3, 3] = -R.T @ t
-    return out
 
 
 __all__ = ["RENDERERS", "REC601_LUMA", "RasterConfig", "FastRenderer", "check_renderer"]

@@ -25,9 +25,14 @@ from .raster_outline import covers_image, outline
 from .raster_parts import accumulate_part, accumulate_segment, composite_parts, region_saturated
 
 
+NOT_FINITE = -2
+"""What :func:`render_frame` returns for a camera pose with a NaN or infinity in it."""
+
+
 @njit(cache=True)
 def _group_to_camera(poses, group_offset, T_camera_world):  # pragma: no cover (jitted)
-    """(G, 3, 4): each group frame in the camera frame, from pybullet's (position, quaternion x y z w)."""
+    """(G, 3, 4): each group frame in the camera frame, from pybullet's (position, quaternion x y z w)
+    and ``T_camera_world`` (3, 4)."""
     G = poses.shape[0]
     out = np.empty((G, 3, 4))
     T = np.empty((3, 4))
@@ -102,17 +107,27 @@ def visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc):  # pra
 
 
 @njit(cache=True)
-def render_frame(poses, group_offset, T_camera_world, intr, prim_int, prim_sphere, vertices, face_plane, face_loop,
+def render_frame(poses, group_offset, T_world_camera, intr, prim_int, prim_sphere, vertices, face_plane, face_loop,
                  face_parts, part_loop, colours, loops, face_segs, seg_ends, seg_weights, sep, sep_kind, contact_m,
                  max_loop, acc, taken, row_open, touch, buf, mbuf, spans, rows):  # pragma: no cover (jitted)
     """Composite the scene into the work arrays of :func:`~evservo.world.raster_parts.new_buffers`
     (ready for a frame): ``acc`` (C, H, W) the colour gathered per pixel, ``taken`` (H, W) the area
     covered (0..1); ``colours`` (Q, C): each part's colour; ``seg_weights`` (S, C + 1): each segment's
     (coverage, colour) weights; ``intr`` = (fx, fy, cx, cy, near_m).
-    Returns the part whose colour fills the rest of the image, or −1 for the background;
+    Returns the part whose colour fills the rest of the image, −1 for the background, or
+    :data:`NOT_FINITE` (nothing drawn) when ``T_world_camera`` holds a NaN or infinity;
     :mod:`evservo.world.raster_finish` then writes the image."""
     height, width = taken.shape
     channels = acc.shape[0]
+    T_camera_world = np.empty((3, 4))  # the rigid inverse: Rᵀ, −Rᵀ·t
+    for r in range(3):
+        for c in range(4):
+            if not math.isfinite(T_world_camera[r, c]):
+                return NOT_FINITE
+        for c in range(3):
+            T_camera_world[r, c] = T_world_camera[c, r]
+        T_camera_world[r, 3] = -(T_world_camera[0, r] * T_world_camera[0, 3] + T_world_camera[1, r] * T_world_camera[1, 3]
+                                 + T_world_camera[2, r] * T_world_camera[2, 3])
     M = _group_to_camera(poses, group_offset, T_camera_world)
     vc = np.empty_like(vertices)
     vis, key, box = visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc)
