@@ -391,3 +391,25 @@ def test_the_arm_seen_from_the_side_agrees_with_tinyrenderer():
         assert dark_tiny.sum() > 1e5  # the arm is in view
         assert np.allclose(_centroid(dark_fast), _centroid(dark_tiny), atol=0.3)
         assert np.abs(dark_fast - dark_tiny).mean() < 1.5
+
+
+def test_a_face_of_many_parts_is_the_same_drawn_by_its_seams_or_part_by_part(textured):
+    """The textured top drawn from its parts' weighted boundary segments (shared edges cancelled)
+    equals the top drawn part by part, to rounding: the cancellation drops nothing that shows."""
+    world, _ = textured
+    rng = np.random.default_rng(5)
+    renderer = world._fast
+    for _ in range(3):
+        world.set_robot_pose(0, 0.65 + rng.uniform(-0.08, 0.08), -0.03 + rng.uniform(-0.08, 0.08), rng.uniform(-3, 3))
+        for camera in assets.CAMERA_FRAMES:
+            spec, T = world.camera_spec(camera), world.camera_pose(camera)
+            by_seams = renderer.render_float(spec, T)
+            arrays = renderer.scene().arrays
+            assert arrays.face_segs[:, 1].max() > 50  # the top's face has its seams
+            counts = arrays.face_segs[:, 1].copy()
+            arrays.face_segs[:, 1] = 0  # no seams: every part on its own
+            try:
+                by_parts = renderer.render_float(spec, T)
+            finally:
+                arrays.face_segs[:, 1] = counts
+            assert np.abs(by_seams - by_parts).max() < 1e-12

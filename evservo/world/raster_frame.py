@@ -21,7 +21,7 @@ from numba import njit
 
 from .raster_coverage import clip_rect, fill_polygon
 from .raster_order import front_to_back
-from .raster_outline import covers_image, outline
+from .raster_outline import all_inside, covers_image, outline, project
 from .raster_parts import accumulate_part, accumulate_segment, composite_parts, region_saturated
 
 
@@ -131,27 +131,49 @@ def render_frame(poses, group_offset, T_world_camera, intr, prim_int, prim_spher
     M = _group_to_camera(poses, group_offset, T_camera_world)
     vc = np.empty_like(vertices)
     vis, key, box = visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc)
-    order = front_to_back(vis, key, box, intr, M, prim_int, face_plane, vc, sep, sep_kind, contact_m)
+    order, behind = front_to_back(vis, key, box, intr, M, prim_int, face_plane, vc, sep, sep_kind, contact_m)
+    return draw(order, behind, vis, key, box, M, intr, prim_int, vertices, face_plane, face_loop, face_parts,
+                part_loop, colours, loops, face_segs, seg_ends, seg_weights, vc, max_loop, acc, taken, row_open,
+                touch, buf, mbuf, spans, rows)
+
+
+@njit(cache=True)
+def draw(order, behind, vis, key, box, M, intr, prim_int, vertices, face_plane, face_loop, face_parts, part_loop,
+         colours, loops, face_segs, seg_ends, seg_weights, vc, max_loop, acc, taken, row_open, touch, buf, mbuf,
+         spans, rows):  # pragma: no cover (jitted)
+    """Composite the primitives ``vis[order]`` front to back (see the module docstring); returns as
+    :func:`render_frame` does."""
+    height, width = taken.shape
+    channels = acc.shape[0]
     cap = max_loop + 8
     px, py, pz, qx, qy, qz = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap)
+    us, vs = np.empty(cap), np.empty(cap)
+    drawn = np.zeros(len(vis), dtype=np.int64)  # outline size of each primitive drawn so far (0: none)
+    drawn_x, drawn_y = np.empty((len(vis), cap)), np.empty((len(vis), cap))
     weights = np.ones(channels + 1)
     for a in order:
         i = vis[a]
         if region_saturated(taken, row_open, box[a, 0], box[a, 1], box[a, 2], box[a, 3]):
             continue  # hidden behind what is drawn already
-        R, v0 = M[prim_int[i, 0]], prim_int[i, 1]
+        R, v0, n_hull = M[prim_int[i, 0]], prim_int[i, 1], prim_int[i, 5]
         uniform = prim_int[i, 6]
-        if uniform >= 0 and key[a] > intr[4]:
-            n = outline(vc, v0, prim_int[i, 5], intr, px, py)
+        if key[a] > intr[4]:  # wholly in front of the near plane: it has an outline
+            project(vc, v0, n_hull, intr, us, vs)
+            if _hidden(a, us, vs, n_hull, behind, drawn, drawn_x, drawn_y):
+                continue
+            n = outline(us, vs, n_hull, px, py)
             if n < 3:
                 continue
-            if covers_image(px, py, n, width, height):
-                return uniform
-            n = _clipped_to_view(px, py, n, width, height, qx, qy)
-            if n >= 3:
-                fill_polygon(px, py, n, colours[uniform], acc, taken, row_open, touch, buf, spans)
-            continue
-        _transform(R, vertices, vc, v0 + prim_int[i, 5], v0 + prim_int[i, 2])  # the parts' own vertices
+            drawn[a] = n
+            drawn_x[a, :n], drawn_y[a, :n] = px[:n], py[:n]
+            if uniform >= 0:
+                if covers_image(px, py, n, width, height):
+                    return uniform
+                n = _clipped_to_view(px, py, n, width, height, qx, qy)
+                if n >= 3:
+                    fill_polygon(px, py, n, colours[uniform], acc, taken, row_open, touch, buf, spans)
+                continue
+        _transform(R, vertices, vc, v0 + n_hull, v0 + prim_int[i, 2])  # the parts' own vertices
         for f in range(prim_int[i, 3], prim_int[i, 3] + prim_int[i, 4]):
             nx = R[0, 0] * face_plane[f, 0] + R[0, 1] * face_plane[f, 1] + R[0, 2] * face_plane[f, 2]
             ny = R[1, 0] * face_plane[f, 0] + R[1, 1] * face_plane[f, 1] + R[1, 2] * face_plane[f, 2]
@@ -179,6 +201,16 @@ def render_frame(poses, group_offset, T_world_camera, intr, prim_int, prim_spher
             if nq > 1:
                 composite_parts(acc, taken, row_open, touch, mbuf, spans, rows)
     return -1
+
+
+@njit(cache=True)
+def _hidden(a, us, vs, nv, behind, drawn, drawn_x, drawn_y):  # pragma: no cover (jitted)
+    """True when a primitive drawn already lies in front of primitive ``a`` and its outline holds all
+    of a's projected hull vertices (us, vs)[:nv]."""
+    for b in range(len(drawn)):
+        if drawn[b] >= 3 and behind[b, a] and all_inside(us, vs, nv, drawn_x[b], drawn_y[b], drawn[b]):
+            return True
+    return False
 
 
 @njit(cache=True)

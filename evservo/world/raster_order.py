@@ -97,8 +97,9 @@ def _verdict(i, j, M, prim_int, face_plane, vc, sep, sep_kind, contact_m):  # pr
 @njit(cache=True)
 def front_to_back(vis, key, box, intr, M, prim_int, face_plane, vc, sep, sep_kind,
                   contact_m):  # pragma: no cover (jitted)
-    """Indices into ``vis`` (the primitives in view), front to back; ``key``: nearest depth (m),
-    ``box``: pixel bounding boxes (u0, u1, v0, v1); ``intr`` = (fx, fy, cx, cy, near_m)."""
+    """Indices into ``vis`` (the primitives in view), front to back, and ``behind`` (n, n):
+    ``behind[a, b]`` when b was found to lie behind a; ``key``: nearest depth (m), ``box``: pixel
+    bounding boxes (u0, u1, v0, v1); ``intr`` = (fx, fy, cx, cy, near_m)."""
     n = len(vis)
     behind = np.zeros((n, n), dtype=np.bool_)  # behind[a, b]: b is behind a (a must come first)
     indeg = np.zeros(n, dtype=np.int64)
@@ -130,4 +131,4 @@ def front_to_back(vis, key, box, intr, M, prim_int, face_plane, vc, sep, sep_kin
         for b in range(n):
             if behind[best, b]:
                 indeg[b] -= 1
-    return order
+    return order, behind

@@ -4,7 +4,9 @@ The front faces of a convex polyhedron tile its silhouette, and the silhouette o
 wholly in front of the camera is the convex hull of its projected vertices (a central projection
 keeps convexity on one side of the camera's plane). So a primitive of one colour is drawn as a
 single polygon, its outline, instead of one polygon per front face: exact, and one pass for a
-56-sided cylinder instead of 29.
+56-sided cylinder instead of 29. The outlines also tell what is hidden: a primitive behind another
+(by the order of :mod:`evservo.world.raster_order`) whose projected vertices all lie in that one's
+outline cannot show (the wheels and the chassis under the robot's top, seen from above).
 """
 
 from __future__ import annotations
@@ -19,15 +21,36 @@ def _cross(ox, oy, ax, ay, bx, by):  # pragma: no cover (jitted)
 
 
 @njit(cache=True)
-def outline(vc, v0, nv, intr, px, py):  # pragma: no cover (jitted)
-    """Convex hull (Andrew's monotone chain) of the projected vertices ``vc[v0:v0+nv]`` (camera
-    frame, all in front of the near plane), into (px, py) (capacity ≥ nv + 1); returns its size."""
+def project(vc, v0, nv, intr, us, vs):  # pragma: no cover (jitted)
+    """Pixel coordinates (us, vs)[:nv] of the camera-frame points ``vc[v0:v0+nv]`` (all with z > 0)."""
     fx, fy, cx, cy = intr[0], intr[1], intr[2], intr[3]
-    us, vs = np.empty(nv), np.empty(nv)
     for k in range(nv):
         z = vc[v0 + k, 2]
         us[k], vs[k] = fx * vc[v0 + k, 0] / z + cx, fy * vc[v0 + k, 1] / z + cy
-    idx = np.argsort(us + 1e-12 * vs)  # ties in u broken by v
+
+
+@njit(cache=True)
+def all_inside(us, vs, nv, px, py, n):  # pragma: no cover (jitted)
+    """True when every point (us, vs)[:nv] lies inside (or on) the convex polygon (px, py)[:n]."""
+    area2 = 0.0
+    for i in range(n):
+        j = (i + 1) % n
+        area2 += px[i] * py[j] - px[j] * py[i]
+    if area2 == 0.0:
+        return False
+    for i in range(n):
+        j = (i + 1) % n
+        for k in range(nv):
+            if _cross(px[i], py[i], px[j], py[j], us[k], vs[k]) * area2 < 0.0:
+                return False
+    return True
+
+
+@njit(cache=True)
+def outline(us, vs, nv, px, py):  # pragma: no cover (jitted)
+    """Convex hull (Andrew's monotone chain) of the points (us, vs)[:nv], into (px, py) (capacity
+    ≥ nv + 1); returns its size."""
+    idx = np.argsort(us[:nv] + 1e-12 * vs[:nv])  # ties in u broken by v
     m = 0
     for t in range(nv):  # lower hull
         k = idx[t]

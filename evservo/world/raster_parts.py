@@ -46,18 +46,15 @@ def accumulate_segment(x0, y0, x1, y1, sign, weights, mbuf, spans, rows, width, 
         return
     xa, ya = x0 + t_lo * (x1 - x0), y0 + t_lo * (y1 - y0)
     xb, yb = x0 + t_hi * (x1 - x0), y0 + t_hi * (y1 - y0)
-    cuts = np.array([0.0, 1.0, 1.0, 1.0])
-    n = 1
+    # the stretch left of x = −1, between, right of x = W: at most three pieces, cut at c1 <= c2
+    c1 = c2 = 1.0
     if xa != xb:
-        for bound in (-1.0, width + 0.0):
-            t = (bound - xa) / (xb - xa)
-            if 0.0 < t < 1.0:
-                cuts[n] = t
-                n += 1
-    cuts[n] = 1.0
-    cuts[:n + 1].sort()
-    for k in range(n):
-        s0, s1 = cuts[k], cuts[k + 1]
+        t_left, t_right = (-1.0 - xa) / (xb - xa), (width - xa) / (xb - xa)
+        c1 = min(max(min(t_left, t_right), 0.0), 1.0)
+        c2 = min(max(max(t_left, t_right), 0.0), 1.0)
+    for k in range(3):
+        s0 = 0.0 if k == 0 else (c1 if k == 1 else c2)
+        s1 = c1 if k == 0 else (c2 if k == 1 else 1.0)
         if s1 <= s0:
             continue
         px0, py0 = xa + s0 * (xb - xa), ya + s0 * (yb - ya)
