@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .raster_merge import Primitive, plain
-from .raster_shapes import Polyhedron, _oriented
+from .raster_shapes import Polyhedron, _oriented, newell
 
 MIN_VOLUME_M3 = 1e-12
 """A piece smaller than this (a 0.1 mm cube) is dropped."""
@@ -25,8 +25,7 @@ def volume(poly: Polyhedron) -> float:
     """Volume (m³) of a convex polyhedron: Σ over faces of (area · offset) / 3."""
     total = 0.0
     for loop, n, d in zip(poly.faces, poly.normals, poly.offsets):
-        pts = poly.vertices[list(loop)]
-        area = 0.5 * np.linalg.norm(np.cross(pts, np.roll(pts, -1, axis=0)).sum(axis=0))
+        area = 0.5 * np.linalg.norm(newell(poly.vertices[list(loop)]))
         total += area * d
     return total / 3.0
 
@@ -77,8 +76,21 @@ def clip(poly: Polyhedron, normal: np.ndarray, offset: float) -> Polyhedron | No
     return piece if volume(piece) > MIN_VOLUME_M3 else None
 
 
+_PIECES: dict = {}
+"""Carved pieces by the two shapes' vertices and planes: the same URDF carves the same way each time."""
+
+
 def outside(small: Polyhedron, big: Polyhedron) -> list[Polyhedron]:
-    """Disjoint convex pieces of ``small`` that lie outside ``big``."""
+    """Disjoint convex pieces of ``small`` that lie outside ``big`` (remembered for the last 64 pairs)."""
+    key = (small.vertices.tobytes(), big.vertices.tobytes(), big.normals.tobytes(), big.offsets.tobytes())
+    if key not in _PIECES:
+        if len(_PIECES) >= 64:
+            _PIECES.pop(next(iter(_PIECES)))
+        _PIECES[key] = _outside(small, big)
+    return _PIECES[key]
+
+
+def _outside(small: Polyhedron, big: Polyhedron) -> list[Polyhedron]:
     pieces, rest = [], small
     for n, d in zip(big.normals, big.offsets):
         beyond = clip(rest, -n, -d)  # the part of what is left on the outer side of this face

@@ -91,12 +91,32 @@ class SceneDescription:
         self.client = client
         self.body_ids = self.current_ids(client)
         self._queries: list[_BodyQuery] = []
-        offsets: list = []
-        prims: list[Primitive] = []
+        packs = []
         for body in self.body_ids:
-            self._read_body(body, tolerance_m, offsets, prims)
-        prims = carve(merge_boxes(prims), lambda a, b: not _separable(a.hull, b.hull, contact_m))
-        self.arrays = _pack(offsets, prims, contact_m)
+            pack = self._body(body, tolerance_m, contact_m)
+            if pack is not None:
+                self._queries.append(_BodyQuery(body, pack[1]))
+                packs.append(pack[0])
+        self.arrays = _concat(packs)
+
+    def _body(self, body: int, tolerance_m: float, contact_m: float):
+        """(the body's own SceneArrays, its moving links), from the cache when the body's visual shapes,
+        joints and base inertial frame are those of a body read before (None: no visual shapes)."""
+        c = self.client
+        shapes = p.getVisualShapeData(body, physicsClientId=c)
+        if not shapes:
+            return None
+        joints = tuple(p.getJointInfo(body, j, physicsClientId=c) for j in range(p.getNumJoints(body, physicsClientId=c)))
+        key = (shapes, joints, p.getDynamicsInfo(body, -1, physicsClientId=c)[3:5], tolerance_m, contact_m)
+        if key not in _BODIES:
+            if len(_BODIES) >= 64:
+                _BODIES.pop(next(iter(_BODIES)))
+            offsets: list = []
+            prims: list[Primitive] = []
+            moving = self._read_body(body, shapes, joints, tolerance_m, offsets, prims)
+            prims = carve(merge_boxes(prims), lambda a, b: not _separable(a.hull, b.hull, contact_m))
+            _BODIES[key] = (_pack(offsets, prims, contact_m), moving)
+        return _BODIES[key]
 
     @staticmethod
     def current_ids(client: int) -> tuple:
@@ -109,23 +129,19 @@ class SceneDescription:
         and another created in its place under the same id is not noticed: call refresh.)"""
         return self.current_ids(self.client) == self.body_ids
 
-    def _read_body(self, body: int, tolerance_m: float, offsets: list, prims: list) -> None:
+    def _read_body(self, body: int, shapes, joints, tolerance_m: float, offsets: list, prims: list) -> tuple:
+        """Append the body's group offsets and primitives (group indices from 0); returns its moving links."""
         c = self.client
-        shapes = p.getVisualShapeData(body, physicsClientId=c)
-        if not shapes:
-            return
         group_of, link_pose = {-1: -1}, {}
         com_pos, com_orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
         inertial = p.getDynamicsInfo(body, -1, physicsClientId=c)[3:5]
         base_offset = np.linalg.inv(_matrix(*inertial))  # base link frame in the inertial frame
         link_pose[-1] = _matrix(com_pos, com_orn) @ base_offset
-        for j in range(p.getNumJoints(body, physicsClientId=c)):
-            info = p.getJointInfo(body, j, physicsClientId=c)
+        for j, info in enumerate(joints):
             group_of[j] = group_of[info[16]] if info[2] == p.JOINT_FIXED else j
             state = p.getLinkState(body, j, computeForwardKinematics=True, physicsClientId=c)
             link_pose[j] = _matrix(state[4], state[5])
         moving = tuple(sorted({g for g in group_of.values() if g != -1}))
-        self._queries.append(_BodyQuery(body, moving))
         first = len(offsets)
         index = {-1: first, **{link: first + 1 + k for k, link in enumerate(moving)}}
         offsets.append(base_offset)
@@ -142,6 +158,7 @@ class SceneDescription:
             frame = box_frame(T_group_shape, np.asarray(dims[:3]) / 2.0) if geometry == p.GEOM_BOX else None
             prims.append(plain(index[group], poly.transformed(T_group_shape), np.asarray(rgba[:3], dtype=np.float64),
                                frame))
+        return moving
 
     def poses(self) -> np.ndarray:
         """(G, 7): per group, pybullet's world position (m) and quaternion (x, y, z, w) now."""
@@ -209,6 +226,43 @@ def _pack(offsets: list, prims: list[Primitive], contact_m: float) -> SceneArray
                        max([n for _, n in part_loop + face_loop] + [int(n) for n in prim_int[:, 5]] + [3]))
 
 
+_BODIES: dict = {}
+"""Packed bodies by what defines them (visual shapes, joints, base inertial frame, tolerances): a
+scene read again after a change re-packs only the bodies that changed."""
+
+
+def _concat(packs: list[SceneArrays]) -> SceneArrays:
+    """The bodies' arrays as one scene: every index shifted past the bodies before it."""
+    if not packs:
+        return _pack([], [], 0.0)
+    offs = {name: np.cumsum([0] + [len(getattr(k, name)) for k in packs[:-1]])
+            for name in ("group_offset", "vertices", "face_plane", "part_rgb", "loops", "seg_ends", "prim_int")}
+    shift = lambda name, field: [getattr(k, field) + offs[name][b] for b, k in enumerate(packs)]  # noqa: E731
+    prim_int = []
+    for b, k in enumerate(packs):
+        block = k.prim_int.copy()
+        block[:, 0] += offs["group_offset"][b]
+        block[:, 1] += offs["vertices"][b]
+        block[:, 3] += offs["face_plane"][b]
+        block[:, 6] = np.where(block[:, 6] >= 0, block[:, 6] + offs["part_rgb"][b], -1)
+        prim_int.append(block)
+    starts = lambda field, name: [np.column_stack((getattr(k, field)[:, 0] + offs[name][b], getattr(k, field)[:, 1]))  # noqa: E731
+                                  for b, k in enumerate(packs)]
+    P = sum(len(k.prim_int) for k in packs)
+    sep, kind = np.zeros((P, P, 4)), np.zeros((P, P), dtype=np.int8)
+    for b, k in enumerate(packs):
+        s = slice(offs["prim_int"][b], offs["prim_int"][b] + len(k.prim_int))
+        sep[s, s], kind[s, s] = k.sep, k.sep_kind
+    cat = lambda parts, dtype=None: np.concatenate(parts).astype(dtype) if dtype else np.concatenate(parts)  # noqa: E731
+    return SceneArrays(cat([k.group_offset for k in packs]), cat(prim_int), cat([k.prim_sphere for k in packs]),
+                       cat([k.vertices for k in packs]), cat([k.face_plane for k in packs]),
+                       cat(starts("face_loop", "loops")), cat(starts("face_parts", "part_rgb")),
+                       cat(starts("part_loop", "loops")), cat([k.part_rgb for k in packs]),
+                       cat(shift("vertices", "loops"), np.int64), cat(starts("face_segs", "seg_ends")),
+                       cat(shift("vertices", "seg_ends"), np.int64), cat([k.seg_cover for k in packs]),
+                       cat([k.seg_rgb for k in packs]), sep, kind, max(k.max_loop for k in packs))
+
+
 def _separable(a, b, contact_m: float) -> bool:
     """True when a face plane of convex polyhedron a or b has the other outside it (to ``contact_m``)."""
     for one, other in ((a, b), (b, a)):
@@ -232,19 +286,21 @@ def _separating_planes(prim_int: np.ndarray, vertices: np.ndarray, face_plane: n
         v_starts = np.concatenate(([0], np.cumsum(prim_int[members, 5])[:-1]))
         clearance = np.minimum.reduceat(gaps, v_starts, axis=0)  # (Pg, Fg): nearest vertex of each member
         f_starts = np.concatenate(([0], np.cumsum(prim_int[members, 4])))
+        # best[b, a]: the largest clearance of member b outside a face of member a, and which face
+        best = np.empty((len(members), len(members)))
+        which = np.empty((len(members), len(members)), dtype=np.int64)
+        for a in range(len(members)):
+            block = clearance[:, f_starts[a]:f_starts[a + 1]]
+            which[:, a] = f_starts[a] + np.argmax(block, axis=1)
+            best[:, a] = block[np.arange(len(members)), which[:, a] - f_starts[a]]
         for a, i in enumerate(members):
-            own = slice(f_starts[a], f_starts[a + 1])
             for b, j in enumerate(members):
                 if i == j:
                     continue
-                mine, theirs = clearance[b, own], clearance[a, f_starts[b]:f_starts[b + 1]]
-                k_mine, k_theirs = int(np.argmax(mine)), int(np.argmax(theirs))
-                if max(mine[k_mine], theirs[k_theirs]) < -contact_m:
+                mine, theirs = best[b, a], best[a, b]  # j outside a face of i; i outside a face of j
+                if max(mine, theirs) < -contact_m:
                     kind[i, j] = 2
                     continue
                 kind[i, j] = 1
-                if mine[k_mine] >= theirs[k_theirs]:
-                    sep[i, j] = face_plane[f_idx[f_starts[a] + k_mine]]
-                else:
-                    sep[i, j] = -face_plane[f_idx[f_starts[b] + k_theirs]]
+                sep[i, j] = face_plane[f_idx[which[b, a]]] if mine >= theirs else -face_plane[f_idx[which[a, b]]]
     return sep, kind

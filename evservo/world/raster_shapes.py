@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import pybullet as p
@@ -40,13 +41,21 @@ class Polyhedron:
         return Polyhedron(vertices, self.faces, normals, self.offsets + normals @ t)
 
 
+def newell(pts: np.ndarray) -> np.ndarray:
+    """Σ pᵢ × pᵢ₊₁ over a closed polygon (k, 3): twice its area times its unit normal (Newell's method)."""
+    nxt = np.roll(pts, -1, axis=0)
+    return np.array([(pts[:, 1] * nxt[:, 2] - pts[:, 2] * nxt[:, 1]).sum(),
+                     (pts[:, 2] * nxt[:, 0] - pts[:, 0] * nxt[:, 2]).sum(),
+                     (pts[:, 0] * nxt[:, 1] - pts[:, 1] * nxt[:, 0]).sum()])
+
+
 def _oriented(vertices: np.ndarray, loops: list) -> Polyhedron:
     """Orient each face loop outward (Newell normal against the centroid) and attach the planes."""
     centre = vertices.mean(axis=0)
     faces, normals, offsets = [], [], []
     for loop in loops:
         pts = vertices[list(loop)]
-        n = np.cross(pts, np.roll(pts, -1, axis=0)).sum(axis=0)  # Newell: 2 × area × normal
+        n = newell(pts)
         if n @ (pts.mean(axis=0) - centre) < 0:
             loop, n = tuple(reversed(loop)), -n
         n = n / np.linalg.norm(n)
@@ -130,7 +139,13 @@ GEOMETRY_NAMES = {p.GEOM_BOX: "box", p.GEOM_CYLINDER: "cylinder", p.GEOM_SPHERE:
 def polyhedron_for(geometry: int, dims, tolerance_m: float) -> Polyhedron:
     """The polyhedron of a pybullet visual shape of type ``geometry`` with ``getVisualShapeData``
     dimensions ``dims`` (box: full sizes; cylinder, capsule: (length, radius); sphere: (radius,)),
-    in the shape's frame. Meshes and planes are not supported (ValueError)."""
+    in the shape's frame. Meshes and planes are not supported (ValueError). Built once per shape
+    (cached: treat the result as read-only)."""
+    return _polyhedron(int(geometry), tuple(float(v) for v in dims), float(tolerance_m))
+
+
+@lru_cache(maxsize=256)
+def _polyhedron(geometry: int, dims: tuple, tolerance_m: float) -> Polyhedron:
     if geometry == p.GEOM_BOX:
         return box(np.asarray(dims[:3], dtype=np.float64) / 2.0)
     if geometry == p.GEOM_CYLINDER:
