@@ -58,6 +58,12 @@ BENCHMARKS: list[Benchmark] = [
         "recording, beside the pipeline on the same events",
         "evservo.bench.tracker",
     ),
+    Benchmark(
+        "render",
+        "ms per frame of the fast renderer and of pybullet's TinyRenderer, both hand cameras, in the "
+        "closed loop's view",
+        "evservo.bench.render",
+    ),
     Benchmark("io", "read/write speed of AEDAT 2.0, AEDAT4 and .npz on the real DVS128 recording", "evservo.bench.io"),
     Benchmark(
         "loop",

@@ -52,6 +52,9 @@ from .snapshot import TIMING_PARTS, Snapshot
 DVS, RGB = assets.DVS_FRAME, assets.RGB_FRAME
 MAX_PHYSICS_DT_S = 1e-3
 """pybullet steps at most this long (s); a packet is split into equal steps no longer than it."""
+STILL_PX = 1e-6
+"""Image motion (px) below which a packet's scene counts as unchanged and is not rendered again: it
+changes a pixel's intensity by about a millionth of the contrast of an edge, far below any threshold."""
 
 
 class ClosedLoop:
@@ -172,7 +175,8 @@ class ClosedLoop:
         self._q = w.joint_positions()
         self._T = {name: self._kin.camera_pose(self._q, name) for name in (DVS, RGB)}
         self._sensor = DVSSensor(sc.sensor, DVS128, sc.seed)
-        self._sensor.reset(0, w.render_intensity(DVS))
+        self._dvs_image = w.render_intensity(DVS)
+        self._sensor.reset(0, self._dvs_image)
         self._pipeline = EventPipeline(self._effective_pipeline(None))
         self._machine = StageMachine(s.stages, s.mode, s.source)
         self._applied_forced = s.forced_stage
@@ -252,7 +256,10 @@ class ClosedLoop:
         return out
 
     def _sample_dvs(self, t0: float, t1: float, path_t0: float, poses0, T0) -> tuple[np.ndarray, int, float, float]:
-        """The packet's events from ``n`` renders over ``(t0, t1]``; (events, n, render s, sensor s)."""
+        """The packet's events from ``n`` renders over ``(t0, t1]``; (events, n, render s, sensor s).
+
+        When nothing in view moved over the packet (less than :data:`STILL_PX`), the scene is the
+        one rendered last, so that image is sampled again instead of rendering it anew."""
         clock = time.perf_counter
         sc, w = self.scenario, self._world
         moved = self._probe[DVS].displacement_px(T0, poses0, self._T[DVS], self._poses)
@@ -261,13 +268,16 @@ class ClosedLoop:
         for j in range(1, n + 1):
             f = j / n
             r0 = clock()
-            if j < n:
+            if moved < STILL_PX and self._dvs_image is not None:
+                image = self._dvs_image
+            elif j < n:
                 self._path_poses(path_t0 + f * (self._path_t - path_t0))
                 image = w.render_intensity(DVS, interpolate_pose(T0, self._T[DVS], f))
             else:
                 if n > 1:
                     self._path_poses(self._path_t)
                 image = w.render_intensity(DVS, self._T[DVS])
+            self._dvs_image = image
             r1 = clock()
             packets.append(self._sensor.step(seconds_to_us(t0 + f * (t1 - t0)), image))
             render_s += r1 - r0

@@ -30,7 +30,8 @@ import pybullet as p
 from ..images import rgb_to_intensity
 from . import assets
 from .cameras import DVS128_SPEC, RGB_SPEC, CameraSpec, project_points, render
-from .renderers import RENDERERS
+from .raster import FastRenderer
+from .renderers import RENDERERS, check_renderer
 
 __all__ = ["RENDERERS", "WorldConfig", "World", "project_points"]
 
@@ -69,8 +70,10 @@ class WorldConfig:
     effort; a number (N·m) bounds all seven by it instead (e.g. a very large one makes the motors
     reach any q̇ within a physics step). ``gravity_m_s2`` along −z.
     ``robot_top``: the mobile robots' top, one of :data:`evservo.world.assets.ROBOT_TOPS`
-    (``"two_tone"``, the default, or ``"textured"``). ``renderer``: one of :data:`RENDERERS`, what
-    draws the cameras' images (``"pybullet"``: its TinyRenderer).
+    (``"two_tone"``, the default, or ``"textured"``).
+    ``renderer``: how the hand cameras are rendered, one of :data:`evservo.world.renderers.RENDERERS`:
+    ``"fast"`` (the default: the scene's primitives with exact area coverage, :mod:`evservo.world.raster`)
+    or ``"pybullet"`` (the TinyRenderer, kept as the reference).
     """
 
     physics_dt_s: float = 1e-3
@@ -83,9 +86,10 @@ class WorldConfig:
     motor_force_nm: float | None = None
     gravity_m_s2: float = 9.81
     robot_top: str = "two_tone"
-    renderer: str = "pybullet"
+    renderer: str = "fast"
 
     def __post_init__(self) -> None:
+        check_renderer(self.renderer, "WorldConfig.renderer")
         if not 1e-5 <= self.physics_dt_s <= 0.02:
             raise ValueError(f"WorldConfig.physics_dt_s must be in [1e-5, 0.02] s, got {self.physics_dt_s!r}")
         if not 0 <= len(self.robot_poses) <= 8:
@@ -105,8 +109,6 @@ class WorldConfig:
             )
         if not self.gravity_m_s2 >= 0:
             raise ValueError(f"WorldConfig.gravity_m_s2 must be >= 0, got {self.gravity_m_s2!r}")
-        if self.renderer not in RENDERERS:
-            raise ValueError(f"WorldConfig.renderer must be one of {RENDERERS}, got {self.renderer!r}")
         if self.robot_top not in assets.ROBOT_TOPS:
             raise ValueError(f"WorldConfig.robot_top must be one of {assets.ROBOT_TOPS}, got {self.robot_top!r}")
 
@@ -191,6 +193,7 @@ class World:
         for i, (x, y, yaw) in enumerate(cfg.robot_poses):
             self.set_robot_pose(i, x, y, yaw)
         self._specs = {assets.DVS_FRAME: cfg.dvs_camera, assets.RGB_FRAME: cfg.rgb_camera}
+        self._fast = FastRenderer(c) if cfg.renderer == "fast" else None
         self._step_count = 0
 
     # --- time and stepping -------------------------------------------------------------
@@ -283,14 +286,31 @@ class World:
         return self._spec(name).intrinsics()
 
     def render(self, name: str, T_world_camera: np.ndarray | None = None) -> np.ndarray:
-        """What camera ``name`` sees now: RGB uint8 ``(H, W, 3)`` (flat lighting), from its own pose or
-        from ``T_world_camera`` (4×4, OpenCV axes) when given."""
+        """What camera ``name`` sees: RGB uint8 ``(H, W, 3)``, flat lighting, by ``config.renderer``
+        (fast: each pixel the mean over its square, truncated to 8 bits like the TinyRenderer's), from
+        its own pose or from ``T_world_camera`` (4×4, OpenCV axes) when given."""
+        spec = self._spec(name)
         T = self.camera_pose(name) if T_world_camera is None else T_world_camera
-        return render(self.client, self._spec(name), T)
+        if self._fast is not None:
+            return self._fast.render_rgb(spec, T)
+        return render(self.client, spec, T)
 
     def render_intensity(self, name: str, T_world_camera: np.ndarray | None = None) -> np.ndarray:
-        """The linear grey image ``(H, W)`` float64 in 0..1 (Rec. 601 luma) camera ``name`` sees, for the DVS model."""
-        return rgb_to_intensity(self.render(name, T_world_camera))
+        """What camera ``name`` sees as linear grey intensities 0..1, float64 ``(H, W)``: Rec. 601 luma
+        (:data:`evservo.images.RGB_LUMA_WEIGHTS`) of the material colours, not quantised (fast
+        renderer), or of the TinyRenderer's 8-bit render (pybullet); pose as for :meth:`render`."""
+        spec = self._spec(name)
+        T = self.camera_pose(name) if T_world_camera is None else T_world_camera
+        if self._fast is not None:
+            return self._fast.render_float(spec, T, grey=True)
+        return rgb_to_intensity(render(self.client, spec, T))
+
+    def refresh_render_scene(self) -> None:
+        """Make the fast renderer read every body's visual shapes again at its next render. Bodies
+        added or removed are noticed on their own; call this after ``changeVisualShape``, or when a
+        removed body's id was reused by a new one. (Nothing to do for the TinyRenderer.)"""
+        if self._fast is not None:
+            self._fast.refresh()
 
     # --- mobile robots ---------------------------------------------------------------------
     def _robot(self, i: int) -> int:
