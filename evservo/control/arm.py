@@ -98,8 +98,8 @@ def hold_correction_twist(
             raise ValueError("table_z (world z of the table top, m) is needed to hold desired_height_m; pass it")
         height = T[2, 3] - table_z
         twist[:3] = R.T @ np.array([0.0, 0.0, height_gain_per_s * (desired_height_m - height)])
-    axis = R[:, 2]
-    twist[3:] = R.T @ (axis_gain_per_s * np.cross(axis, [0.0, 0.0, -1.0]))
+    ax, ay, _ = R[:, 2]
+    twist[3:] = R.T @ (axis_gain_per_s * np.array([-ay, ax, 0.0]))  # z_c × (0, 0, −1)
     return twist
 
 
@@ -121,12 +121,14 @@ def camera_twist_to_qdot(
     frame: str = "dvs_optical",
     table_z: float | None = None,
     desired_height_m: float | None = None,
+    T_world_camera: np.ndarray | None = None,
 ) -> np.ndarray:
     """Joint velocities (7,) rad/s realising the camera-frame twist of ``frame`` (module doc).
 
     ``kin`` provides ``camera_pose(q, frame)``, ``camera_jacobian(q, frame)``, ``velocity_limits``
     and ``home_q``. ``table_z``: world z of the table top (m). ``desired_height_m`` overrides
     ``cfg.desired_height_m``; with both None the height is not held (the axis still is).
+    ``T_world_camera``: the camera's pose at ``q`` when the caller has it (saves a kinematics pass).
     """
     q = np.asarray(q, dtype=float)
     if q.shape != (7,):
@@ -137,7 +139,7 @@ def camera_twist_to_qdot(
     height = cfg.desired_height_m if desired_height_m is None else desired_height_m
     if height is not None and not height > 0:
         raise ValueError(f"desired_height_m must be > 0 (m), got {height!r}")
-    T = kin.camera_pose(q, frame=frame)
+    T = kin.camera_pose(q, frame=frame) if T_world_camera is None else T_world_camera
     twist = twist + hold_correction_twist(T, table_z, height, cfg.height_gain_per_s, cfg.axis_gain_per_s)
     J = np.asarray(kin.camera_jacobian(q, frame=frame), dtype=float)
     J_pinv = dls_pseudoinverse(J, cfg.damping)

@@ -160,6 +160,22 @@ def _features(name: str, s) -> np.ndarray:
     return s
 
 
+def _pseudoinverse(L: np.ndarray) -> np.ndarray:
+    """``L⁺`` of a tall interaction matrix: ``(LᵀL)⁻¹ Lᵀ`` by Cholesky when ``L`` has full column rank
+    and is well conditioned (the Cholesky factor's diagonal within 1e-6 of its largest), else the
+    SVD-based ``np.linalg.pinv`` (the same matrix, at several times the cost)."""
+    LtL = L.T @ L
+    try:
+        C = np.linalg.cholesky(LtL)
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(L)
+    d = np.abs(np.diag(C))
+    if d.min() < 1e-6 * d.max():
+        return np.linalg.pinv(L)
+    Y = np.linalg.solve(C, L.T)
+    return np.linalg.solve(C.T, Y)
+
+
 def limit_twist(twist, max_linear_speed_m_s: float | None, max_angular_speed_rad_s: float | None) -> np.ndarray:
     """Scale the whole 6-vector by one factor ≤ 1 so that both speed limits hold (None: no limit)."""
     twist = np.asarray(twist, dtype=float)
@@ -194,7 +210,7 @@ def ibvs_twist(s, s_d, Z, cfg: IBVSConfig, s_dot_target=None, Z_desired=None) ->
     else:
         L = 0.5 * (interaction_matrix(s.reshape(-1, 2), Z) + interaction_matrix(s_d.reshape(-1, 2), Z_desired))
     columns = list(DOF_COLUMNS[cfg.dofs])
-    L_pinv = np.linalg.pinv(L[:, columns])
+    L_pinv = _pseudoinverse(L[:, columns])
     v = -cfg.lambda_per_s * (L_pinv @ (s - s_d))
     if s_dot_target is not None:
         s_dot_target = _features("s_dot_target", s_dot_target)

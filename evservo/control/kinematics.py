@@ -87,6 +87,12 @@ class ArmKinematics:
         pin.framesForwardKinematics(self.model, self.data, self._q(q))
         return self.data.oMf[fid].homogeneous.copy()
 
+    def camera_poses(self, q: np.ndarray, frames=assets.CAMERA_FRAMES) -> dict[str, np.ndarray]:
+        """``{frame: T_world_frame}`` (4×4 each) at ``q`` (7, rad), from one forward kinematics pass."""
+        ids = [self._frame_id(f) for f in frames]
+        pin.framesForwardKinematics(self.model, self.data, self._q(q))
+        return {f: self.data.oMf[i].homogeneous.copy() for f, i in zip(frames, ids)}
+
     def camera_jacobian(self, q: np.ndarray, frame: str = assets.DVS_FRAME) -> np.ndarray:
         """The (6, 7) Jacobian from q̇ (rad/s) to ``frame``'s twist (v, ω) expressed in ``frame`` (LOCAL)."""
         fid = self._frame_id(frame)

@@ -173,10 +173,11 @@ class ClosedLoop:
             for name in (DVS, RGB)
         }
         self._q = w.joint_positions()
-        self._T = {name: self._kin.camera_pose(self._q, name) for name in (DVS, RGB)}
+        self._T = self._kin.camera_poses(self._q)
         self._sensor = DVSSensor(sc.sensor, DVS128, sc.seed)
         self._dvs_image = w.render_intensity(DVS)
-        self._sensor.reset(0, self._dvs_image)
+        self._sensor.reset(0, self._dvs_image)  # checks the renderer's image once
+        self._trusted_images = self._dvs_image.dtype == np.float64 and self._dvs_image.flags.c_contiguous
         self._pipeline = EventPipeline(self._effective_pipeline(None))
         self._machine = StageMachine(s.stages, s.mode, s.source)
         self._applied_forced = s.forced_stage
@@ -219,7 +220,7 @@ class ClosedLoop:
         self._path_t += s.robot_speed_scale * dt
         self._poses = self._path_poses(self._path_t)
         self._q = w.joint_positions()
-        self._T = {name: self._kin.camera_pose(self._q, name) for name in (DVS, RGB)}
+        self._T = self._kin.camera_poses(self._q)
         timing["physics"] = clock() - c0
 
         events, n_samples, render_s, sensor_s = self._sample_dvs(t0, t1, path_t0, poses0, T0)
@@ -279,7 +280,7 @@ class ClosedLoop:
                 image = w.render_intensity(DVS, self._T[DVS])
             self._dvs_image = image
             r1 = clock()
-            packets.append(self._sensor.step(seconds_to_us(t0 + f * (t1 - t0)), image))
+            packets.append(self._sensor.step(seconds_to_us(t0 + f * (t1 - t0)), image, trusted=self._trusted_images))
             render_s += r1 - r0
             sensor_s += clock() - r1
         return (packets[0] if n == 1 else concatenate(packets)), n, render_s, sensor_s
@@ -377,11 +378,11 @@ class ClosedLoop:
             stage_reason=m.reason,
             stage_forced=m.forced is not None,
             mode=s.mode,
-            q=self._q.copy(),
-            qdot_cmd=sv.qdot_applied.copy(),
-            twist_cmd=sv.twist.copy(),
+            q=self._q,  # a fresh array per step, never changed in place: shared, not copied
+            qdot_cmd=sv.qdot_applied,
+            twist_cmd=sv.twist,
             robot_poses=np.array(self._poses, dtype=float).reshape(-1, 3),
-            camera_poses={name: T.copy() for name, T in self._T.items()},
+            camera_poses=dict(self._T),
             pipeline_result=res,
             pipeline_config=cfg,
             band_us=(cfg.classify.tau1_us, cfg.classify.tau2_us),
@@ -390,9 +391,9 @@ class ClosedLoop:
             rgb=None if frame is None else frame.image,
             rgb_time_s=None if frame is None else frame.mid_s,
             source=source,
-            s_px=None if sv.s_px is None else np.array(sv.s_px, dtype=float),
+            s_px=None if sv.s_px is None else np.asarray(sv.s_px, dtype=float),
             s_d_px=None if sd_src is None else np.asarray(sd_src.points_px),
-            sd_px={k: v.points_px.copy() for k, v in self._sd.items()},
+            sd_px=self._sd_px,
             target_px=truth,
             error_px=error,
             lost=lost,

@@ -90,6 +90,7 @@ class Servo:
             frame=source,
             table_z=assets.TABLE_TOP_Z_M,
             desired_height_m=assets.HOME_CAMERA_HEIGHT_M,
+            T_world_camera=T[source],
         )
 
     def _avf_twist(self, result, K, Z, goal, T_dvs, s) -> np.ndarray:

@@ -116,10 +116,12 @@ class DVSSensor:
         self._noise = NoiseSource(self._rng, flat.size, c.noise_rate_hz, self._hot, c.hot_pixel_rate_hz, t)
         self.samples = 0
 
-    def step(self, t_us: int, image) -> np.ndarray:
+    def step(self, t_us: int, image, trusted: bool = False) -> np.ndarray:
         """Events (EVENT_DTYPE, sorted by t) of the interval since the previous sample, up to ``t_us``.
 
-        Event times lie in ``(t_prev, t_us]`` plus ``latency_us``.
+        Event times lie in ``(t_prev, t_us]`` plus ``latency_us``. ``trusted``: the caller guarantees
+        a float64 image of the sensor's shape with finite values >= 0 (a renderer's), so it is not
+        checked again.
         """
         if self._image is None:
             raise RuntimeError("DVSSensor.step called before reset(t_us, image): give the sensor a first image")
@@ -127,7 +129,7 @@ class DVSSensor:
         t0 = self._t_prev
         if t1 <= t0:
             raise ValueError(f"t_us must increase from sample to sample: got {t1} µs after {t0} µs")
-        flat = self._flat_image(image, "image")
+        flat = image.ravel() if trusted else self._flat_image(image, "image")
         c = self.config
         pix_s, t_s, p_s = threshold_crossings(
             flat, self._image, self._l_prev, self._l_ref, self._thr_on, self._thr_off, c.log_eps, t0, t1
