@@ -7,10 +7,18 @@ so that it stands in for the TinyRenderer (kept as the reference, ``renderer="py
 
 - Geometry: boxes exactly, cylinders, spheres and capsules as convex polyhedra within
   ``facet_tolerance_m`` of the true surface (:mod:`evservo.world.raster_shapes`), posed per render
-  by pybullet's own link states (:mod:`evservo.world.raster_scene`).
+  by pybullet's own link states (:mod:`evservo.world.raster_scene`); boxes that tile a box merge
+  into one (:mod:`evservo.world.raster_merge`), shapes nested in another are carved down to what
+  sticks out (:mod:`evservo.world.raster_carve`).
+- Order: primitives front to back by separating planes (:mod:`evservo.world.raster_order`); one
+  inside the outline of another drawn in front of it is skipped, and one of one colour whose
+  outline covers the image ends the frame (:mod:`evservo.world.raster_frame`).
 - Pixels: each pixel is the mean of the scene over its unit square (exact polygon coverage), so
   that sub-pixel motion changes pixel values smoothly, as on a real sensor; composited front to
-  back with saturation (:mod:`evservo.world.raster_coverage` states the one approximation).
+  back with saturation (:mod:`evservo.world.raster_coverage` states the one approximation; faces
+  of several colours by their seams, :mod:`evservo.world.raster_parts`, :mod:`evservo.world.raster_edges`).
+- Output: :meth:`FastRenderer.render_rgb` 8-bit like the TinyRenderer (it truncates), and
+  :meth:`FastRenderer.render_float` linear float64, RGB or Rec. 601 grey, not quantised.
 - Bodies added or removed since the last render are picked up at the next one; a body whose
   visual shapes change in place (``changeVisualShape``, or a new body reusing a removed body's
   id) needs :meth:`FastRenderer.refresh`.
@@ -123,9 +131,9 @@ class FastRenderer:
         if (spec, channels) not in self._per_spec:  # work arrays, intrinsics and background, kept per camera
             K = spec.intrinsics()
             bg = np.array(self.config.background_rgb, dtype=np.float64)
-            self._per_spec[(spec, channels)] = (
-                new_buffers(spec.width, spec.height, channels), np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], spec.near_m]),
-                bg if channels == 3 else np.array([bg @ np.array(REC601_LUMA)]))
+            intr = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], spec.near_m])
+            self._per_spec[(spec, channels)] = (new_buffers(spec.width, spec.height, channels), intr,
+                                                bg if channels == 3 else np.array([bg @ np.array(REC601_LUMA)]))
         (acc, taken, row_open, touch, buf, mbuf, spans, rows), intr, background = self._per_spec[(spec, channels)]
         colours = self._colours[channels]
         rest = render_frame(scene.poses(), a.group_offset, T, intr, a.prim_int, a.prim_sphere, a.vertices, a.face_plane,

@@ -126,8 +126,8 @@ def render_frame(poses, group_offset, T_world_camera, intr, prim_int, prim_spher
                 return NOT_FINITE
         for c in range(3):
             T_camera_world[r, c] = T_world_camera[c, r]
-        T_camera_world[r, 3] = -(T_world_camera[0, r] * T_world_camera[0, 3] + T_world_camera[1, r] * T_world_camera[1, 3]
-                                 + T_world_camera[2, r] * T_world_camera[2, 3])
+        T = T_world_camera
+        T_camera_world[r, 3] = -(T[0, r] * T[0, 3] + T[1, r] * T[1, 3] + T[2, r] * T[2, 3])
     M = _group_to_camera(poses, group_offset, T_camera_world)
     vc = np.empty_like(vertices)
     vis, key, box = visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc)
