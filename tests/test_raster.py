@@ -65,10 +65,12 @@ def test_agrees_with_tinyrenderer_at_random_poses(scene, seed):
 
 
 SUPERSAMPLING = {DVS: 8, RGB: 4}
-COVERAGE_TOLERANCE_PX = 0.05
+COVERAGE_TOLERANCE_PX = 0.02
 """Against the TinyRenderer rendered 8× (DVS) or 4× (RGB) finer and box-averaged, an estimate of
-the same area coverage whose edges are quantised to 1/8 or 1/4 px: the silhouettes' centroids,
-half extents and mean outline offsets agree to 0.05 px (measured: at most 0.02 px)."""
+the same area coverage whose edges are quantised to 1/8 or 1/4 px in each row: that quantisation
+(1/(factor·√12) px rms per edge crossing) averages over the outline's ≥ 50 crossings to ≤ 0.01 px.
+The silhouettes' centroids, half extents and mean outline offsets must agree to 0.02 px (measured
+over 6 scenes: at most 0.003 px)."""
 
 
 def test_coverage_agrees_with_supersampled_tinyrenderer(scene):
