@@ -130,7 +130,7 @@ def test_link_frames_agree_with_tinyrenderer_for_offset_turned_inertial_frames(t
                           physicsClientId=c)
         p.resetJointState(body, 0, 0.8, physicsClientId=c)
         for camera in assets.CAMERA_FRAMES:
-            fast = world._fast.render_float(world.camera_spec(camera), world.camera_pose(camera))
+            fast = world.fast_renderer.render_float(world.camera_spec(camera), world.camera_pose(camera))
             tiny = render(c, world.camera_spec(camera), world.camera_pose(camera))
             total = 3.0 - 2.0 * fast.sum(axis=2)  # R + G + B = 1.5 − 0.5·c over the 0.5 grey table
             for channel in range(3):
@@ -149,7 +149,7 @@ def test_the_arm_seen_from_the_side_agrees_with_tinyrenderer():
         T[:3, :3] = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # x right = +x, z ahead = +y
         T[:3, 3] = [0.35, -1.8, 0.75]
         spec = world.camera_spec(RGB)
-        fast, tiny = world._fast.render_rgb(spec, T), render(world.client, spec, T)
+        fast, tiny = world.fast_renderer.render_rgb(spec, T), render(world.client, spec, T)
         luma = np.array(REC601_LUMA)
         above_table = slice(0, 200)  # rows: the table's top shows below row 212
         dark_fast = 255.0 - fast[above_table].astype(float) @ luma

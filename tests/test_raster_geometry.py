@@ -110,7 +110,7 @@ def test_a_square_lands_where_project_points_puts_it_with_its_exact_area(camera)
                                         physicsClientId=c)
             body = p.createMultiBody(0, -1, shape, [x, y, z - thick / 2], physicsClientId=c)
             world.refresh_render_scene()  # a new body may reuse a removed one's id
-            green = world._fast.render_float(world.camera_spec(camera), T)[:, :, 1]
+            green = world.fast_renderer.render_float(world.camera_spec(camera), T)[:, :, 1]
             p.removeBody(body, physicsClientId=c)
             coverage = 1.0 - green / 0.5  # the table's green is 0.5, the square's 0
             corners = np.array([[x + sx * half, y + sy * half, z - dz] for sx in (-1, 1) for sy in (-1, 1)
@@ -136,9 +136,9 @@ def test_unknown_renderer_and_bad_parameters_are_refused_by_name():
         T = world.camera_pose(DVS)
         T[0, 3] = math.nan
         with pytest.raises(ValueError, match="T_world_camera must be a finite 4×4"):
-            world._fast.render_rgb(world.camera_spec(DVS), T)
+            world.fast_renderer.render_rgb(world.camera_spec(DVS), T)
         with pytest.raises(ValueError, match="T_world_camera must be a finite 4×4"):
-            world._fast.render_float(world.camera_spec(DVS), np.eye(3))
+            world.fast_renderer.render_float(world.camera_spec(DVS), np.eye(3))
 
 
 def test_render_intensity_is_rec601_luma_in_both_renderers(textured):
@@ -146,7 +146,7 @@ def test_render_intensity_is_rec601_luma_in_both_renderers(textured):
     unquantised colour image, and its 8-bit image is that image truncated as the TinyRenderer does."""
     world, _ = textured
     world.set_robot_pose(0, 0.66, -0.02, 0.5)
-    fast_rgb = world._fast.render_float(world.camera_spec(DVS), world.camera_pose(DVS))
+    fast_rgb = world.fast_renderer.render_float(world.camera_spec(DVS), world.camera_pose(DVS))
     assert np.allclose(world.render_intensity(DVS), fast_rgb @ np.array(REC601_LUMA), atol=1e-12)
     assert np.array_equal(world.render(DVS), np.floor(fast_rgb * 255.0 + 1e-6).astype(np.uint8))
     probe = np.arange(256 * 3, dtype=np.uint8).reshape(16, 16, 3)
@@ -181,7 +181,7 @@ def test_a_face_of_many_parts_is_the_same_drawn_by_its_seams_or_part_by_part(tex
     equals the top drawn part by part, to rounding: the cancellation drops nothing that shows."""
     world, _ = textured
     rng = np.random.default_rng(5)
-    renderer = world._fast
+    renderer = world.fast_renderer
     for _ in range(3):
         world.set_robot_pose(0, 0.65 + rng.uniform(-0.08, 0.08), -0.03 + rng.uniform(-0.08, 0.08), rng.uniform(-3, 3))
         for camera in assets.CAMERA_FRAMES:

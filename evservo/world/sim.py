@@ -256,6 +256,12 @@ class World:
             return self._fast.render_float(spec, T, grey=True)
         return render(self.client, spec, T) @ (np.array(REC601_LUMA) / 255.0)
 
+    @property
+    def fast_renderer(self) -> FastRenderer | None:
+        """This world's :class:`~evservo.world.raster.FastRenderer` (None with ``renderer="pybullet"``);
+        its ``render_float`` gives the unquantised colour image of any camera spec and pose."""
+        return self._fast
+
     def refresh_render_scene(self) -> None:
         """Make the fast renderer read every body's visual shapes again at its next render. Bodies
         added or removed are noticed on their own; call this after ``changeVisualShape``, or when a
