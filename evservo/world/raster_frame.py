@@ -7,8 +7,9 @@ Pixel (k, r) is the unit square centred on ``u = fx·X/Z + cx = k``, ``v = fy·Y
 
 A primitive of one colour wholly in front of the near plane is drawn as its outline
 (:mod:`evservo.world.raster_outline`); one whose outline covers the whole image ends the frame:
-everything after it in the order is behind it, so its colour becomes the background (the table
-top, seen from above). Other primitives are drawn face by face (back faces culled, faces clipped
+everything after it in the order is behind it (or was not related to it by any separating plane
+or ray, and is then taken to be), so its colour becomes the background (the table top, seen
+from above). Other primitives are drawn face by face (back faces culled, faces clipped
 to the near plane), a face of several parts in one pass.
 """
 
