@@ -24,7 +24,7 @@ MIN_VOLUME_M3 = 1e-12
 def volume(poly: Polyhedron) -> float:
     """Volume (m³) of a convex polyhedron: Σ over faces of (area · offset) / 3."""
     total = 0.0
-    for loop, n, d in zip(poly.faces, poly.normals, poly.offsets):
+    for loop, _normal, d in zip(poly.faces, poly.normals, poly.offsets):
         area = 0.5 * np.linalg.norm(newell(poly.vertices[list(loop)]))
         total += area * d
     return total / 3.0

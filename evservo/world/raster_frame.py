@@ -7,8 +7,9 @@ Pixel (k, r) is the unit square centred on ``u = fx·X/Z + cx = k``, ``v = fy·Y
 
 A primitive of one colour wholly in front of the near plane is drawn as its outline
 (:mod:`evservo.world.raster_outline`); one whose outline covers the whole image ends the frame:
-everything after it in the order is behind it, so its colour becomes the background (the table
-top, seen from above). Other primitives are drawn face by face (back faces culled, faces clipped
+everything after it in the order is behind it (or was not related to it by any separating plane
+or ray, and is then taken to be), so its colour becomes the background (the table top, seen
+from above). Other primitives are drawn face by face (back faces culled, faces clipped
 to the near plane), a face of several parts in one pass.
 """
 
@@ -43,10 +44,10 @@ def _group_to_camera(poses, group_offset, T_camera_world):  # pragma: no cover (
         T[1, 0], T[1, 1], T[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
         T[2, 0], T[2, 1], T[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
         T[0, 3], T[1, 3], T[2, 3] = poses[g, 0], poses[g, 1], poses[g, 2]
-        O = group_offset[g]
+        off = group_offset[g]
         for r in range(3):  # A = T · offset (world ← group)
             for c in range(4):
-                A[r, c] = T[r, 0] * O[0, c] + T[r, 1] * O[1, c] + T[r, 2] * O[2, c] + (T[r, 3] if c == 3 else 0.0)
+                A[r, c] = T[r, 0] * off[0, c] + T[r, 1] * off[1, c] + T[r, 2] * off[2, c] + (T[r, 3] if c == 3 else 0.0)
         for r in range(3):  # camera ← group
             for c in range(4):
                 out[g, r, c] = C[r, 0] * A[0, c] + C[r, 1] * A[1, c] + C[r, 2] * A[2, c] + (C[r, 3] if c == 3 else 0.0)
@@ -145,7 +146,6 @@ def render_frame(
     :data:`NOT_FINITE` (nothing drawn) when ``T_world_camera`` holds a NaN or infinity;
     :mod:`evservo.world.raster_finish` then writes the image."""
     height, width = taken.shape
-    channels = acc.shape[0]
     T_camera_world = np.empty((3, 4))  # the rigid inverse: Rᵀ, −Rᵀ·t
     for r in range(3):
         for c in range(4):
@@ -153,11 +153,8 @@ def render_frame(
                 return NOT_FINITE
         for c in range(3):
             T_camera_world[r, c] = T_world_camera[c, r]
-        T_camera_world[r, 3] = -(
-            T_world_camera[0, r] * T_world_camera[0, 3]
-            + T_world_camera[1, r] * T_world_camera[1, 3]
-            + T_world_camera[2, r] * T_world_camera[2, 3]
-        )
+        T = T_world_camera
+        T_camera_world[r, 3] = -(T[0, r] * T[0, 3] + T[1, r] * T[1, 3] + T[2, r] * T[2, 3])
     M = _group_to_camera(poses, group_offset, T_camera_world)
     vc = np.empty_like(vertices)
     vis, key, box = visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc)
@@ -228,7 +225,6 @@ def draw(
     """Composite the primitives ``vis[order]`` front to back (see the module docstring); returns as
     :func:`render_frame` does."""
     height, width = taken.shape
-    channels = acc.shape[0]
     cap = max_loop + 8
     px, py, pz, qx, qy, qz = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap)
     us, vs = np.empty(cap), np.empty(cap)
