@@ -230,6 +230,7 @@ def draw(
     us, vs = np.empty(cap), np.empty(cap)
     drawn = np.zeros(len(vis), dtype=np.int64)  # outline size of each primitive drawn so far (0: none)
     drawn_x, drawn_y = np.empty((len(vis), cap)), np.empty((len(vis), cap))
+    channels = acc.shape[0]
     weights = np.ones(channels + 1)
     for a in order:
         i = vis[a]
