@@ -21,8 +21,10 @@ TABLE_KEYS = ("speed_m_s", "mode", "lost", "max_error_px", "rms_error_px", "resp
 def compare_row(scenario, speed_m_s: float) -> dict:
     """Run ``scenario`` headless (its speed already set to ``speed_m_s``) and keep the table's figures."""
     s = run_scenario(scenario, speed_m_s=speed_m_s).summary
-    return {k: s[k] for k in TABLE_KEYS} | {"lambda_per_s": s["lambda_per_s"],
-                                            "lambda_classical_per_s": s["lambda_classical_per_s"]}
+    return {k: s[k] for k in TABLE_KEYS} | {
+        "lambda_per_s": s["lambda_per_s"],
+        "lambda_classical_per_s": s["lambda_classical_per_s"],
+    }
 
 
 def format_table(rows: list[dict]) -> str:
@@ -41,7 +43,9 @@ def format_table(rows: list[dict]) -> str:
                 cells.append(" " * 30)
                 continue
             lat = "-" if r["response_latency_s"] is None else f"{1000 * r['response_latency_s']:.0f}"
-            cells.append(f"{'yes' if r['lost'] else 'no':>5} {r['max_error_px']:7.1f} {r['rms_error_px']:7.1f} {lat:>7}")
+            cells.append(
+                f"{'yes' if r['lost'] else 'no':>5} {r['max_error_px']:7.1f} {r['rms_error_px']:7.1f} {lat:>7}"
+            )
         lines.append(f"{v:9.2f} | " + " | ".join(cells))
     return "\n".join(lines)
 

@@ -46,7 +46,13 @@ def shade_stages(ax, t: np.ndarray, stage: np.ndarray, label: bool = True) -> No
     for i in range(1, t.size + 1):
         if i == t.size or stage[i] != stage[start]:
             st = int(stage[start])
-            ax.axvspan(t[start], t[min(i, t.size - 1)], color=STAGE_COLOURS.get(st, "#ffffff"), lw=0, zorder=0,
-                       label=stage_label(st) if label and st not in seen else None)
+            ax.axvspan(
+                t[start],
+                t[min(i, t.size - 1)],
+                color=STAGE_COLOURS.get(st, "#ffffff"),
+                lw=0,
+                zorder=0,
+                label=stage_label(st) if label and st not in seen else None,
+            )
             seen.add(st)
             start = i
