@@ -2,15 +2,18 @@
 
     evservo run SCENARIO_OR_TOML [--mode auto|events|classical] [--speed M_PER_S] [--seed N]
                 [--duration S] [--out DIR] [--lambda L] [--lambda-classical L] [--no-plots]
-    evservo compare SCENARIO --speeds 0.1,0.2,... [--modes auto,classical] [--out DIR] [--jobs N] ...
+    evservo compare SCENARIO --speeds 0.1,0.2,... [--modes auto,classical] [--out DIR] [--jobs N | --scheduler A] ...
+    evservo sweep GRID.toml [--out DIR] [--workers N | --scheduler tcp://HOST:PORT] ...  (evservo/cli/sweep.py)
+    evservo sweep-plot DIR [--view lines|heatmap] [--x KEY --y KEY --color KEY]         (evservo/cli/sweep.py)
     evservo replay FILE [--tau1 US --tau2 US --eps US --r PX --filter KIND ...] [--out DIR]  (evservo/cli/replay.py)
     evservo reproduce [--out report/] [--quick] [--jobs N] [--only SECTIONS]  (evservo/cli/reproduce.py)
     evservo bench {all,pipeline,io,loop,...} [options]                    (evservo/bench)
     evservo app [--host H] [--port P] [--scenario NAME]  (added by evservo_app/cli.py, the installed entry point)
 
 ``run`` writes DIR/trace.npz, DIR/summary.json and PNG plots and prints the summary's headline.
-``compare`` runs each mode at each speed and prints, saves (compare.json, compare.csv) and plots
-(compare.png) the table. The core never imports viser or ``evservo_app``: the installed ``evservo``
+``compare`` runs each mode at each speed as a sweep (the engine of ``evservo sweep``: Dask, cached
+in DIR) and prints, saves (compare.json, compare.csv) and plots (compare.png) the table. The core
+never imports viser or ``evservo_app``: the installed ``evservo``
 command is ``evservo_app.cli:main``, which adds the ``app`` subcommand through ``extra_commands``.
 """
 
@@ -18,12 +21,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from ..control.stages import MODES
 from .replay import add_replay_parser, main_replay
 from .reproduce import add_reproduce_parser, main_reproduce
+from .sweep import add_sweep_parsers, main_sweep, main_sweep_plot
 
 
 def _speeds(text: str) -> list[float]:
@@ -79,8 +82,11 @@ def build_parser(extra_commands=()) -> argparse.ArgumentParser:
     cmp_.add_argument(
         "--modes", type=_modes, default=["auto", "classical"], help="comma-separated modes (default auto,classical)"
     )
-    cmp_.add_argument("--jobs", type=int, default=1, help="parallel runs (processes)")
+    cmp_.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
+    cmp_.add_argument("--scheduler", help="run on a running Dask scheduler instead (tcp://HOST:PORT)")
+    cmp_.add_argument("--force", action="store_true", help="run again the runs already finished in --out")
     _scenario_options(cmp_)
+    add_sweep_parsers(sub)  # cheap: Dask is imported only when a sweep runs
     add_replay_parser(sub)  # cheap: the pipeline is imported only when replay runs
     add_reproduce_parser(sub)  # cheap: the experiments are imported only when it runs
     bench = sub.add_parser(
@@ -149,35 +155,24 @@ def cmd_run(args) -> int:
     return 0
 
 
-def _one_compare(job):
-    from ..runs.compare import compare_row
-
-    args, mode, speed = job
-    return compare_row(_scenario(args, mode, speed), speed)
-
-
 def cmd_compare(args) -> int:
-    from tqdm import tqdm
+    from ..runs.compare import compare_grid, compare_row, format_table, write_compare
+    from ..runs.store import SweepStore
+    from ..runs.sweep import run_sweep
 
-    from ..runs.compare import format_table, write_compare
-
-    jobs = [(args, m, v) for v in args.speeds for m in args.modes]
-    rows = []
-    with tqdm(total=len(jobs), unit="run") as bar:
-        if args.jobs > 1:
-            with ProcessPoolExecutor(args.jobs) as ex:
-                for row in ex.map(_one_compare, jobs):
-                    rows.append(row)
-                    bar.update()
-        else:
-            for job in jobs:
-                rows.append(_one_compare(job))
-                bar.update()
-    print(format_table(rows))
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1 (local worker processes), got {args.jobs}")
+    lam_c = args.lam_c if args.lam_c is not None else args.lam
+    grid = compare_grid(args.scenario, args.speeds, args.modes, args.seed, args.duration, args.lam, lam_c)
     out = args.out or Path("runs") / f"compare-{Path(args.scenario).stem}"
+    workers = None if args.scheduler else args.jobs
+    result = run_sweep(grid, out, workers=workers, scheduler=args.scheduler, force=args.force)
+    store = SweepStore(out)
+    rows = [compare_row(store.record(r["key"])["summary"]) for r in result.rows if r["status"] == "ok"]
+    print(format_table(rows))
     written = write_compare(rows, out)
     print("wrote " + ", ".join(str(p) for p in written))
-    return 0
+    return 1 if result.failed else 0
 
 
 def cmd_bench(args) -> int:
@@ -197,6 +192,8 @@ def main(argv: list[str] | None = None, extra_commands=()) -> int:
             "replay": main_replay,
             "reproduce": main_reproduce,
             "bench": cmd_bench,
+            "sweep": main_sweep,
+            "sweep-plot": main_sweep_plot,
         }
         handlers.update({name: handler for name, _add, handler in extra_commands})
         return handlers[args.command](args)

@@ -36,7 +36,7 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=Path, default=Path("report"), help="output directory (default report/)")
     p.add_argument("--quick", action="store_true", help="short runs and few speeds (about a minute)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes for the independent runs (default 2)")
+    p.add_argument("--jobs", type=int, default=2, help="local Dask worker processes (default 2)")
     p.add_argument("--only", type=_sections, help=f"comma-separated sections: {','.join(SECTION_NAMES)}")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p

@@ -1,7 +1,8 @@
 """``evservo reproduce``: the paper's experiments and the benchmarks, in one command, into one report.
 
-One module per experiment, each with a *plan* of independent jobs (run on a process pool by
-:mod:`.scheduler`) and a ``finish`` that writes its figures and returns its results and markdown:
+One module per experiment, each with a *plan* of independent jobs (run on the sweep engine's Dask
+workers by :mod:`.scheduler`) and a ``finish`` that writes its figures and returns its results and
+markdown:
 
 - :mod:`.figs45` — figures 4–5, two robots at known speeds, split by speed class;
 - :mod:`.fig8` — figure 8, the Δt histogram at the three phases and its flatness measure;

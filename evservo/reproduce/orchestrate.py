@@ -1,6 +1,7 @@
 """Run every experiment, then the benchmarks, then write the report.
 
-1. The experiments' plans run together on a pool of ``jobs`` processes (:mod:`.scheduler`):
+1. The experiments' plans run together on a Dask LocalCluster of ``jobs`` worker processes, the
+   sweep engine's (:mod:`.scheduler`):
    the sudden start's λ sweep and grid, figures 4–5, 8 and 10 and the real recordings.
 2. The benchmarks run alone afterwards, one step at a time, so none of our own processes competes
    with what they time.

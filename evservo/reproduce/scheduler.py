@@ -1,22 +1,26 @@
-"""Run the experiments' independent jobs on a process pool, in the order their plans allow.
+"""Run the experiments' independent jobs on the sweep engine's Dask cluster, in the order their plans allow.
 
 A :class:`Job` names a module-level function (``"package.module:function"``) and its keyword
-arguments; it runs in a worker process and returns picklable data. An experiment describes its
-work as a *plan*: a generator that yields lists of jobs and receives, for each list, the dict
+arguments; it runs as one Dask task on a worker and returns picklable data. An experiment describes
+its work as a *plan*: a generator that yields lists of jobs and receives, for each list, the dict
 ``key → result`` of those jobs, so a later list may depend on an earlier one (the sudden start
-picks its gains from the λ sweep first). :func:`run_plans` drives several plans at once on
-``jobs`` processes (in-process when ``jobs == 1``) and returns each plan's value
-(``StopIteration.value``) by name.
+picks its gains from the λ sweep first). :func:`run_plans` drives several plans at once on the
+client of :func:`evservo.runs.engine.dask_client` (a LocalCluster of ``jobs`` worker processes, as
+``evservo sweep --workers``) and returns each plan's value (``StopIteration.value``) by name. Dask's own
+``as_completed`` hands back the results as they finish (a plan's next batch joins it); a job's
+exception propagates; a worker that dies has its tasks run again elsewhere by the scheduler.
 """
 
 from __future__ import annotations
 
 import importlib
+import itertools
 import time
 from collections.abc import Callable, Generator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from typing import Any
+
+from ..runs.engine import dask_client
 
 Plan = Generator[list, dict, Any]
 
@@ -67,22 +71,44 @@ def run_plans(
     on_submit: Callable[[int], None] | None = None,
     on_done: Callable[[str, str, float], None] | None = None,
 ) -> dict[str, Any]:
-    """Drive every plan to its end; ``on_submit(n)`` when n jobs are queued, ``on_done(plan, key, wall_s)``
-    when one finishes (a progress bar). A job's exception propagates (the pool is shut down)."""
-    if jobs < 1:
+    """Drive every plan to its end on a LocalCluster of ``jobs`` worker processes (none is started
+    when no plan has a job); ``on_submit(n)`` when n jobs are queued, ``on_done(plan, key, wall_s)``
+    when one finishes (a progress bar). A job's exception propagates (the cluster is shut down)."""
+    if not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be >= 1 (worker processes), got {jobs}")
     states = {name: _PlanState(name, plan) for name, plan in plans.items()}
-    queue: list[tuple[str, Job]] = []
+    first = [(st, st.next_batch(None)) for st in states.values()]
+    if any(batch for _, batch in first):
+        with dask_client(workers=jobs) as client:
+            _drive(client, states, first, on_submit, on_done)
+    unfinished = [n for n, st in states.items() if not st.done]
+    if unfinished:
+        raise RuntimeError(f"plans {unfinished} did not finish")
+    return {name: st.value for name, st in states.items()}
+
+
+def _drive(client, states: dict[str, _PlanState], first, on_submit, on_done) -> None:
+    """Submit the first batches, then each plan's next batch once its current one is all back."""
+    from distributed import as_completed
+
+    running = as_completed()
+    pending: dict[str, tuple[str, Job]] = {}
+    serial = itertools.count()
 
     def enqueue(state: _PlanState, batch: list[Job]) -> None:
-        queue.extend((state.name, j) for j in batch)
+        for job in batch:  # the serial number gives a job that recurs in a later batch its own task
+            fut = client.submit(execute, job, key=f"evservo-{state.name}-{job.key}-{next(serial)}")
+            pending[fut.key] = (state.name, job)
+            running.add(fut)
         if batch and on_submit is not None:
             on_submit(len(batch))
 
-    for st in states.values():
-        enqueue(st, st.next_batch(None))
-
-    def finish(name: str, job: Job, result: Any, wall_s: float) -> None:
+    for st, batch in first:
+        enqueue(st, batch)
+    for fut in running:
+        name, job = pending.pop(fut.key)
+        result, wall_s = fut.result()
+        fut.release()
         st = states[name]
         st.results[job.key] = result
         st.waiting.discard(job.key)
@@ -90,25 +116,3 @@ def run_plans(
             on_done(name, job.key, wall_s)
         if not st.waiting:
             enqueue(st, st.next_batch(st.results))
-
-    if jobs == 1:
-        while queue:
-            name, job = queue.pop(0)
-            result, wall = execute(job)
-            finish(name, job, result, wall)
-    else:
-        running: dict[Future, tuple[str, Job]] = {}
-        with ProcessPoolExecutor(jobs) as pool:
-            while queue or running:
-                while queue:
-                    name, job = queue.pop(0)
-                    running[pool.submit(execute, job)] = (name, job)
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    name, job = running.pop(fut)
-                    result, wall = fut.result()
-                    finish(name, job, result, wall)
-    unfinished = [n for n, st in states.items() if not st.done]
-    if unfinished:
-        raise RuntimeError(f"plans {unfinished} did not finish")
-    return {name: st.value for name, st in states.items()}

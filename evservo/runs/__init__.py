@@ -1,11 +1,13 @@
-"""Headless runs: a scenario stepped to its end (trace, summary, plots), comparisons, and the replay
-of event files through the pipeline."""
+"""Headless runs: a scenario stepped to its end (trace, summary, plots), comparisons, sweeps of many
+runs on Dask (grid, resolution of its keys, run keys, the results store, plots), and the replay of
+event files through the pipeline."""
 
 from .._lazy import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(
     __name__,
     {
+        "compare_grid": ".compare",
         "compare_row": ".compare",
         "format_table": ".compare",
         "write_compare": ".compare",
@@ -13,6 +15,20 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "ReplayResult": ".replay",
         "summary_dict": ".replay",
         "write_replay": ".replay",
+        "Grid": ".grid",
+        "grid_from_dict": ".grid",
+        "load_grid": ".grid",
+        "dask_client": ".engine",
+        "run_key": ".fingerprint",
+        "ScenarioSource": ".resolve",
+        "read_table": ".store",
+        "RunSpec": ".sweep",
+        "SweepResult": ".sweep",
+        "TIMING_KEYS": ".sweep",
+        "execute_run": ".sweep",
+        "plan_runs": ".sweep",
+        "run_sweep": ".sweep",
+        "plot_sweep": ".sweep_plots",
         "MOTION_THRESHOLD_M": ".run",
         "RunResult": ".run",
         "Trace": ".run",

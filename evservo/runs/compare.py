@@ -1,7 +1,8 @@
-"""Modes against each other over speeds: one row per run, the aligned table, and its files.
+"""Modes against each other over speeds: the grid it is, one row per run, the aligned table, its files.
 
-A row holds :data:`TABLE_KEYS` of a run's summary (units in the names: m/s, px, s) and its gains.
-:func:`write_compare` writes ``compare.json``, ``compare.csv`` and ``compare.png`` atomically.
+``evservo compare`` is a sweep (:mod:`evservo.runs.sweep`) of :func:`compare_grid`: speeds × modes of
+one scenario. A row holds :data:`TABLE_KEYS` of a run's summary (units in the names: m/s, px, s) and
+its gains. :func:`write_compare` writes ``compare.json``, ``compare.csv`` and ``compare.png`` atomically.
 """
 
 from __future__ import annotations
@@ -11,19 +12,39 @@ from pathlib import Path
 
 from ..control.stages import MODES
 from ..io.atomic import atomic_write
+from .grid import Grid
 from .plots import plot_compare
-from .run import run_scenario
 
 TABLE_KEYS = ("speed_m_s", "mode", "lost", "max_error_px", "rms_error_px", "response_latency_s", "stage_switch_times_s")
 """The summary keys a comparison row keeps (the CSV leaves out the switch times)."""
 
 
-def compare_row(scenario, speed_m_s: float) -> dict:
-    """Run ``scenario`` headless (its speed already set to ``speed_m_s``) and keep the table's figures."""
-    s = run_scenario(scenario, speed_m_s=speed_m_s).summary
-    return {k: s[k] for k in TABLE_KEYS} | {
-        "lambda_per_s": s["lambda_per_s"],
-        "lambda_classical_per_s": s["lambda_classical_per_s"],
+def compare_grid(
+    scenario: str,
+    speeds_m_s,
+    modes,
+    seed: int | None = None,
+    duration_s: float | None = None,
+    lambda_per_s: float | None = None,
+    lambda_classical_per_s: float | None = None,
+) -> Grid:
+    """The comparison as a sweep grid: every speed (m/s, slowest varying) × every mode; the gains
+    (1/s), seed and duration (simulated s) fixed when given."""
+    fixed = {"lambda_per_s": lambda_per_s, "lambda_classical_per_s": lambda_classical_per_s}
+    return Grid(
+        scenario=str(scenario),
+        axes={"speed_m_s": list(speeds_m_s), "mode": list(modes)},
+        seeds=None if seed is None else (seed,),
+        duration_s=duration_s,
+        fixed={k: v for k, v in fixed.items() if v is not None},
+    )
+
+
+def compare_row(summary: dict) -> dict:
+    """A run's summary → the table's figures and its gains."""
+    return {k: summary[k] for k in TABLE_KEYS} | {
+        "lambda_per_s": summary["lambda_per_s"],
+        "lambda_classical_per_s": summary["lambda_classical_per_s"],
     }
 
 

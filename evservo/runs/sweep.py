@@ -1,0 +1,222 @@
+"""Sweeps: a grid of closed-loop runs on Dask, one task per run, cached, with one results table.
+
+:func:`plan_runs` expands a :class:`~evservo.runs.grid.Grid` into :class:`RunSpec` s: each grid point
+and seed resolved into a Scenario (:mod:`evservo.runs.resolve`; every value is checked here, before
+any run starts) and keyed by :func:`evservo.runs.fingerprint.run_key`. :func:`run_sweep` skips the
+runs whose record says they finished, submits the others as Dask tasks calling :func:`execute_run`
+(the same :func:`evservo.runs.run_scenario` that ``evservo run`` calls), and writes each run's
+record as its result arrives (:class:`~evservo.runs.store.SweepStore`). A run that raises is a row
+with its error; a worker that dies has its tasks run again on another by the Dask scheduler (its
+``allowed-failures``); only a task Dask gives up on becomes a failed row too.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from contextlib import nullcontext
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .engine import CONNECT_TIMEOUT_S, dashboard_link, dask_client
+from .fingerprint import package_version, run_key
+from .grid import Grid
+from .resolve import ScenarioSource
+from .store import SweepStore, make_row
+
+TIMING_KEYS = ("wall_time_s", "rtf", "rtf_steps_only", "timing_s", "wall_in_steps_s")
+"""Summary keys that measure wall-clock time: they differ between any two runs of one configuration."""
+TABLE_EVERY_S = 30.0
+"""How often (s) the results table is rebuilt while a sweep runs; the records are written at once."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: its ``key``, ``params`` (grid key → value, and ``seed``), the resolved ``scenario``,
+    the ``speed_m_s`` label the summary reports (None: from the path), the planning evservo
+    ``version`` and whether to keep the trace."""
+
+    key: str
+    params: dict
+    scenario: object
+    speed_m_s: float | None
+    version: str
+    traces: bool = False
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What a sweep did: ``rows`` in grid order (one per run finished now or before), how many runs
+    there are, ``ran`` now (``failed`` of them raised), ``cached`` from earlier, wall seconds."""
+
+    out_dir: Path
+    rows: list[dict]
+    total: int
+    ran: int
+    cached: int
+    failed: int
+    wall_time_s: float
+    tables: list[Path] = field(default_factory=list)
+
+    @property
+    def finished(self) -> int:
+        """Runs completed without error in this invocation."""
+        return self.ran - self.failed
+
+
+def plan_runs(grid: Grid, traces: bool = False) -> list[RunSpec]:
+    """Every run of ``grid``, resolved and keyed; ``ValueError`` naming the key for any bad value."""
+    version = package_version()
+    source = ScenarioSource(grid.scenario)
+    for key in (*grid.fixed, *grid.keys):
+        source.resolve(key)  # unknown keys first, before any value is tried
+    specs: list[RunSpec] = []
+    seen: dict[str, dict] = {}
+    for point in grid.points():
+        for seed in grid.seeds or (None,):
+            scenario, speed = source.build(point, grid.duration_s, seed)
+            params = {**point, "seed": scenario.seed}
+            key = run_key(scenario, scenario.duration_s, scenario.seed, speed, version)
+            if key in seen:
+                raise ValueError(f"grid points {seen[key]} and {params} resolve to the same run; remove one")
+            seen[key] = params
+            specs.append(RunSpec(key, params, scenario, speed, version, traces))
+    return specs
+
+
+def _worker_address() -> str | None:
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return None
+
+
+def _failed(spec: RunSpec, exc: BaseException, worker: str | None) -> dict:
+    return {
+        "key": spec.key,
+        "params": spec.params,
+        "status": "failed",
+        "error": f"{type(exc).__name__}: {exc}".splitlines()[0],
+        "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)),
+        "summary": None,
+        "worker": worker,
+        "version": spec.version,
+    }
+
+
+def execute_run(spec: RunSpec) -> tuple[dict, dict | None]:
+    """The Dask task: run ``spec`` headless and return ``(record, trace arrays or None)``; an
+    exception becomes a failed record (the sweep goes on)."""
+    from .run import run_scenario
+
+    worker, version = _worker_address(), package_version()
+    try:
+        if version != spec.version:
+            raise RuntimeError(f"this worker has evservo {version}, the sweep was planned on {spec.version}")
+        result = run_scenario(spec.scenario, speed_m_s=spec.speed_m_s)
+    except Exception as exc:  # noqa: BLE001 (failures are data: the record says what was raised)
+        return _failed(spec, exc, worker), None
+    record = {"key": spec.key, "params": spec.params, "status": "ok", "error": None, "summary": result.summary}
+    record.update(worker=worker, version=version)
+    return record, (result.trace.arrays if spec.traces else None)
+
+
+def _execute(client, specs, todo, store, rows, progress: bool, table_every_s: float) -> int:
+    """Submit ``todo`` (indices into ``specs``), store each result as it arrives; the failed count."""
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    index = {}
+    for i in todo:
+        fut = client.submit(execute_run, specs[i], key=f"evservo-run-{specs[i].key}")
+        index[fut.key] = (i, fut)
+    failed, last = 0, time.monotonic()
+    with tqdm(total=len(todo), unit="run", desc="sweep", disable=not progress, dynamic_ncols=True) as bar:
+        for fut in as_completed([f for _, f in index.values()]):
+            i, _ = index.pop(fut.key)
+            try:
+                record, trace = fut.result()
+            except Exception as exc:  # noqa: BLE001 (a task Dask gave up on, e.g. KilledWorker)
+                record, trace = _failed(specs[i], exc, None), None
+            store.save(record, trace)
+            rows[i] = make_row(specs[i].params, record)
+            failed += record["status"] != "ok"
+            bar.set_postfix_str(f"failed {failed}", refresh=False)
+            bar.update()
+            fut.release()
+            if time.monotonic() - last > table_every_s:
+                store.write_table([rows[k] for k in sorted(rows)])
+                last = time.monotonic()
+    return failed
+
+
+def run_sweep(
+    grid: Grid,
+    out_dir: Path | str,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client=None,
+    traces: bool = False,
+    force: bool = False,
+    progress: bool = True,
+    connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    table_every_s: float = TABLE_EVERY_S,
+    echo=print,
+) -> SweepResult:
+    """Run every run of ``grid`` not finished before in ``out_dir`` (all with ``force``) on Dask:
+    ``client`` if given, else :func:`evservo.runs.engine.dask_client` (``workers`` local processes or
+    the ``scheduler`` address). Writes the records, ``results.parquet``/``.csv`` and ``sweep.json``
+    (the table also when interrupted); ``echo`` gets the one-line messages."""
+    specs = plan_runs(grid, traces)
+    store = SweepStore(out_dir)
+    rows: dict[int, dict] = {}
+    for i, spec in enumerate(specs):
+        rec = None if force else store.finished(spec.key, traces)
+        if rec is not None:
+            rows[i] = make_row(spec.params, rec)
+    todo = [i for i in range(len(specs)) if i not in rows]
+    n_seeds = len(grid.seeds or (None,))
+    echo(
+        f"sweep: {len(specs)} runs ({len(specs) // n_seeds} grid points × {n_seeds} seeds); "
+        f"{len(rows)} cached in {store.dir}, {len(todo)} to run"
+    )
+    t0, failed = time.perf_counter(), 0
+    try:
+        if todo:
+            where = nullcontext(client) if client is not None else dask_client(workers, scheduler, connect_timeout_s)
+            with where as c:
+                link = dashboard_link(c)
+                if link:
+                    echo(f"dashboard: {link}")
+                failed = _execute(c, specs, todo, store, rows, progress, table_every_s)
+    finally:
+        tables = store.write_table([rows[k] for k in sorted(rows)])
+    wall = time.perf_counter() - t0
+    result = SweepResult(
+        store.dir, [rows[k] for k in sorted(rows)], len(specs), len(todo), len(specs) - len(todo), failed, wall, tables
+    )
+    store.write_manifest(
+        {
+            "scenario": grid.scenario,
+            "duration_s": grid.duration_s,
+            "seeds": list(grid.seeds or []),
+            "grid": {k: list(v) for k, v in grid.axes.items()},
+            "fixed": grid.fixed,
+            "keys": list(grid.keys),
+            "runs": result.total,
+            "finished": result.finished,
+            "cached": result.cached,
+            "failed": failed,
+            "version": specs[0].version if specs else None,
+        }
+    )
+    echo(
+        f"sweep: {result.total} runs: {result.finished} finished, {result.cached} cached, {failed} failed "
+        f"in {wall:.1f} s; table {tables[0]}"
+    )
+    for row in [r for r in result.rows if r["status"] != "ok"][:5]:
+        echo(f"  failed {row['key']}: {row['error']}")
+    return result
