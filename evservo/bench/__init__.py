@@ -59,6 +59,12 @@ BENCHMARKS: list[Benchmark] = [
         "peak RSS of a 60 s simulated run",
         "evservo.bench.loop",
     ),
+    Benchmark(
+        "sweep",
+        "the sweep engine on Dask: runs per minute on 1 and 2 local workers, the scaling ratio, "
+        "its overhead per run against a bare run_scenario",
+        "evservo.bench.sweep",
+    ),
 ]
 
 

@@ -46,6 +46,7 @@ class _PlanState:
     def __init__(self, name: str, plan: Plan) -> None:
         self.name, self.plan = name, plan
         self.waiting: set[str] = set()
+        self.order: list[str] = []
         self.results: dict[str, Any] = {}
         self.value: Any = None
         self.done = False
@@ -61,8 +62,12 @@ class _PlanState:
             raise ValueError(f"plan {self.name!r}: duplicate job keys in one batch")
         if not batch:  # an empty batch: answer at once
             return self.next_batch({})
-        self.waiting, self.results = set(keys), {}
+        self.waiting, self.order, self.results = set(keys), keys, {}
         return batch
+
+    def answer(self) -> dict[str, Any]:
+        """The finished batch's results in the batch's own order (not the order they came back in)."""
+        return {k: self.results[k] for k in self.order}
 
 
 def run_plans(
@@ -115,4 +120,4 @@ def _drive(client, states: dict[str, _PlanState], first, on_submit, on_done) -> 
         if on_done is not None:
             on_done(name, job.key, wall_s)
         if not st.waiting:
-            enqueue(st, st.next_batch(st.results))
+            enqueue(st, st.next_batch(st.answer()))

@@ -94,16 +94,22 @@ def plot_lines(rows: list[dict], x: str, y: str, color: str | None, path: Path) 
     return save_figure(fig, path)
 
 
+def heatmap_cells(rows: list[dict], x: str, y: str, value: str) -> tuple[list, list, np.ndarray]:
+    """``(x levels, y levels, means)``: the mean of ``value`` over the runs of each cell, shape
+    (len(y levels), len(x levels)), NaN where no run has a number."""
+    _check(rows, x, y, value)
+    xs, ys = _levels(rows, x), _levels(rows, y)
+    grid = np.full((len(ys), len(xs)), np.nan)
+    for (vx, vy), vals in _groups(rows, (x, y), value).items():
+        grid[ys.index(vy), xs.index(vx)] = np.mean(vals)
+    return xs, ys, grid
+
+
 def plot_heatmap(rows: list[dict], x: str, y: str, value: str, path: Path) -> Path:
     """The mean of ``value`` over the cells of ``x`` × ``y``, each cell's mean written in it."""
     import matplotlib.pyplot as plt
 
-    _check(rows, x, y, value)
-    xs, ys = _levels(rows, x), _levels(rows, y)
-    groups = _groups(rows, (x, y), value)
-    grid = np.full((len(ys), len(xs)), np.nan)
-    for (vx, vy), vals in groups.items():
-        grid[ys.index(vy), xs.index(vx)] = np.mean(vals)
+    xs, ys, grid = heatmap_cells(rows, x, y, value)
     fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 3.0, 0.6 * len(ys) + 2.4))
     im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
     for (i, j), v in np.ndenumerate(grid):

@@ -18,7 +18,7 @@ def _run(name: str, *args: str) -> str:
 
 
 def test_every_example_has_a_test():
-    tested = {"headless_run.py", "pipeline_on_recording.py", "minimal_viewer.py"}
+    tested = {"headless_run.py", "pipeline_on_recording.py", "minimal_viewer.py", "sweep.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -27,6 +27,17 @@ def test_headless_run_prints_one_line_per_mode():
     lines = _run("headless_run.py", "--duration", "0.8", "--speed", "0.3").strip().splitlines()
     assert [ln.split()[0] for ln in lines] == ["auto", "events", "classical"]
     assert all("max error" in ln and "response" in ln for ln in lines)
+
+
+@pytest.mark.slow
+def test_sweep_runs_a_small_grid_and_the_second_time_takes_it_from_the_cache(tmp_path):
+    args = ("--out", str(tmp_path / "sweep"), "--workers", "2", "--duration", "0.7")
+    first = _run("sweep.py", *args).strip().splitlines()
+    assert first[0] == "4 runs: 4 finished, 0 cached, 0 failed"
+    assert [ln.split()[:2] for ln in first[1:]] == [[m, v] for m in ("events", "classical") for v in ("0.3", "0.6")]
+    assert all("max error" in ln for ln in first[1:])
+    again = _run("sweep.py", *args).strip().splitlines()
+    assert again[0] == "4 runs: 0 finished, 4 cached, 0 failed" and again[1:] == first[1:]
 
 
 def test_pipeline_on_the_real_recording_finds_features(short_recording):
