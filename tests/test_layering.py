@@ -7,7 +7,7 @@ Layers, lowest first (a package may import only what it lists)::
     io, world, sensor, pipeline         event files; the simulated world; the DVS model; the event pipeline
     control                             IBVS, arm, kinematics, classical features, stages, s_d (uses world's assets)
     loop                                the closed loop, its settings and scenarios
-    runs                                headless runs, comparisons, replay, plots
+    runs                                headless runs, comparisons, sweeps on Dask, replay, plots
     bench                               every benchmark
     reproduce                           the paper's experiments and the report (its benchmark section uses bench)
     cli                                 the command line

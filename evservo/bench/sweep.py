@@ -8,10 +8,12 @@ simulated s per run), in one process and one sitting:
 2. for each worker count: a fresh LocalCluster (its start-up timed apart), every worker warmed up
    (imports, numba's cached kernels), then the whole sweep through :func:`evservo.runs.run_sweep`
    (``force``: nothing cached) — runs per minute, and the scaling ratio against one worker;
-3. the engine's overhead per run: (one-worker sweep wall − bare total) / runs, i.e. task
-   submission, pickling the Scenario and the result, scheduling, the records and the table.
+3. the engine's overhead per run, two ways: (one-worker sweep wall − bare total) / runs, as asked;
+   and (one-worker sweep wall − the runs' own wall inside their tasks) / runs, the time spent
+   outside ``run_scenario`` (submission, pickling the Scenario and the result, scheduling, the
+   records and the table), which does not move when other users slow the runs themselves down.
 
-Inside each task the run's own wall time is kept too (``wall_time_s`` of its summary): when two
+Inside each task the run's own wall time is kept (``wall_time_s`` of its summary): when two
 workers share two cores with anything else, a run's own time grows, and the ratio shows it.
 The machine may be shared: the 1-minute load average is printed before and after. Figures are
 printed, never asserted.
@@ -95,6 +97,7 @@ def measure_sweep(duration_s: float, speeds_m_s: list[float], workers: list[int]
         s["scaling"] = base["wall_s"] / s["wall_s"] if base else None
     if base:
         out["overhead_per_run_s"] = (base["wall_s"] - out["bare_wall_s"]) / len(specs)
+        out["outside_runs_per_run_s"] = base["wall_s"] / len(specs) - base["mean_run_wall_in_task_s"]
     out["load_after"] = os.getloadavg()[0]
     return out
 
@@ -125,4 +128,7 @@ def run(args: argparse.Namespace) -> None:
             f"{s['mean_run_wall_in_task_s']:.2f} s; {s['failed']} failed)"
         )
     if "overhead_per_run_s" in f:
-        print(f"engine overhead per run (1-worker sweep − bare) / runs: {1000 * f['overhead_per_run_s']:.0f} ms")
+        print(
+            f"engine overhead per run: (1-worker sweep − bare) / runs {1000 * f['overhead_per_run_s']:.0f} ms; "
+            f"outside run_scenario on 1 worker {1000 * f['outside_runs_per_run_s']:.0f} ms"
+        )
