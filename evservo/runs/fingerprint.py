@@ -11,11 +11,13 @@ value has no canonical form raises ``TypeError`` naming it, rather than being le
 
 from __future__ import annotations
 
+import enum
 import hashlib
 import importlib.metadata
 import json
 import math
 from dataclasses import fields, is_dataclass
+from pathlib import PurePath
 
 import numpy as np
 
@@ -34,7 +36,8 @@ def package_version() -> str:
 
 def canonical(value, where: str = "scenario"):
     """``value`` as JSON-ready data: dataclasses → ``{"__class__": "module.Name", field: ...}``,
-    tuples and lists → lists, numpy scalars and arrays → numbers and lists, non-finite floats → strings."""
+    tuples and lists → lists, numpy scalars and arrays → numbers and lists, enums → their class and
+    value, paths → strings, non-finite floats → strings."""
     if is_dataclass(value) and not isinstance(value, type):
         out = {"__class__": f"{type(value).__module__}.{type(value).__qualname__}"}
         for f in fields(value):
@@ -44,6 +47,10 @@ def canonical(value, where: str = "scenario"):
         return [canonical(v, f"{where}[{i}]") for i, v in enumerate(value)]
     if isinstance(value, dict):
         return {str(k): canonical(v, f"{where}.{k}") for k, v in sorted(value.items(), key=lambda kv: str(kv[0]))}
+    if isinstance(value, enum.Enum):
+        return {"__enum__": f"{type(value).__module__}.{type(value).__qualname__}", "value": canonical(value.value)}
+    if isinstance(value, PurePath):
+        return str(value)
     if isinstance(value, np.ndarray):
         return {"__ndarray__": str(value.dtype), "shape": list(value.shape), "data": canonical(value.tolist(), where)}
     if isinstance(value, np.generic):

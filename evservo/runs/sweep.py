@@ -18,7 +18,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .engine import CONNECT_TIMEOUT_S, dashboard_link, dask_client
+from .engine import CONNECT_TIMEOUT_S, check_workers, dashboard_link, dask_client
 from .fingerprint import package_version, run_key
 from .grid import Grid
 from .resolve import ScenarioSource
@@ -183,11 +183,24 @@ def run_sweep(
         f"sweep: {len(specs)} runs ({len(specs) // n_seeds} grid points × {n_seeds} seeds); "
         f"{len(rows)} cached in {store.dir}, {len(todo)} to run"
     )
+    manifest = {
+        "scenario": grid.scenario,
+        "duration_s": grid.duration_s,
+        "seeds": list(grid.seeds or []),
+        "grid": {k: list(v) for k, v in grid.axes.items()},
+        "fixed": grid.fixed,
+        "keys": list(grid.keys),
+        "runs": len(specs),
+        "version": specs[0].version if specs else None,
+    }
+    store.write_manifest(manifest)  # before any run: an interrupted sweep can be plotted too
     t0, failed = time.perf_counter(), 0
     try:
         if todo:
             where = nullcontext(client) if client is not None else dask_client(workers, scheduler, connect_timeout_s)
             with where as c:
+                if client is not None:
+                    check_workers(c)
                 link = dashboard_link(c)
                 if link:
                     echo(f"dashboard: {link}")
@@ -198,25 +211,14 @@ def run_sweep(
     result = SweepResult(
         store.dir, [rows[k] for k in sorted(rows)], len(specs), len(todo), len(specs) - len(todo), failed, wall, tables
     )
-    store.write_manifest(
-        {
-            "scenario": grid.scenario,
-            "duration_s": grid.duration_s,
-            "seeds": list(grid.seeds or []),
-            "grid": {k: list(v) for k, v in grid.axes.items()},
-            "fixed": grid.fixed,
-            "keys": list(grid.keys),
-            "runs": result.total,
-            "finished": result.finished,
-            "cached": result.cached,
-            "failed": failed,
-            "version": specs[0].version if specs else None,
-        }
-    )
+    store.write_manifest(manifest | {"finished": result.finished, "cached": result.cached, "failed": failed})
     echo(
         f"sweep: {result.total} runs: {result.finished} finished, {result.cached} cached, {failed} failed "
         f"in {wall:.1f} s; table {tables[0]}"
     )
-    for row in [r for r in result.rows if r["status"] != "ok"][:5]:
-        echo(f"  failed {row['key']}: {row['error']}")
+    bad = [r for r in result.rows if r["status"] != "ok"]
+    for row in bad[:5]:
+        echo(f"  failed {row['key']}: {row['error']} (traceback in {store.records / (row['key'] + '.json')})")
+    if len(bad) > 5:
+        echo(f"  … and {len(bad) - 5} more failed runs (status = failed in the table)")
     return result

@@ -129,6 +129,12 @@ def test_a_run_key_follows_the_resolved_configuration_not_the_grid_names():
 def test_canonical_form_keeps_classes_apart_and_refuses_what_it_cannot_hash():
     assert canonical(Wait(1.0)) != canonical(Cruise(duration_s=1.0))
     assert canonical((1, 2.5, None)) == [1, 2.5, None]
+    import enum
+
+    class Colour(enum.Enum):
+        RED = 1
+
+    assert canonical(Colour.RED)["value"] == 1 and canonical(Colour.RED) != canonical(1)
     with pytest.raises(TypeError, match=r"scenario\[0\] is a set"):
         canonical(({1},))
 
