@@ -1,11 +1,11 @@
 """The pybullet world: the PA10 with its two hand cameras, the table, and the mobile robots.
 
 A :class:`World` owns one pybullet DIRECT client (never the GUI). The arm is driven by
-joint velocity commands through pybullet's velocity motors (``VELOCITY_CONTROL`` with a
-force far above what the links need, solved by the direct MLCP solver, so the motors
-reach the commanded q̇ within a physics step, like the PA10's velocity servo drives);
-pybullet keeps the joint limits and the arm's contacts with the table. The world does not
-clip joint speeds: that is the controller's job (evservo.control.arm).
+joint velocity commands through pybullet's velocity motors (``VELOCITY_CONTROL``, solved by the
+direct MLCP solver), each motor's torque bounded by its joint's URDF effort (the PA10-7C's rated
+torques: :mod:`evservo.control.arm_drive`), so the arm reaches a commanded speed as fast as its
+motors and inertia allow; pybullet keeps the joint limits and the arm's contacts with the table.
+The world does not clip joint speeds: that is the controller's job (evservo.control.arm).
 The mobile robots are fixed-base bodies placed kinematically by :meth:`World.set_robot_pose`
 (a path module decides where they are); their poses are those of the URDF's base link frame (for
 the mobile robot: on the ground under its centre), not of pybullet's base centre of mass.
@@ -27,10 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from ..images import rgb_to_intensity
 from . import assets
 from .cameras import DVS128_SPEC, RGB_SPEC, CameraSpec, project_points, render
+from .raster import FastRenderer
+from .renderers import RENDERERS, check_renderer
 
-__all__ = ["WorldConfig", "World", "project_points"]
+__all__ = ["RENDERERS", "WorldConfig", "World", "project_points"]
 
 
 @contextlib.contextmanager
@@ -63,9 +66,14 @@ class WorldConfig:
     ``table_height_m``: world z of the table top. ``table_center_xy_m``: its centre (x, y).
     ``home_q_rad``: the arm's initial joint positions (7, rad), inside the URDF's limits.
     ``dvs_camera`` / ``rgb_camera``: the specs of the ``dvs_optical`` and ``rgb_optical`` cameras.
-    ``motor_force_nm``: the velocity motors' maximum torque (N·m); ``gravity_m_s2`` along −z.
+    ``motor_force_nm``: None (default) bounds each velocity motor's torque by its joint's URDF
+    effort; a number (N·m) bounds all seven by it instead (e.g. a very large one makes the motors
+    reach any q̇ within a physics step). ``gravity_m_s2`` along −z.
     ``robot_top``: the mobile robots' top, one of :data:`evservo.world.assets.ROBOT_TOPS`
     (``"two_tone"``, the default, or ``"textured"``).
+    ``renderer``: how the hand cameras are rendered, one of :data:`evservo.world.renderers.RENDERERS`:
+    ``"fast"`` (the default: the scene's primitives with exact area coverage, :mod:`evservo.world.raster`)
+    or ``"pybullet"`` (the TinyRenderer, kept as the reference).
     """
 
     physics_dt_s: float = 1e-3
@@ -75,11 +83,13 @@ class WorldConfig:
     home_q_rad: tuple[float, ...] = tuple(float(v) for v in assets.PA10_HOME_Q)
     dvs_camera: CameraSpec = DVS128_SPEC
     rgb_camera: CameraSpec = RGB_SPEC
-    motor_force_nm: float = 5000.0
+    motor_force_nm: float | None = None
     gravity_m_s2: float = 9.81
     robot_top: str = "two_tone"
+    renderer: str = "fast"
 
     def __post_init__(self) -> None:
+        check_renderer(self.renderer, "WorldConfig.renderer")
         if not 1e-5 <= self.physics_dt_s <= 0.02:
             raise ValueError(f"WorldConfig.physics_dt_s must be in [1e-5, 0.02] s, got {self.physics_dt_s!r}")
         if not 0 <= len(self.robot_poses) <= 8:
@@ -93,8 +103,10 @@ class WorldConfig:
             raise ValueError(f"WorldConfig.table_height_m must be finite, got {self.table_height_m!r}")
         if len(self.home_q_rad) != 7 or not all(math.isfinite(v) for v in self.home_q_rad):
             raise ValueError(f"WorldConfig.home_q_rad must be 7 finite joint positions (rad), got {self.home_q_rad!r}")
-        if not self.motor_force_nm > 0:
-            raise ValueError(f"WorldConfig.motor_force_nm must be > 0 N·m, got {self.motor_force_nm!r}")
+        if self.motor_force_nm is not None and not self.motor_force_nm > 0:
+            raise ValueError(
+                f"WorldConfig.motor_force_nm must be > 0 N·m or None (the URDF's efforts), got {self.motor_force_nm!r}"
+            )
         if not self.gravity_m_s2 >= 0:
             raise ValueError(f"WorldConfig.gravity_m_s2 must be >= 0, got {self.gravity_m_s2!r}")
         if self.robot_top not in assets.ROBOT_TOPS:
@@ -144,17 +156,26 @@ class World:
         )
         self._links: dict[str, int] = {}
         joints: dict[str, int] = {}
-        lower, upper = [], []
+        limits: dict[str, tuple[float, float, float, float]] = {}
         for j in range(p.getNumJoints(self.arm_id, physicsClientId=c)):
             info = p.getJointInfo(self.arm_id, j, physicsClientId=c)
             self._links[info[12].decode()] = j
             joints[info[1].decode()] = j
             if info[2] == p.JOINT_REVOLUTE:
-                lower.append(info[8])
-                upper.append(info[9])
+                limits[info[1].decode()] = (info[8], info[9], info[10], info[11])
             p.changeDynamics(self.arm_id, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
         self._joints = [joints[name] for name in assets.ARM_JOINT_NAMES]
-        self.joint_lower_rad, self.joint_upper_rad = np.array(lower), np.array(upper)
+        lim = np.array([limits[name] for name in assets.ARM_JOINT_NAMES])
+        missing = [n for n, (_, _, effort, speed) in zip(assets.ARM_JOINT_NAMES, lim) if not (effort > 0 and speed > 0)]
+        if missing:
+            raise ValueError(
+                f"{paths[0]}: joints {missing} lack a <limit effort=... velocity=...> (N·m, rad/s > 0); "
+                f"the arm's drive needs both (regenerate with `python assets/urdf/make_urdf.py`)"
+            )
+        self.joint_lower_rad, self.joint_upper_rad = lim[:, 0].copy(), lim[:, 1].copy()
+        self.joint_efforts_nm, self.joint_velocity_limits_rad_s = lim[:, 2].copy(), lim[:, 3].copy()
+        force = cfg.motor_force_nm
+        self._motor_forces = list(self.joint_efforts_nm) if force is None else [float(force)] * 7
         home = np.asarray(cfg.home_q_rad, dtype=np.float64)
         if np.any(home < self.joint_lower_rad) or np.any(home > self.joint_upper_rad):
             raise ValueError(
@@ -172,6 +193,7 @@ class World:
         for i, (x, y, yaw) in enumerate(cfg.robot_poses):
             self.set_robot_pose(i, x, y, yaw)
         self._specs = {assets.DVS_FRAME: cfg.dvs_camera, assets.RGB_FRAME: cfg.rgb_camera}
+        self._fast = FastRenderer(c) if cfg.renderer == "fast" else None
         self._step_count = 0
 
     # --- time and stepping -------------------------------------------------------------
@@ -201,7 +223,7 @@ class World:
             self._joints,
             p.VELOCITY_CONTROL,
             targetVelocities=qdot.tolist(),
-            forces=[self.config.motor_force_nm] * 7,
+            forces=self._motor_forces,
             physicsClientId=c,
         )
         for _ in range(n):
@@ -231,7 +253,7 @@ class World:
             self._joints,
             p.VELOCITY_CONTROL,
             targetVelocities=[0.0] * 7,
-            forces=[self.config.motor_force_nm] * 7,
+            forces=self._motor_forces,
             physicsClientId=self.client,
         )
 
@@ -260,12 +282,35 @@ class World:
         return self.link_pose(name)
 
     def intrinsics(self, name: str) -> np.ndarray:
-        """The 3×3 intrinsics K (pixels) of camera ``name``."""
+        """The 3×3 intrinsics K (pixels) of camera ``name`` (a copy)."""
         return self._spec(name).intrinsics()
 
-    def render(self, name: str) -> np.ndarray:
-        """What camera ``name`` sees now: RGB uint8 ``(H, W, 3)`` (flat lighting, TinyRenderer)."""
-        return render(self.client, self._spec(name), self.camera_pose(name))
+    def render(self, name: str, T_world_camera: np.ndarray | None = None) -> np.ndarray:
+        """What camera ``name`` sees: RGB uint8 ``(H, W, 3)``, flat lighting, by ``config.renderer``
+        (fast: each pixel the mean over its square, truncated to 8 bits like the TinyRenderer's), from
+        its own pose or from ``T_world_camera`` (4×4, OpenCV axes) when given."""
+        spec = self._spec(name)
+        T = self.camera_pose(name) if T_world_camera is None else T_world_camera
+        if self._fast is not None:
+            return self._fast.render_rgb(spec, T)
+        return render(self.client, spec, T)
+
+    def render_intensity(self, name: str, T_world_camera: np.ndarray | None = None) -> np.ndarray:
+        """What camera ``name`` sees as linear grey intensities 0..1, float64 ``(H, W)``: Rec. 601 luma
+        (:data:`evservo.images.RGB_LUMA_WEIGHTS`) of the material colours, not quantised (fast
+        renderer), or of the TinyRenderer's 8-bit render (pybullet); pose as for :meth:`render`."""
+        spec = self._spec(name)
+        T = self.camera_pose(name) if T_world_camera is None else T_world_camera
+        if self._fast is not None:
+            return self._fast.render_float(spec, T, grey=True)
+        return rgb_to_intensity(render(self.client, spec, T))
+
+    def refresh_render_scene(self) -> None:
+        """Make the fast renderer read every body's visual shapes again at its next render. Bodies
+        added or removed are noticed on their own; call this after ``changeVisualShape``, or when a
+        removed body's id was reused by a new one. (Nothing to do for the TinyRenderer.)"""
+        if self._fast is not None:
+            self._fast.refresh()
 
     # --- mobile robots ---------------------------------------------------------------------
     def _robot(self, i: int) -> int:
