@@ -200,8 +200,7 @@ def cmd_compare(args) -> int:
 
     if args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1 (local worker processes), got {args.jobs}")
-    lam_c = args.lam_c if args.lam_c is not None else args.lam
-    grid = compare_grid(args.scenario, args.speeds, args.modes, args.seed, args.duration, args.lam, lam_c)
+    grid = compare_grid(_scenario(args), args.speeds, args.modes)  # every other option as `evservo run` takes it
     out = args.out or Path("runs") / f"compare-{Path(args.scenario).stem}"
     workers = None if args.scheduler else args.jobs
     result = run_sweep(grid, out, workers=workers, scheduler=args.scheduler, force=args.force)

@@ -19,25 +19,10 @@ TABLE_KEYS = ("speed_m_s", "mode", "lost", "max_error_px", "rms_error_px", "resp
 """The summary keys a comparison row keeps (the CSV leaves out the switch times)."""
 
 
-def compare_grid(
-    scenario: str,
-    speeds_m_s,
-    modes,
-    seed: int | None = None,
-    duration_s: float | None = None,
-    lambda_per_s: float | None = None,
-    lambda_classical_per_s: float | None = None,
-) -> Grid:
-    """The comparison as a sweep grid: every speed (m/s, slowest varying) × every mode; the gains
-    (1/s), seed and duration (simulated s) fixed when given."""
-    fixed = {"lambda_per_s": lambda_per_s, "lambda_classical_per_s": lambda_classical_per_s}
-    return Grid(
-        scenario=str(scenario),
-        axes={"speed_m_s": list(speeds_m_s), "mode": list(modes)},
-        seeds=None if seed is None else (seed,),
-        duration_s=duration_s,
-        fixed={k: v for k, v in fixed.items() if v is not None},
-    )
+def compare_grid(scenario, speeds_m_s, modes) -> Grid:
+    """The comparison as a sweep grid: every speed (m/s, slowest varying) × every mode of
+    ``scenario`` (a name, a TOML path, or a Scenario with the command line's other overrides)."""
+    return Grid(scenario=scenario, axes={"speed_m_s": list(speeds_m_s), "mode": list(modes)})
 
 
 def compare_row(summary: dict) -> dict:

@@ -39,19 +39,22 @@ def _same(a, b) -> bool:
 
 @dataclass(frozen=True)
 class Grid:
-    """A sweep: ``scenario`` (a built-in name or a scenario TOML path), ``axes`` (key → the values it
-    takes, in order), ``seeds`` (None: the scenario's own), ``duration_s`` (simulated s, None: the
-    scenario's) and ``fixed`` (key → one value for every run). Keys resolve as
-    :func:`evservo.runs.resolve.resolve_key` says."""
+    """A sweep: ``scenario`` (a built-in name, a scenario TOML path, or from Python a
+    :class:`~evservo.loop.Scenario` itself), ``axes`` (key → the values it takes, in order),
+    ``seeds`` (None: the scenario's own), ``duration_s`` (simulated s, None: the scenario's) and
+    ``fixed`` (key → one value for every run). Keys resolve as
+    :meth:`evservo.runs.resolve.ScenarioSource.resolve` says."""
 
-    scenario: str
+    scenario: object
     axes: dict = field(default_factory=dict)
     seeds: tuple[int, ...] | None = None
     duration_s: float | None = None
     fixed: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.scenario, str) or not self.scenario:
+        from ..loop.scenario import Scenario
+
+        if not (isinstance(self.scenario, str) and self.scenario) and not isinstance(self.scenario, Scenario):
             raise ValueError(f"grid: scenario must be a built-in name or a .toml path, got {self.scenario!r}")
         for name in ("axes", "fixed"):
             if not isinstance(getattr(self, name), dict):

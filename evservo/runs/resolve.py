@@ -105,15 +105,17 @@ def _leaf_paths(obj, prefix: str = "") -> list[str]:
 
 
 class ScenarioSource:
-    """The grid's base scenario (a built-in name or a TOML path) and what its keys mean."""
+    """The grid's base scenario (a built-in name, a TOML path, or a Scenario) and what its keys mean.
+    Only a built-in given by name has factory arguments."""
 
-    def __init__(self, name_or_path: str) -> None:
-        self.name = str(name_or_path)
-        self.factory = BUILTIN.get(self.name)
+    def __init__(self, base) -> None:
+        given = isinstance(base, Scenario)
+        self.name = base.name if given else str(base)
+        self.factory = None if given else BUILTIN.get(self.name)
         params = inspect.signature(self.factory).parameters if self.factory else {}
         self.factory_args = tuple(p for p in params if p != SPEED_KEY)
         self._factory_defaults = {p: params[p].default for p in self.factory_args}
-        self.default = self.factory() if self.factory else load_scenario(self.name)
+        self.default = base if given else self.factory() if self.factory else load_scenario(self.name)
         self._bases: dict[str, Scenario] = {}
 
     def known_keys(self) -> list[str]:

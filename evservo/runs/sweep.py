@@ -184,7 +184,7 @@ def run_sweep(
         f"{len(rows)} cached in {store.dir}, {len(todo)} to run"
     )
     manifest = {
-        "scenario": grid.scenario,
+        "scenario": grid.scenario if isinstance(grid.scenario, str) else grid.scenario.name,
         "duration_s": grid.duration_s,
         "seeds": list(grid.seeds or []),
         "grid": {k: list(v) for k, v in grid.axes.items()},

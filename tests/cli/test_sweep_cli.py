@@ -159,3 +159,31 @@ def test_sweep_plot_names_an_unknown_column(tmp_path, capsys):
     assert "'speed' is not a column" in err and "speed_m_s" in err
     assert main(["sweep-plot", str(tmp_path / "nothing")]) == 2
     assert "results.parquet does not exist" in capsys.readouterr().err
+
+
+def test_compare_takes_every_run_option_as_evservo_run_does(tmp_path, capsys):
+    """compare is a sweep over a base built by the same overrides as `evservo run`: an option it does
+    not name itself (the frame camera's delay) reaches every run."""
+    import pyarrow.parquet as pq
+
+    argv = [
+        "compare",
+        "sudden-start",
+        "--speeds",
+        "0.3",
+        "--modes",
+        "classical,events",
+        "--duration",
+        "0.2",
+        "--frame-delay-ms",
+        "30",
+        "--seed",
+        "4",
+        "--out",
+        str(tmp_path),
+    ]
+    assert main(argv) == 0
+    rows = pq.read_table(tmp_path / "results.parquet").to_pylist()
+    assert [(r["mode"], r["seed"], r["frame_delay_ms"]) for r in rows] == [("classical", 4, 30.0), ("events", 4, 30.0)]
+    assert main(argv) == 0  # the second time from the cache
+    assert "2 cached in" in capsys.readouterr().out
