@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 from ..world import assets
 from ..world.sim import World, WorldConfig
+from ..world.surround import add_table_surround
 
 START_XY_M = (0.58, -0.03)
 """Where the robot starts (world, m): 7 cm behind the DVS's view centre (0.65, −0.03), heading +x."""
@@ -42,7 +43,6 @@ def measure(renderer: str, frames: int = 300) -> list[Timing]:
     """Time ``frames`` renders of each camera with ``renderer`` (``"fast"`` or ``"pybullet"``)."""
     if not isinstance(frames, int) or frames < 10:
         raise ValueError(f"frames must be an integer >= 10, got {frames!r}")
-    from ..scene_setup import add_table_surround  # the closed loop's scene (imported late: it imports the arm model)
 
     out = []
     with World(WorldConfig(robot_top="textured", robot_poses=((*START_XY_M, 0.0),), renderer=renderer)) as world:

@@ -116,8 +116,8 @@ def targets(results: dict) -> list[dict]:
                 "met": lat is not None and lat >= 10.0,
                 "why": "the event stage cannot respond before the robot has moved one uniform half of its two-tone "
                 "top: a pixel's first transition needs the second edge (Δt = L / v; table 4.5), while the "
-                f"frame camera sees the displacement in the next frame ({lim['frame_latency_ms']:.1f} ms "
-                "apart, one frame of latency)",
+                f"frame camera's features arrive {lim['frame_delay_ms']:.1f} ms after each exposure midpoint "
+                f"({lim['frame_rate_hz']:g} fps)",
             }
         )
         out.append(
@@ -126,9 +126,9 @@ def targets(results: dict) -> list[dict]:
                 "measured": env,
                 "required": 2.0,
                 "met": env is not None and env >= 2.0,
-                "why": f"both servos are capped by the same {lim['max_linear_speed_m_s']:g} m/s twist limit, so "
-                "beyond it either one lags alike; what loss remains depends on how much image room each "
-                "camera leaves on the robot's side",
+                "why": "both servos drive the same arm within the same joint speed limits (peak camera speeds in "
+                "table 4.3), so a robot faster than the arm can follow drifts out of view whatever the feature "
+                "source; what loss remains depends on how much image room each camera leaves on the robot's side",
             }
         )
     return out
@@ -149,12 +149,11 @@ def disagreements(results: dict) -> list[str]:
                 "transition needs the robot to have moved one uniform half of its top."
             )
         if env is not None and env < 2.0:
-            lim = ss["limits"]["max_linear_speed_m_s"]
             out.append(
                 f"The paper says the AVF stage keeps a suddenly starting target that classical IBVS loses; here "
-                f"the fastest start auto tracks is {env:.2f}× classical's (table 4.3). Every servo is capped by the "
-                f"same {lim:g} m/s twist limit, so a faster robot drifts out of view whatever the feature source; "
-                "what remains is how much image room each camera leaves on the robot's side, not event latency."
+                f"the fastest start auto tracks is {env:.2f}× classical's (table 4.3). Both servos drive the same "
+                "arm within the same joint speed limits, so a robot faster than the arm can follow drifts out of "
+                "view whatever the feature source."
             )
     f8 = results.get("fig8")
     if f8 and f8["phases"]:

@@ -48,7 +48,9 @@ SUMMARY_KEYS = (
     "motion_onset_s",
     "stage_switch_times_s",
     "camera_reversals",
+    "peak_camera_speed_m_s",
     "dvs_rate_hz",
+    "dvs_samples",
     "wall_time_s",
     "rtf",
     "steps",
@@ -72,7 +74,6 @@ def run_one(
     """One headless sudden start; its summary's figures, the settings it ran with and a compact trace."""
     from ..loop import sudden_start
     from ..runs.run import run_scenario
-    from ..world.cameras import RGB_FRAME_RATE_HZ
 
     sc = sudden_start(speed_m_s, accel_m_s2).with_overrides(
         mode=mode, duration_s=duration_s, lambda_per_s=lambda_per_s, lambda_classical_per_s=lambda_classical_per_s
@@ -89,10 +90,10 @@ def run_one(
         lambda_classical_per_s=lambda_classical_per_s,
         feedforward=feedforward,
         duration_s=duration_s,
-        max_linear_speed_m_s=settings.max_linear_speed_m_s,
-        max_angular_speed_rad_s=settings.max_angular_speed_rad_s,
-        frame_rate_hz=RGB_FRAME_RATE_HZ,
-        frame_latency_ms=1000.0 / RGB_FRAME_RATE_HZ,
+        frame_rate_hz=sc.frame_camera.frame_rate_hz,
+        frame_delay_ms=1e3 * sc.frame_camera.delay_s,
+        frame_exposure_ms=1e3 * sc.frame_camera.exposure_s,
+        arm_command_period_ms=1e3 * sc.arm_drive.command_period_s,
         lost_hold_s=settings.stages.lost_hold_s,
     )
     out["response_latency_ms"] = None if s["response_latency_s"] is None else 1000.0 * s["response_latency_s"]

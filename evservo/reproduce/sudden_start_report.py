@@ -130,10 +130,10 @@ def _limits(records: dict) -> dict:
     return {
         k: r[k]
         for k in (
-            "max_linear_speed_m_s",
-            "max_angular_speed_rad_s",
             "frame_rate_hz",
-            "frame_latency_ms",
+            "frame_delay_ms",
+            "frame_exposure_ms",
+            "arm_command_period_ms",
             "dvs_rate_hz",
             "lost_hold_s",
         )
@@ -202,9 +202,9 @@ def markdown(res: dict, figs: dict, command: str) -> str:
                 "λ classical stage (1/s)",
                 "control rate (Hz)",
                 "frame rate (Hz)",
-                "frame latency (ms)",
-                "twist limit (m/s)",
-                "twist limit (rad/s)",
+                "frame delay (ms)",
+                "exposure (ms)",
+                "arm command cycle (ms)",
             ],
             [
                 [
@@ -214,9 +214,9 @@ def markdown(res: dict, figs: dict, command: str) -> str:
                     cell(lc, 0),
                     cell(lim["dvs_rate_hz"] if m != "classical" else lim["frame_rate_hz"], 0),
                     cell(lim["frame_rate_hz"], 0),
-                    cell(lim["frame_latency_ms"], 1),
-                    cell(lim["max_linear_speed_m_s"], 1),
-                    cell(lim["max_angular_speed_rad_s"], 1),
+                    cell(lim["frame_delay_ms"], 1),
+                    cell(lim["frame_exposure_ms"], 1),
+                    cell(lim["arm_command_period_ms"], 1),
                 ]
                 for (gs, m), (lam, lc, ff) in gain_configs(g).items()
                 if gs != "own+ff"

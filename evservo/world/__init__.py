@@ -14,7 +14,7 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "RGB_FRAME": ".assets",
         "ROBOT_TOPS": ".assets",
         "DVS128_SPEC": ".cameras",
-        "RGB_FRAME_RATE_HZ": ".cameras",
+        "FrameCameraConfig": ".frame_camera",
         "RGB_SPEC": ".cameras",
         "CameraSpec": ".cameras",
         "project_points": ".cameras",

@@ -64,11 +64,8 @@ DVS128_FOV_DEG = math.degrees(2.0 * math.atan(128 * DVS128_PIXEL_PITCH_M / 2.0 /
 DVS128_SPEC = CameraSpec(width=128, height=128, fov_deg=DVS128_FOV_DEG, near_m=0.02, far_m=5.0)
 """The DVS128 with its 4.5 mm lens: 128 × 128 pixels, 59.3° field of view."""
 
-RGB_FRAME_RATE_HZ = 30.0
-"""Frame rate of the conventional hand camera (stage 3 servoes at this rate)."""
-
 RGB_SPEC = CameraSpec(width=320, height=240, fov_deg=45.0, near_m=0.02, far_m=5.0)
-"""The conventional hand camera, rendered at 320 × 240 (30 fps, :data:`RGB_FRAME_RATE_HZ`), 45° vertical."""
+"""The conventional hand camera, rendered at 320 × 240, 45° vertical (its pipeline: world.frame_camera)."""
 
 
 def _check_pose(T_world_camera: np.ndarray) -> np.ndarray:

@@ -86,7 +86,7 @@ def test_outputs_are_written(two_runs, tmp_path):
     with np.load(tmp_path / "trace.npz") as tr:
         for key in ("time_s", "stage", "s_px", "s_d_px", "error_px", "q", "object_pose", "class_counts"):
             assert key in tr.files
-        assert tr["q"].shape == (150, 7) and tr["s_px"].shape == (150, 4, 2)  # 1.2 s at 125 Hz
+        assert tr["q"].shape == (1200, 7) and tr["s_px"].shape == (1200, 4, 2)  # 1.2 s in 1 ms packets
     for p in paths:
         if p.suffix == ".png":
             assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
