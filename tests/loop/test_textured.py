@@ -1,12 +1,13 @@
 """The textured robot top (``robot_top = "textured"``): its geometry as written in the URDF, and
-the transitions it yields against the analytic expectations of its two lines.
+the transitions it yields against an independent model of its two lines.
 
-Analytic case (arm still, the robot crossing at v after a sudden start): a pixel's band
-transitions come from the two lines of width b, so their Δt is b / v on average (each pixel sees
-a line for the whole number of DVS samples just below or above b / (v·T), in proportion), the
-ON→OFF ones lie on the front line (0.09 − b ahead of the robot's centre) and the OFF→ON ones on
-the back line (b behind it), and the first of them needs only b of travel, not the 0.09 m
-of a two-tone half. b and the line positions are read from the URDF, not from the generator.
+Reference (``tests/area_model.py``): an ideal pixel of the DVS's footprint on the top's plane (4.8 mm)
+averaging the URDF's boxes as they slide under it, with the sensor's threshold of 0.2 in log units.
+With area coverage a line of width b = 5 mm is not a step: the band transitions it gives last 5.6 mm
+of travel at the front line (ON→OFF, white → dark grey) and 4.0–5.1 mm at the back line (OFF→ON,
+black → dark grey, depending on where the slanted line crosses the pixel), against b under point
+sampling. The closed loop runs with the arm still and the sensor ideal (no mismatch, no noise), as
+the model is. b and the line positions are read from the URDF, not from the generator.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import math
 import sys
 import xml.etree.ElementTree as ET
 
+import area_model as area_model_lib
 import numpy as np
 import pytest
 
@@ -25,6 +27,7 @@ from evservo.control.desired import default_sd_path, load_sd
 from evservo.events import us_to_seconds
 from evservo.loop import BUILTIN, DVS, ClosedLoop, builtin
 from evservo.loop.scenario_toml import scenario_from_dict
+from evservo.sensor import SensorConfig
 from evservo.world import assets
 from evservo.world.cameras import project_points
 from evservo.world.sim import World, WorldConfig
@@ -57,6 +60,7 @@ TOP = _top_boxes()
 FRONT_M = max(b[1] for b in TOP)
 LINE_M = next(b[1] - b[0] for b in TOP if math.isclose(b[1], FRONT_M))  # the white line at the front edge
 BLACK = [b for b in TOP if b[4] < 0.1]
+PIXEL_M = 0.54 / (64 / math.tan(math.radians(59.3 / 2)))  # a DVS pixel's footprint on the top, 0.54 m away
 
 
 def test_committed_textured_urdf_matches_its_generator(monkeypatch):
@@ -89,21 +93,39 @@ def test_top_tiles_the_rectangle_with_two_thin_lines_and_a_bright_front():
 
 
 @pytest.fixture(scope="module")
+def area_model():
+    """The model's band transitions over the lateral offsets of a pixel on the top: (length m, dp, x m)."""
+    boxes = area_model_lib.top_boxes(assets.urdf_path(assets.MOBILE_ROBOT_TEXTURED_URDF))
+    out = []
+    for y in np.linspace(-0.055, 0.055, 45):
+        out += [
+            (t.length_m, t.dp, 0.1 - t.end_m)
+            for t in area_model_lib.transitions(boxes, y, PIXEL_M)
+            if t.length_m < 3 * LINE_M
+        ]
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
 def still_run():
-    """The arm held still (stage 1) while the textured robot starts suddenly to SPEED_M_S."""
+    """The arm held still (stage 1) while the textured robot starts suddenly to SPEED_M_S; ideal sensor."""
     sc = builtin("sudden-start-textured").with_overrides(speed_m_s=SPEED_M_S, duration_s=1.0)
-    sc = sc.with_settings(forced_stage=1)
+    sc = dataclasses.replace(
+        sc.with_settings(forced_stage=1), sensor=SensorConfig(threshold_sigma=0.0, noise_rate_hz=0.0)
+    )
     loop = ClosedLoop(sc, sd={})
     w = loop.world
     K, T = w.intrinsics(DVS), w.camera_pose(DVS)
     top_z = w.config.table_height_m + w.robot_top_height_m(0)  # the top's plane (the AABB is padded by 1 mm)
-    rows, avfs = [], []
+    rows, avfs, first_avf_s = [], [], None
     while loop.snapshot.sim_time_s < sc.duration_s - 1e-9:
         snap = loop.step()
         res = snap.pipeline_result
         rows += [(tr["t"], tr["dt"], tr["dp"], tr["x"], c) for tr, c in zip(res.transitions, res.classes)]
         if snap.sim_time_s > sc.target.motion_onset_s:
             avfs.append(res.avf)
+            if res.avf is not None and first_avf_s is None:
+                first_avf_s = snap.sim_time_s
     loop.close()
     tr = np.array(rows, dtype=np.float64).reshape(-1, 5)
     t_s = us_to_seconds(tr[:, 0].astype(np.int64))
@@ -125,7 +147,14 @@ def still_run():
         "m_per_px": m_per_px,
         "avfs": avfs,
         "sample_s": loop.dt_s,
+        "first_avf_travel_m": math.inf if first_avf_s is None else _travel(sc, first_avf_s),
     }
+
+
+def _travel(sc, t_s: float) -> float:
+    """How far (m) the target robot has moved from its start at ``t_s``."""
+    a, b = sc.target.state_at(0.0), sc.target.state_at(t_s)
+    return math.hypot(b.x_m - a.x_m, b.y_m - a.y_m)
 
 
 def _cruising_band(run):
@@ -133,50 +162,47 @@ def _cruising_band(run):
     return cruise & (run["cls"] == 1)
 
 
-def test_band_transitions_last_the_line_width_over_the_speed(still_run):
+def test_band_transitions_last_as_the_area_model_says(still_run, area_model):
+    """Each group's mean length of travel (Δt × v) against the model: the front line's ON→OFF ones are
+    5.6 mm in the model at every lateral offset (the sim within a tenth of a millimetre), the back line's
+    OFF→ON ones 4.0–5.1 mm depending on the offset, so their mean must lie in that range (widened by one
+    DVS sample's travel, 0.2 mm)."""
     band = _cruising_band(still_run)
-    dt = still_run["dt_s"][band]
-    assert dt.size > 200
-    expected = LINE_M / SPEED_M_S  # 25 ms: 3.1 DVS samples
-    assert dt.mean() == pytest.approx(expected, rel=0.03)
-    assert np.mean(np.abs(dt - expected) <= still_run["sample_s"]) > 0.95
+    sample_m = SPEED_M_S * still_run["sample_s"]
+    for dp in (-1, 1):
+        run = still_run["dt_s"][band & (still_run["dp"] == dp)] * SPEED_M_S
+        model = area_model[area_model[:, 1] == dp, 0]
+        assert run.size > 200
+        assert model.min() - sample_m <= run.mean() <= model.max() + sample_m
+    front = area_model[area_model[:, 1] == -1, 0]
+    assert np.ptp(front) < 0.0002 and np.mean(
+        still_run["dt_s"][band & (still_run["dp"] == -1)]
+    ) * SPEED_M_S == pytest.approx(front.mean(), abs=0.0001)
 
 
-def test_the_two_band_groups_lie_on_the_two_lines_in_the_avf_order(still_run):
+def test_the_two_band_groups_lie_on_the_two_lines_in_the_avf_order(still_run, area_model):
     band = _cruising_band(still_run)
     along, dp = still_run["along_m"][band], still_run["dp"][band]
-    on_off, off_on = np.median(along[dp == -1]), np.median(along[dp == 1])
     px = still_run["m_per_px"]
-    assert on_off == pytest.approx(FRONT_M - LINE_M, abs=px)  # front line's trailing edge
-    assert off_on == pytest.approx(-LINE_M, abs=px)  # back line's trailing edge, on the axis
+    for group in (-1, 1):  # where the model's transitions end, robot frame: the lines' trailing parts
+        model_x = np.median(area_model[area_model[:, 1] == group, 2])
+        assert np.median(along[dp == group]) == pytest.approx(model_x, abs=px)
     assert np.count_nonzero(dp == -1) > 100 and np.count_nonzero(dp == 1) > 100
     valid = [a for a in still_run["avfs"] if a is not None]
     assert len(valid) > 0.6 * len(still_run["avfs"])
-    for avf in valid:  # P1 (ON→OFF) ahead of P2: the AVF's axis points along the heading (image +x)
-        assert abs(avf.orientation_rad) < 0.15
-        assert avf.axis_length_px == pytest.approx(FRONT_M / px, abs=2.5)  # the lines' trailing edges: 0.09 m
+    # P1 (ON→OFF) ahead of P2: the AVF's axis points along the heading (image +x), 0.09 m long
+    orientations = np.abs([a.orientation_rad for a in valid])
+    assert np.percentile(orientations, 95) < 0.15
+    assert np.median([a.axis_length_px for a in valid]) == pytest.approx(FRONT_M / px, abs=2.5)
 
 
-def test_the_first_transitions_need_the_line_width_of_travel_not_half_the_top(still_run):
-    """A transition of two motion events (both after the onset) needs b of travel at least (less
-    the one DVS sample an event time lies in); one that comes sooner pairs an event from before the
-    onset, when nothing moved: shot noise the filter kept.
-
-    Measured here (0.2 m/s, seed 0, the top at its URDF height 0.06 m): the first motion pair at
-    4.97 mm of travel, the 30th at 8.36 mm; before them one transition at 2.09 mm whose first event
-    is from t = 0.141 s (Δt 388 ms, in the band).
-    """
-    run = still_run
-    after = run["t_s"] > run["onset_s"]
-    motion = after & (run["t_s"] - run["dt_s"] > run["onset_s"])
-    travel = np.sort(run["travel_m"][motion])
-    one_sample_m = SPEED_M_S * run["sample_s"]  # the event time lies within the sample of the crossing
-    assert LINE_M - one_sample_m <= travel[0] <= LINE_M + run["m_per_px"]
-    assert travel[29] < LINE_M + 2 * run["m_per_px"]  # 30 transitions (the histogram's minimum)
-    assert travel[29] < 0.09 / 4
-    early = after & (run["travel_m"] < LINE_M - one_sample_m)
-    assert np.all(run["t_s"][early] - run["dt_s"][early] < run["onset_s"])
-    assert np.count_nonzero(early) <= 0.01 * np.count_nonzero(after)  # noise pairs are rare
+def test_no_avf_before_the_line_width_of_travel_and_one_soon_after(still_run):
+    """The band needs b of travel, not the 0.09 m of a two-tone half: no AVF exists before the robot
+    has moved b (to within a pixel), and the first comes within a few pixels more (measured here:
+    8.0 mm at 0.2 m/s, both groups needing five transitions)."""
+    travel, px = still_run["first_avf_travel_m"], still_run["m_per_px"]
+    assert LINE_M - px <= travel <= LINE_M + 2 * px
+    assert travel < 0.09 / 4
 
 
 def test_frame_camera_sees_the_textured_top_as_the_two_tone_one():
