@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._kernels import dls_qdot
+
 
 @dataclass(frozen=True)
 class ArmControllerConfig:
@@ -141,12 +143,11 @@ def camera_twist_to_qdot(
         raise ValueError(f"desired_height_m must be > 0 (m), got {height!r}")
     T = kin.camera_pose(q, frame=frame) if T_world_camera is None else T_world_camera
     twist = twist + hold_correction_twist(T, table_z, height, cfg.height_gain_per_s, cfg.axis_gain_per_s)
-    J = np.asarray(kin.camera_jacobian(q, frame=frame), dtype=float)
-    J_pinv = dls_pseudoinverse(J, cfg.damping)
-    qdot = J_pinv @ twist
+    J = np.ascontiguousarray(kin.camera_jacobian(q, frame=frame), dtype=float)
+    posture = np.zeros(J.shape[1])
     if cfg.posture_gain_per_s > 0:
         q_posture = np.asarray(kin.home_q if cfg.posture_q_rad is None else cfg.posture_q_rad, dtype=float)
-        null = np.eye(J.shape[1]) - J_pinv @ J
-        qdot = qdot + null @ (cfg.posture_gain_per_s * (q_posture - q))
+        posture = cfg.posture_gain_per_s * (q_posture - q)
+    qdot = dls_qdot(J, twist, float(cfg.damping), posture)  # J⁺ (ξ + ξ_hold) + (I − J⁺ J) k (q_p − q)
     limits = cfg.speed_limit_scale * np.asarray(kin.velocity_limits, dtype=float)
     return scale_to_joint_limits(qdot, limits)

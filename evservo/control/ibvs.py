@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._kernels import point_ibvs_twist
+
 #: Columns of the interaction matrix kept by the planar restriction: vx, vy, wz.
 PLANAR_COLUMNS = (0, 1, 5)
 
@@ -160,22 +162,6 @@ def _features(name: str, s) -> np.ndarray:
     return s
 
 
-def _pseudoinverse(L: np.ndarray) -> np.ndarray:
-    """``L⁺`` of a tall interaction matrix: ``(LᵀL)⁻¹ Lᵀ`` by Cholesky when ``L`` has full column rank
-    and is well conditioned (the Cholesky factor's diagonal within 1e-6 of its largest), else the
-    SVD-based ``np.linalg.pinv`` (the same matrix, at several times the cost)."""
-    LtL = L.T @ L
-    try:
-        C = np.linalg.cholesky(LtL)
-    except np.linalg.LinAlgError:
-        return np.linalg.pinv(L)
-    d = np.abs(np.diag(C))
-    if d.min() < 1e-6 * d.max():
-        return np.linalg.pinv(L)
-    Y = np.linalg.solve(C, L.T)
-    return np.linalg.solve(C.T, Y)
-
-
 def limit_twist(twist, max_linear_speed_m_s: float | None, max_angular_speed_rad_s: float | None) -> np.ndarray:
     """Scale the whole 6-vector by one factor ≤ 1 so that both speed limits hold (None: no limit)."""
     twist = np.asarray(twist, dtype=float)
@@ -203,14 +189,35 @@ def ibvs_twist(s, s_d, Z, cfg: IBVSConfig, s_dot_target=None, Z_desired=None) ->
     if s_d.shape != s.shape:
         raise ValueError(f"s_d must have the shape of s {s.shape}, got {s_d.shape}")
     Z_desired = Z if Z_desired is None else Z_desired
-    if cfg.interaction == "current":
-        L = interaction_matrix(s.reshape(-1, 2), Z)
-    elif cfg.interaction == "desired":
+    columns = DOF_COLUMNS[cfg.dofs]
+    if cfg.interaction == "current":  # the loop's law, in one compiled kernel
+        Z_arr = np.asarray(Z, dtype=float)
+        if Z_arr.ndim != 0 and Z_arr.shape != (s.size // 2,):
+            raise ValueError(
+                f"Z must be a scalar or have shape ({s.size // 2},) (one depth per point), got {Z_arr.shape}"
+            )
+        Z_points = np.broadcast_to(Z_arr, (s.size // 2,)).copy()
+        if not np.all(Z_points > 0):
+            raise ValueError(f"Z (depth, m) must be > 0 for every point, got min {Z_points.min()}")
+        target = np.zeros(s.size) if s_dot_target is None else _features("s_dot_target", s_dot_target)
+        if target.shape != s.shape:
+            raise ValueError(f"s_dot_target must have the shape of s {s.shape}, got {target.shape}")
+        twist = point_ibvs_twist(
+            s,
+            s_d,
+            Z_points,
+            float(cfg.lambda_per_s),
+            np.array(columns, dtype=np.int64),
+            target,
+            s_dot_target is not None,
+        )
+        return limit_twist(twist, cfg.max_linear_speed_m_s, cfg.max_angular_speed_rad_s)
+    if cfg.interaction == "desired":
         L = interaction_matrix(s_d.reshape(-1, 2), Z_desired)
     else:
         L = 0.5 * (interaction_matrix(s.reshape(-1, 2), Z) + interaction_matrix(s_d.reshape(-1, 2), Z_desired))
-    columns = list(DOF_COLUMNS[cfg.dofs])
-    L_pinv = _pseudoinverse(L[:, columns])
+    columns = list(columns)
+    L_pinv = np.linalg.pinv(L[:, columns])
     v = -cfg.lambda_per_s * (L_pinv @ (s - s_d))
     if s_dot_target is not None:
         s_dot_target = _features("s_dot_target", s_dot_target)

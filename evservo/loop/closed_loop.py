@@ -3,8 +3,9 @@
 One :meth:`ClosedLoop.step` is one DVS packet, ``1 / dvs_rate_hz`` (1 ms by default), the control
 period of stages 1–2:
 
-1. physics: the arm moves for one packet under the command its drive holds (a new command is taken
-   every ``arm_drive.command_period_s``); the mobile robots are placed on their paths;
+1. physics: the arm moves under the command its drive holds (a new command is taken every
+   ``arm_drive.command_period_s``; :mod:`evservo.loop.arm_motion`); the mobile robots are placed on
+   their paths;
 2. the DVS samples the scene ``n`` times over the packet (:mod:`evservo.sensor.sampling`: finer when
    the image moves fast), each sample a render at the interpolated camera pose and the robots' path
    poses of that instant; the sensor's events of the packet go through the event pipeline;
@@ -42,6 +43,7 @@ from ..sensor.sampling import samples_per_packet
 from ..world import assets
 from ..world.sim import World, WorldConfig
 from ..world.surround import add_table_surround
+from .arm_motion import MAX_PHYSICS_DT_S, ArmMotion  # noqa: F401 (MAX_PHYSICS_DT_S: part of the face)
 from .frame_source import FrameSource
 from .image_motion import MotionProbe, robot_probe_points
 from .pose_interp import interpolate_pose
@@ -50,8 +52,6 @@ from .settings import LoopSettings
 from .snapshot import TIMING_PARTS, Snapshot
 
 DVS, RGB = assets.DVS_FRAME, assets.RGB_FRAME
-MAX_PHYSICS_DT_S = 1e-3
-"""pybullet steps at most this long (s); a packet is split into equal steps no longer than it."""
 STILL_PX = 1e-6
 """Image motion (px) below which a packet's scene counts as unchanged and is not rendered again: it
 changes a pixel's intensity by about a millionth of the contrast of an edge, far below any threshold."""
@@ -149,13 +149,15 @@ class ClosedLoop:
             self._world.close()
         sc, s = self.scenario, self.settings
         self._poses = [(st.x_m, st.y_m, st.yaw_rad) for st in (r.state_at(0.0) for r in sc.robots)]
-        n_sub = max(1, math.ceil(self.dt_s / MAX_PHYSICS_DT_S - 1e-9))
+        period = sc.arm_drive.command_period_s
+        ratio = period / self.dt_s
+        chunk = period if abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1 else self.dt_s
         self._q_start = (
             self._kin.home_q if sc.camera_start_xy_m is None else view_pose_q(self._kin, sc.camera_start_xy_m)
         )
         self._world = World(
             WorldConfig(
-                physics_dt_s=self.dt_s / n_sub,
+                physics_dt_s=ArmMotion.physics_dt_s(chunk),
                 robot_poses=tuple(self._poses),
                 home_q_rad=tuple(float(v) for v in self._q_start),
                 robot_top=sc.robot_top,
@@ -165,7 +167,6 @@ class ClosedLoop:
         w = self._world
         add_table_surround(w)
         self._K = {name: w.intrinsics(name) for name in (DVS, RGB)}
-        self._n_physics = n_sub
         self._feature_height_m = w.robot_top_height_m(sc.target_robot)  # the plane of the top, from the URDF
         points = [robot_probe_points(w, i) for i in range(len(sc.robots))]
         self._probe = {
@@ -186,6 +187,7 @@ class ClosedLoop:
         self._frames = FrameSource(sc.frame_camera, self.dt_s)
         self._rgb_state = None  # (camera pose, robot poses) of the frame camera's last sub-render
         self._servo = Servo(self._kin, sc.arm_drive, self._q_start, self.dt_s)
+        self._arm = ArmMotion(w, self._servo.applied, chunk)
         self._k, self._path_t = 0, 0.0
         self._result = None
         self._band = None
@@ -204,22 +206,19 @@ class ClosedLoop:
         if self._pending is not None:
             self._take(self._pending)
             self._pending = None
-        s, w, dt = self.settings, self._world, self.dt_s
+        s, dt = self.settings, self.dt_s
         timing = dict.fromkeys(TIMING_PARTS, 0.0)
         clock = time.perf_counter
 
         c0 = clock()
         t0 = self._k * dt
         poses0, T0 = self._poses, self._T[DVS]
-        h = dt / self._n_physics
-        for j in range(self._n_physics):
-            w.step(self._servo.applied(t0 + j * h), h)
         self._k += 1
         t1 = self._k * dt
         path_t0 = self._path_t
         self._path_t += s.robot_speed_scale * dt
         self._poses = self._path_poses(self._path_t)
-        self._q = w.joint_positions()
+        self._q = self._arm.q_at(t1)
         self._T = self._kin.camera_poses(self._q)
         timing["physics"] = clock() - c0
 
