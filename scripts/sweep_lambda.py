@@ -1,76 +1,81 @@
 #!/usr/bin/env python3
-"""Offline λ sweep for the sudden start: the highest gain at which each mode stays stable.
+"""The stability sweep: each feature source's highest stable gain λ, per robot top and per frame delay.
 
-    .venv/bin/python scripts/sweep_lambda.py [--speed 0.3] [--jobs 2] [--scenario sudden-start]
+    .venv/bin/python scripts/sweep_lambda.py [--out runs/sweep-lambda] [--workers 2] [--seeds 4] [--speed 0.3]
 
-Stable = the target is never lost and the camera's velocity turns round
-at most four times (evservo.runs.run.velocity_reversals: overshoots at the start and the stop are
-allowed, a sustained oscillation is not).
-Each mode runs with its own sensor rate and latency: classical on the 30 Hz frame camera with
-one frame of latency; events/auto on the DVS packets (125 Hz), auto with the classical stage
-at the classical mode's best gain. Prints one line per run and the chosen gains.
+On the sudden start at ``--speed`` (m/s), over the gains of :data:`GAINS` and ``--seeds`` seeds, through
+the sweep engine (one Dask task per run, cached: a second call reuses every finished run):
+
+- the event sources (``mode = "events"``; ``source`` "avf" and "tracker"), on both robot tops;
+- the frame camera (``mode = "classical"``) at the default delay (20.5 ms from exposure midpoint to
+  features) and at 1, 2 and 3 frame periods of its 30 fps, on the two-tone top (the frame camera
+  segments both tops alike: tests/loop/test_textured.py).
+
+The rule (:mod:`evservo.runs.gains`): a gain is stable when no seed loses the target and no seed's
+camera velocity turns round more than four times; the chosen gain is the highest stable one whose
+next lower grid gain is stable too. Prints one line per configuration and writes ``OUT/gains.json``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from evservo.runs import Grid, read_table, run_sweep
+from evservo.runs.gains import MAX_REVERSALS, highest_stable, stable_by_gain
 
-from evservo.loop import builtin  # noqa: E402
-from evservo.runs.run import run_scenario  # noqa: E402
-
-GRID = (4, 8, 12, 16, 20, 25, 30, 40, 60)
-MAX_REVERSALS = 4
-
-
-def one(job):
-    mode, lam, lam_c, speed, scenario = job
-    sc = builtin(scenario).with_overrides(mode=mode, speed_m_s=speed, lambda_per_s=lam, lambda_classical_per_s=lam_c)
-    s = run_scenario(sc, speed_m_s=speed).summary
-    stable = (not s["lost"]) and s["camera_reversals"] <= MAX_REVERSALS
-    return {
-        "mode": mode,
-        "lambda": lam if mode != "classical" else lam_c,
-        "stable": stable,
-        "lost": s["lost"],
-        "reversals": s["camera_reversals"],
-        "max_error_px": round(s["max_error_px"], 1),
-        "rms_error_px": round(s["rms_error_px"], 1),
-        "latency_s": s["response_latency_s"],
-    }
+GAINS = (4.0, 8.0, 12.0, 16.0, 20.0, 30.0, 40.0, 60.0, 90.0)
+"""The λ grid (1/s)."""
+FRAME_PERIOD_MS = 1000.0 / 30.0
+FRAME_DELAYS_MS = (None, FRAME_PERIOD_MS, 2 * FRAME_PERIOD_MS, 3 * FRAME_PERIOD_MS)
+"""The frame camera's delays swept (ms; None: the model's default, 20.5 ms)."""
 
 
-def highest_stable(rows):
-    """The highest grid gain below the first unstable one."""
-    best = None
-    for r in sorted(rows, key=lambda r: r["lambda"]):
-        if not r["stable"]:
-            break
-        best = r["lambda"]
-    return best
+def grids(speed: float, seeds: tuple[int, ...]) -> dict[str, Grid]:
+    """The sweep's grids by configuration name."""
+    out = {}
+    for top, scenario in (("two_tone", "sudden-start"), ("textured", "sudden-start-textured")):
+        for source in ("avf", "tracker"):
+            out[f"events/{source}/{top}"] = Grid(
+                scenario,
+                axes={"lambda_per_s": list(GAINS)},
+                seeds=seeds,
+                fixed={"mode": "events", "source": source, "speed_m_s": speed},
+            )
+    for delay in FRAME_DELAYS_MS:
+        fixed = {"mode": "classical", "speed_m_s": speed}
+        if delay is not None:
+            fixed["frame_camera.delay_s"] = delay / 1000.0
+        name = "classical/default" if delay is None else f"classical/{delay / FRAME_PERIOD_MS:.0f}-frame"
+        out[name] = Grid("sudden-start", axes={"lambda_classical_per_s": list(GAINS)}, seeds=seeds, fixed=fixed)
+    return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--speed", type=float, default=0.3)
-    ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--scenario", default="sudden-start", help="a built-in scenario (e.g. sudden-start-textured)")
-    a = ap.parse_args()
-    with ProcessPoolExecutor(a.jobs) as ex:
-        classical = list(ex.map(one, [("classical", 20.0, lam, a.speed, a.scenario) for lam in GRID]))
-        lam_c = highest_stable(classical)
-        events = list(ex.map(one, [(m, lam, lam_c, a.speed, a.scenario) for m in ("events", "auto") for lam in GRID]))
-    rows = classical + events
-    for r in rows:
-        print(json.dumps(r))
-    best = {m: highest_stable([r for r in rows if r["mode"] == m]) for m in ("classical", "events", "auto")}
-    print("highest stable lambda per mode:", best)
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("runs/sweep-lambda"), help="folder of the sweeps")
+    ap.add_argument("--workers", type=int, default=2, help="local Dask workers")
+    ap.add_argument("--seeds", type=int, default=4, help="seeds per gain (0, 1, ...)")
+    ap.add_argument("--speed", type=float, default=0.3, help="the robot's top speed (m/s)")
+    args = ap.parse_args(argv)
+    chosen = {}
+    for name, grid in grids(args.speed, tuple(range(args.seeds))).items():
+        out = args.out / name.replace("/", "_")
+        run_sweep(grid, out, workers=args.workers, progress=False, echo=lambda line: None)
+        rows = read_table(out)
+        key = "lambda_classical_per_s" if name.startswith("classical") else "lambda_per_s"
+        ok = stable_by_gain(rows, key, MAX_REVERSALS)
+        chosen[name] = highest_stable(rows, key, MAX_REVERSALS)
+        flags = " ".join(f"{g:g}:{'ok' if v else '--'}" for g, v in ok.items())
+        print(f"{name:28s} highest stable λ = {chosen[name]}  ({flags})")
+    (args.out / "gains.json").write_text(
+        json.dumps(
+            {"speed_m_s": args.speed, "seeds": args.seeds, "max_reversals": MAX_REVERSALS, "gains": chosen}, indent=2
+        )
+    )
+    return chosen
 
 
-if __name__ == "__main__":
+if __name__ == "__main__":  # Dask's workers import this file again: the work stays under the guard
     main()

@@ -13,14 +13,13 @@ from dataclasses import dataclass, field
 from ..control.arm import ArmControllerConfig
 from ..control.classical import ClassicalConfig
 from ..control.stages import EVENT_SOURCES, MODES, StageConfig
-from ..pipeline.config import FilterConfig, PipelineConfig
+from ..pipeline.config import PipelineConfig
 
-DEFAULT_PIPELINE = PipelineConfig(filter=FilterConfig(correlation_time_us=20_000))
-"""The loop's pipeline: the background-activity filter's correlation time is 20 ms, 2.5 DVS sample
-periods at 125 Hz. The simulated sensor's events come per render, so an edge that moves less than a
-pixel per sample (slow or diagonal motion) lights isolated pixels whose neighbours fired one or more
-samples earlier: with the pipeline's 2 ms default they are all dropped as noise. At 0.2 Hz per
-pixel, 20 ms still drops ~97 % of the shot noise."""
+DEFAULT_PIPELINE = PipelineConfig()
+"""The loop's pipeline: the pipeline's own defaults (the background-activity filter at 2 ms, as
+dv-processing's BackgroundActivityNoiseFilter). With the DVS sampled every 1 ms or finer the edges'
+events come continuously; 20 ms, which a 125 Hz sampling once needed, changes the sudden start's
+latency and error by under 1 % (0.1 and 0.5 m/s, events mode)."""
 
 
 @dataclass(frozen=True)
