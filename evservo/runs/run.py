@@ -9,8 +9,9 @@ Summary keys (units in the names): ``lost`` — the tracked robot's true centre 
 camera's image at some step (ground truth, not the features); ``rms_error_px``,
 ``max_error_px`` — image error of the true centre from its desired place, DVS pixels;
 ``response_latency_s`` — motion onset → the camera has moved ``MOTION_THRESHOLD_M`` from where
-it was at the onset (None if it never did); ``stage_switch_times_s`` (with ``stage_switches``:
-time, from, to, reason); ``sim_time_s``, ``wall_time_s``, ``rtf``, ``timing_s`` (per part),
+it was at the onset (None if it never did); ``command_latency_s`` — motion onset → the first command
+asking the camera for ``COMMAND_SPEED_M_S`` (:func:`command_latency_s`); ``stage_switch_times_s``
+(with ``stage_switches``: time, from, to, reason); ``sim_time_s``, ``wall_time_s``, ``rtf``, ``timing_s`` (per part),
 ``seed``, ``mode``, ``scenario``, ``speed_m_s``, ``lambda_per_s``, ``lambda_classical_per_s``,
 ``dvs_rate_hz`` (the packet rate) and ``dvs_samples`` (renders fed to the DVS model), ``frame_rate_hz``,
 ``frame_exposure_ms``, ``frame_delay_ms``, ``frames`` and ``frame_renders`` (the frame camera's pipeline
@@ -34,6 +35,9 @@ from ..loop import DVS, TIMING_PARTS, ClosedLoop, LoopSettings
 
 MOTION_THRESHOLD_M = 0.002
 """The arm counts as moving once its event camera has moved this far (m, horizontal)."""
+COMMAND_SPEED_M_S = 0.01
+"""A command counts as the servo's response once it asks the camera for this speed (m/s; an
+assumption: well above the servo's command at rest, far below any tracking speed)."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +86,7 @@ class TraceRecorder:
                 "target_px",
                 "class_counts",
                 "n_events",
+                "command_speed_m_s",
                 "tau1_us",
                 "tau2_us",
             )
@@ -111,6 +116,7 @@ class TraceRecorder:
         res = snap.pipeline_result
         r["class_counts"].append(np.zeros(3, int) if res is None else res.class_counts)
         r["n_events"].append(snap.n_events)
+        r["command_speed_m_s"].append(float(np.linalg.norm(snap.twist_cmd[:3])))
         r["tau1_us"].append(snap.band_us[0])
         r["tau2_us"].append(snap.band_us[1])
         if res is not None and len(res.transitions):
@@ -141,6 +147,16 @@ def response_latency_s(time_s, camera_xy, onset_s: float | None, threshold_m: fl
     if not moved.any():
         return None
     return float(time_s[i0 + int(np.argmax(moved))] - onset_s)
+
+
+def command_latency_s(time_s, command_speed_m_s, onset_s: float | None, threshold_m_s: float = COMMAND_SPEED_M_S):
+    """Seconds from ``onset_s`` to the first step (at or after it) whose commanded camera speed reaches
+    ``threshold_m_s``: the servo's first response, before the arm's dynamics; None if it never does."""
+    if onset_s is None:
+        return None
+    time_s, speed = np.asarray(time_s), np.asarray(command_speed_m_s)
+    hit = np.nonzero((time_s >= onset_s - 1e-9) & (speed >= threshold_m_s))[0]
+    return float(time_s[hit[0]] - onset_s) if hit.size else None
 
 
 def velocity_reversals(time_s, camera_xy, min_speed_m_s: float = 0.02) -> int:
@@ -200,6 +216,7 @@ def summarise(trace: Trace, switches: list, loop: ClosedLoop, wall_time_s: float
         "rms_error_px": float(np.sqrt(np.nanmean(err**2))) if err.size else None,
         "max_error_px": float(np.nanmax(err)) if err.size else None,
         "response_latency_s": response_latency_s(tr["time_s"], tr["camera_xyz_m"][:, :2], onset),
+        "command_latency_s": command_latency_s(tr["time_s"], tr["command_speed_m_s"], onset),
         "motion_onset_s": onset,
         "stage_switch_times_s": [sw[0] for sw in switches],
         "stage_switches": [{"time_s": t, "from": a, "to": b, "reason": why} for t, a, b, why in switches],
