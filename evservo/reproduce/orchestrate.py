@@ -16,7 +16,18 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from . import benchmarks_report, fig8, fig10, figs45, real_recording, report, sudden_start, sudden_start_report
+from . import (
+    benchmarks_report,
+    crossover,
+    crossover_report,
+    fig8,
+    fig10,
+    figs45,
+    real_recording,
+    report,
+    sudden_start,
+    sudden_start_report,
+)
 from .params import params_for
 from .scheduler import run_plans
 from .sections import SECTION_NAMES
@@ -78,6 +89,8 @@ def reproduce(
         plans["fig10"] = fig10.plan(p.fig10)
     if "sudden_start" in chosen:
         plans["sudden_start"] = sudden_start.plan(p.sudden_start)
+    if "crossover" in chosen:
+        plans["crossover"] = crossover.plan(p.crossover)
     if "real_recording" in chosen:
         plans["real_recording"] = real_recording.plan(p.real_recording, out)
     bench_steps = benchmarks_report.STEPS if "benchmarks" in chosen else ()
@@ -110,6 +123,7 @@ def reproduce(
         "fig8": lambda: fig8.finish(raw["fig8"], out, cmd),
         "fig10": lambda: fig10.finish(raw["fig10"], out, cmd),
         "sudden_start": lambda: sudden_start_report.finish(p.sudden_start, raw["sudden_start"], out, cmd),
+        "crossover": lambda: crossover_report.finish(p.crossover, raw["crossover"], out, cmd),
         "real_recording": lambda: real_recording.finish(p.real_recording, raw["real_recording"], out, cmd),
         "benchmarks": lambda: benchmarks_report.finish(p.benchmarks, measured, out, cmd),
     }

@@ -29,6 +29,40 @@ class SuddenStartParams:
 
 
 @dataclass(frozen=True)
+class CrossoverParams:
+    """When events win: sudden starts over ``speeds_m_s`` × ``accels_m_s2`` × ``tops`` × the event sources
+    and the frame camera under each of ``frame_configs`` ((label, frame rate Hz, delay s from exposure
+    midpoint to features) or None for the model's default), × ``seeds``, each run ``duration_s`` past
+    the onset. Gains: each configuration's λ sweep over ``gains_per_s`` and the seeds at
+    ``sweep_speed_m_s`` / ``sweep_accel_m_s2``, each run ``sweep_duration_s`` past the onset (through the
+    stop), the rule of :mod:`evservo.runs.gains` with ``max_reversals``."""
+
+    speeds_m_s: tuple[float, ...]
+    accels_m_s2: tuple[float, ...]
+    tops: tuple[str, ...]
+    frame_configs: tuple[tuple[str, float, float | None], ...]
+    seeds: tuple[int, ...]
+    duration_s: float
+    gains_per_s: tuple[float, ...]
+    sweep_speed_m_s: float = 0.5
+    sweep_accel_m_s2: float = 5.0
+    sweep_duration_s: float = 2.5
+    max_reversals: int = 4
+
+
+FRAME_30_MS = 1000.0 / 30.0
+FRAME_CONFIGS = (
+    ("30 fps, model (20.5 ms)", 30.0, None),
+    ("30 fps, 1 frame", 30.0, FRAME_30_MS / 1000.0),
+    ("30 fps, 2 frames", 30.0, 2 * FRAME_30_MS / 1000.0),
+    ("30 fps, 3 frames", 30.0, 3 * FRAME_30_MS / 1000.0),
+    ("60 fps, 1 frame", 60.0, 1.0 / 60.0),
+)
+"""The frame pipelines of the map: the model's default and 1, 2, 3 frame periods of delay at 30 fps, and
+one at 60 fps (exposure 10 ms in each: the model's)."""
+
+
+@dataclass(frozen=True)
 class Figs45Params:
     """Two robots under the still arm: ``window_us`` per 'frame' of figure 5; ``image_window_us``
     accumulated for the event images of figure 4."""
@@ -85,6 +119,7 @@ class BenchmarkParams:
 class Params:
     quick: bool
     sudden_start: SuddenStartParams
+    crossover: CrossoverParams
     figs45: Figs45Params
     fig8: Fig8Params
     fig10: Fig10Params
@@ -106,6 +141,15 @@ FULL = Params(
         duration_s=3.0,
         sweep_lambdas_per_s=(4.0, 8.0, 12.0, 16.0, 20.0, 25.0, 30.0, 40.0, 60.0, 90.0),
     ),
+    crossover=CrossoverParams(
+        speeds_m_s=(0.1, 0.3, 0.5, 0.7, 0.9, 1.2, 1.5),
+        accels_m_s2=(2.0, 5.0),
+        tops=("two_tone", "textured"),
+        frame_configs=FRAME_CONFIGS,
+        seeds=(0, 1, 2, 3),
+        duration_s=1.5,
+        gains_per_s=(4.0, 8.0, 16.0, 30.0, 60.0, 90.0),
+    ),
     figs45=Figs45Params(),
     fig8=Fig8Params(speed_m_s=0.3, duration_s=5.0),
     fig10=Fig10Params(duration_s=4.0),
@@ -121,6 +165,16 @@ QUICK = Params(
         duration_s=1.6,
         sweep_lambdas_per_s=(8.0, 20.0, 60.0),
         sweep_speed_m_s=0.4,
+    ),
+    crossover=CrossoverParams(
+        speeds_m_s=(0.3, 0.9),
+        accels_m_s2=(5.0,),
+        tops=("two_tone", "textured"),
+        frame_configs=(FRAME_CONFIGS[1], FRAME_CONFIGS[3]),
+        seeds=(0, 1),
+        duration_s=0.8,
+        gains_per_s=(8.0, 30.0),
+        sweep_duration_s=1.0,
     ),
     figs45=Figs45Params(),
     fig8=Fig8Params(speed_m_s=0.8, duration_s=3.2),

@@ -1,0 +1,149 @@
+"""Section "When events win": the sudden start over speed × acceleration × frame pipeline × robot top ×
+feature source × seeds, each source at its own highest stable gain.
+
+Sources: the paper's active visual features (``events`` mode, ``source = "avf"``), the event tracker
+(``events`` mode, ``source = "tracker"``) and the frame camera (``classical`` mode) under each frame
+pipeline of :attr:`CrossoverParams.frame_configs` (rate, delay from exposure midpoint to features).
+The event sources do not depend on the frame pipeline; the frame camera segments both tops alike
+(tests/loop/test_textured.py), so its runs are made on the two-tone top and stand for both.
+
+Plan: (1) each configuration's λ sweep at ``sweep_speed_m_s`` over ``gains_per_s`` and the seeds,
+the gain picked by :func:`evservo.runs.gains.highest_stable`; (2) the map's runs at those gains.
+Each run keeps a compact trace (time, lost, error, camera position, commanded camera speed) from which
+its figures are recomputed (tests/reproduce/test_reproduce.py). Analysis: :mod:`.crossover_report`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..runs.gains import highest_stable
+from .params import CrossoverParams
+from .scheduler import Job
+
+EVENT_SOURCES = ("avf", "tracker")
+TOP_SCENARIOS = {"two_tone": "sudden-start", "textured": "sudden-start-textured"}
+SUMMARY_KEYS = (
+    "lost",
+    "lost_at_s",
+    "max_error_px",
+    "rms_error_px",
+    "response_latency_s",
+    "command_latency_s",
+    "motion_onset_s",
+    "camera_reversals",
+    "peak_camera_speed_m_s",
+    "stage_switch_times_s",
+)
+
+
+def configs(p: CrossoverParams) -> list[dict]:
+    """Every feature-source configuration: ``name``, ``mode``, ``source``, ``top``, frame ``rate_hz`` and
+    ``delay_s`` (None for the event sources)."""
+    out = [
+        {
+            "name": f"{src}/{top}",
+            "kind": src,
+            "mode": "events",
+            "source": src,
+            "top": top,
+            "rate_hz": None,
+            "delay_s": None,
+        }
+        for src in EVENT_SOURCES
+        for top in p.tops
+    ]
+    out += [
+        {
+            "name": f"frames/{label}",
+            "kind": "frames",
+            "mode": "classical",
+            "source": "avf",
+            "top": "two_tone",
+            "rate_hz": rate,
+            "delay_s": delay,
+            "label": label,
+        }
+        for label, rate, delay in p.frame_configs
+    ]
+    return out
+
+
+def run_key(cfg: dict, speed: float, accel: float, seed: int, lam: float) -> str:
+    """A file-name-safe key naming one run (identical runs share it)."""
+    return f"{cfg['name'].replace('/', '_')}_v{speed:.2f}_a{accel:g}_s{seed}_l{lam:g}"
+
+
+def run_one(cfg: dict, speed_m_s: float, accel_m_s2: float, seed: int, gain_per_s: float, duration_s: float) -> dict:
+    """One headless sudden start of configuration ``cfg``; its figures and a compact trace."""
+    from ..loop import BUILTIN
+    from ..runs.run import run_scenario
+
+    sc = BUILTIN[TOP_SCENARIOS[cfg["top"]]](speed_m_s, accel_m_s2)
+    gain = {"lambda_classical_per_s": gain_per_s} if cfg["mode"] == "classical" else {"lambda_per_s": gain_per_s}
+    sc = sc.with_overrides(
+        mode=cfg["mode"],
+        source=cfg["source"],
+        seed=seed,
+        frame_rate_hz=cfg["rate_hz"],
+        frame_delay_s=cfg["delay_s"],
+        **gain,
+    )
+    onset = sc.target.motion_onset_s
+    res = run_scenario(sc, duration_s=onset + duration_s, speed_m_s=speed_m_s)
+    s, tr = res.summary, res.trace.arrays
+    out = {k: s[k] for k in SUMMARY_KEYS}
+    out.update(
+        config=cfg["name"],
+        speed_m_s=speed_m_s,
+        accel_m_s2=accel_m_s2,
+        seed=seed,
+        gain_per_s=gain_per_s,
+        frame_rate_hz=s["frame_rate_hz"],
+        frame_delay_ms=s["frame_delay_ms"],
+        dvs_rate_hz=s["dvs_rate_hz"],
+    )
+    out["trace"] = {
+        "time_s": tr["time_s"],
+        "lost": tr["lost"].astype(bool),
+        "error_px": tr["error_px"],
+        "camera_xy_m": tr["camera_xyz_m"][:, :2],
+        "command_speed_m_s": tr["command_speed_m_s"],
+        "stage": tr["stage"].astype(np.int8),
+    }
+    return out
+
+
+def _job(p: CrossoverParams, cfg: dict, speed: float, accel: float, seed: int, lam: float, duration: float) -> Job:
+    return Job(
+        run_key(cfg, speed, accel, seed, lam),
+        "evservo.reproduce.crossover:run_one",
+        dict(cfg=cfg, speed_m_s=speed, accel_m_s2=accel, seed=seed, gain_per_s=lam, duration_s=duration),
+    )
+
+
+def plan(p: CrossoverParams):
+    """The section's plan (see :mod:`evservo.reproduce.scheduler`); returns the sweep, gains and runs."""
+    cfgs = configs(p)
+    sweep_jobs = {
+        c["name"]: [
+            _job(p, c, p.sweep_speed_m_s, p.sweep_accel_m_s2, seed, lam, p.sweep_duration_s)
+            for lam in p.gains_per_s
+            for seed in p.seeds
+        ]
+        for c in cfgs
+    }
+    res = yield [j for jobs in sweep_jobs.values() for j in jobs]
+    sweep = {name: [res[j.key] for j in jobs] for name, jobs in sweep_jobs.items()}
+    gains = {
+        name: highest_stable(rows, "gain_per_s", p.max_reversals) or min(p.gains_per_s) for name, rows in sweep.items()
+    }
+    grid = {}
+    for c in cfgs:
+        for accel in p.accels_m_s2:
+            for speed in p.speeds_m_s:
+                for seed in p.seeds:
+                    job = _job(p, c, speed, accel, seed, gains[c["name"]], p.duration_s)
+                    grid[job.key] = job
+    res = yield list(grid.values())
+    return {"configs": cfgs, "sweep": sweep, "gains": gains, "runs": res}

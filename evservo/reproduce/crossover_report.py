@@ -1,0 +1,200 @@
+"""Section "When events win": the map's analysis, tables and heatmaps from the crossover runs.
+
+Per cell (robot top, acceleration, frame pipeline, speed) and source: how many seeds kept the target,
+the response latency (time to the first command asking the camera for 1 cm/s: ``command_latency_s``;
+and the onset → 2 mm of camera motion: ``response_latency_s``) as median and min–max over the seeds,
+the max error. *Responds first*: the source with the lowest median command latency among those that
+responded in every seed; *holds*: every seed kept the target.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from .common import cell, md_table, save_figure
+from .crossover import EVENT_SOURCES, configs, run_key
+from .params import CrossoverParams
+
+TRACE_DIR = Path("traces") / "crossover"
+SOURCE_LABELS = {"avf": "AVF (paper)", "tracker": "event tracker", "frames": "frame camera"}
+WINNER_CODE = {"avf": 0, "tracker": 1, "frames": 2, None: 3}
+WINNER_COLOURS = ("#2b7bba", "#3aa655", "#e08a1e", "#bbbbbb")
+
+
+def _record(key: str, run: dict, out_dir: Path) -> dict:
+    path = TRACE_DIR / f"{key}.npz"
+    (out_dir / TRACE_DIR).mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out_dir / path, **run["trace"])
+    rec = {k: v for k, v in run.items() if k != "trace"}
+    rec["key"], rec["trace_file"] = key, str(path)
+    return rec
+
+
+def _spread(values) -> dict:
+    v = [x for x in values if x is not None]
+    if not v:
+        return {"median": None, "min": None, "max": None, "n": 0}
+    return {"median": float(np.median(v)), "min": float(min(v)), "max": float(max(v)), "n": len(v)}
+
+
+def _source_cell(runs: list[dict]) -> dict:
+    """The seeds' figures of one source in one cell."""
+    cmd = [r["command_latency_s"] for r in runs]
+    return {
+        "held": sum(not r["lost"] for r in runs),
+        "seeds": len(runs),
+        "command_latency_ms": _spread([None if v is None else 1e3 * v for v in cmd]),
+        "response_latency_ms": _spread(
+            [None if r["response_latency_s"] is None else 1e3 * r["response_latency_s"] for r in runs]
+        ),
+        "max_error_px": _spread([r["max_error_px"] for r in runs]),
+        "responded_every_seed": all(v is not None for v in cmd),
+    }
+
+
+def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
+    """Results of the section (JSON-ready): gains, sweep, every run and the map's cells."""
+    records = {k: _record(k, r, out_dir) for k, r in value["runs"].items()}
+    gains = value["gains"]
+    cfgs = {c["name"]: c for c in configs(p)}
+    cells = []
+    for top in p.tops:
+        for accel in p.accels_m_s2:
+            for frame in (c for c in cfgs.values() if c["kind"] == "frames"):
+                for speed in p.speeds_m_s:
+                    per = {}
+                    for kind, cname in [(s, f"{s}/{top}") for s in EVENT_SOURCES] + [("frames", frame["name"])]:
+                        lam = gains[cname]
+                        runs = [records[run_key(cfgs[cname], speed, accel, seed, lam)] for seed in p.seeds]
+                        per[kind] = _source_cell(runs)
+                    ok = {k: v["command_latency_ms"]["median"] for k, v in per.items() if v["responded_every_seed"]}
+                    first = min(ok, key=ok.get) if ok else None
+                    cells.append(
+                        {
+                            "top": top,
+                            "accel_m_s2": accel,
+                            "frames": frame["label"],
+                            "speed_m_s": speed,
+                            "sources": per,
+                            "responds_first": first,
+                            "holds": [k for k, v in per.items() if v["held"] == v["seeds"]],
+                        }
+                    )
+    sweep = {
+        name: [{k: v for k, v in r.items() if k != "trace"} for r in rows] for name, rows in value["sweep"].items()
+    }
+    return {
+        "params": {"seeds": list(p.seeds), "max_reversals": p.max_reversals},
+        "gains": gains,
+        "sweep": sweep,
+        "runs": list(records.values()),
+        "cells": cells,
+    }
+
+
+def plot_map(res: dict, p: CrossoverParams, top: str, accel: float, path: Path) -> Path:
+    """Which source responds first (colour) per frame pipeline (rows) and speed (columns); each cell
+    annotated with the winner's median command latency and its lead over the runner-up (ms)."""
+    frames = [label for label, _, _ in p.frame_configs]
+    grid = np.full((len(frames), len(p.speeds_m_s)), WINNER_CODE[None])
+    fig, ax = plt.subplots(figsize=(1.1 * len(p.speeds_m_s) + 4.5, 0.6 * len(frames) + 1.8))
+    for c in res["cells"]:
+        if c["top"] != top or c["accel_m_s2"] != accel:
+            continue
+        i, j = frames.index(c["frames"]), p.speeds_m_s.index(c["speed_m_s"])
+        grid[i, j] = WINNER_CODE[c["responds_first"]]
+        lat = sorted(v["command_latency_ms"]["median"] for v in c["sources"].values() if v["responded_every_seed"])
+        text = "none" if not lat else f"{lat[0]:.0f}" + (f"\n+{lat[1] - lat[0]:.0f}" if len(lat) > 1 else "")
+        held = "".join(k[0].upper() for k in c["holds"])
+        ax.text(j, i, f"{text}\n{held or '-'}", ha="center", va="center", fontsize=7)
+    ax.imshow(grid, cmap=plt.matplotlib.colors.ListedColormap(WINNER_COLOURS), vmin=0, vmax=3, aspect="auto")
+    ax.set_xticks(range(len(p.speeds_m_s)), [f"{v:g}" for v in p.speeds_m_s])
+    ax.set_yticks(range(len(frames)), frames)
+    ax.set_xlabel("robot speed (m/s)")
+    handles = [plt.Rectangle((0, 0), 1, 1, color=col) for col in WINNER_COLOURS]
+    ax.legend(
+        handles,
+        [SOURCE_LABELS["avf"], SOURCE_LABELS["tracker"], SOURCE_LABELS["frames"], "none in every seed"],
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize=7,
+    )
+    ax.set_title(
+        f"first to respond (median command latency, ms; lead) · {top} top · {accel:g} m/s² · "
+        "letters: sources that held in every seed",
+        fontsize=8,
+    )
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
+    rows = [
+        [name, cell(g, 0), " ".join(f"{r['gain_per_s']:g}" for r in res["sweep"][name] if r["seed"] == 0)]
+        for name, g in res["gains"].items()
+    ]
+    md = [
+        "## When events win",
+        "",
+        "Sudden starts over speed × acceleration × frame pipeline × robot top × source, "
+        f"{len(p.seeds)} seeds each, every source at its own highest stable gain (a gain is stable when no seed "
+        f"loses the target and none turns round more than {p.max_reversals} times; the highest stable gain "
+        "whose next lower grid gain is stable too). Command: `" + command + "`.",
+        "",
+        "**Table 7.1 — gains per configuration** (λ, 1/s, from the sweep at "
+        f"{p.sweep_speed_m_s:g} m/s, {p.sweep_accel_m_s2:g} m/s²)",
+        "",
+        md_table(["configuration", "λ (1/s)", "grid"], rows),
+        "",
+    ]
+    for (top, accel), path in figs.items():
+        md += [
+            f"![first to respond, {top} top, {accel:g} m/s²]({path})",
+            "",
+            f"*Figure 7 ({top} top, {accel:g} m/s²): which source sends the arm its first command first, per frame "
+            "pipeline and speed; A, T, F: the AVF, the event tracker, the frame camera held the target in every seed.*",
+            "",
+        ]
+    table = []
+    for c in res["cells"]:
+        for kind, v in c["sources"].items():
+            lat = v["command_latency_ms"]
+            table.append(
+                [
+                    c["top"],
+                    cell(c["accel_m_s2"], 0),
+                    c["frames"] if kind == "frames" else "–",
+                    cell(c["speed_m_s"], 1),
+                    SOURCE_LABELS[kind],
+                    f"{v['held']}/{v['seeds']}",
+                    cell(lat["median"], 0),
+                    f"{cell(lat['min'], 0)}–{cell(lat['max'], 0)}",
+                    cell(v["response_latency_ms"]["median"], 0),
+                    cell(v["max_error_px"]["median"], 1),
+                ]
+            )
+    md += [
+        "**Table 7.2 — every cell**: held (seeds), command latency (median, min–max over seeds, ms), the 2 mm "
+        "response latency (median, ms), max error (median, DVS px).",
+        "",
+        md_table(
+            ["top", "a (m/s²)", "frames", "v (m/s)", "source", "held", "cmd lat", "spread", "2 mm lat", "max err"],
+            table,
+        ),
+        "",
+    ]
+    return "\n".join(md)
+
+
+def finish(p: CrossoverParams, value: dict, out_dir: Path, command: str) -> tuple[dict, str]:
+    res = analyse(p, value, out_dir)
+    figs = {}
+    for top in p.tops:
+        for accel in p.accels_m_s2:
+            name = f"crossover_{top}_a{accel:g}.png"
+            plot_map(res, p, top, accel, out_dir / name)
+            figs[(top, accel)] = name
+    return res, markdown(p, res, figs, command)
