@@ -233,3 +233,44 @@ def test_properties_on_random_result_streams(seq, mode):
         if d.band is not None:
             assert 0 < d.band[0] < d.band[1]
         prev = d.stage
+
+
+@dataclass(frozen=True)
+class FakeTracked:
+    points_px: object | None
+    tracked_id: int = 7
+
+
+def test_with_the_tracker_as_source_stage_2_comes_with_a_supported_cluster_and_goes_without_it():
+    """Stage 1 → 2 as soon as the tracker has a cluster (no band, no transitions needed); stage 2 → 3
+    (auto) once it has had none for lost_hold_s."""
+    m = StageMachine(StageConfig(lost_hold_s=0.1), mode="auto", source="tracker")
+    quiet = type(
+        "R",
+        (),
+        {
+            "histogram_flat": True,
+            "tau_b_us": None,
+            "classes": np.zeros(0, int),
+            "avf": None,
+            "tracker": FakeTracked(None),
+        },
+    )()
+    tracked = type(
+        "R",
+        (),
+        {
+            "histogram_flat": True,
+            "tau_b_us": None,
+            "classes": np.zeros(0, int),
+            "avf": None,
+            "tracker": FakeTracked(np.zeros((4, 2))),
+        },
+    )()
+    assert m.update(0.0, quiet, True).stage == 1
+    d = m.update(DT, tracked, True)
+    assert d.stage == 2 and d.band is None and "tracker" in d.reason
+    stages = [d.stage for d in run(m, [quiet] * 30, t0=2 * DT)]
+    assert stages[: int(0.1 / DT)] == [2] * int(0.1 / DT) and stages[-1] == 3
+    with pytest.raises(ValueError, match="source must be one of"):
+        StageMachine(StageConfig(), source="optical-flow")
