@@ -25,7 +25,7 @@ from pathlib import Path
 from evservo.runs import Grid, read_table, run_sweep
 from evservo.runs.gains import MAX_REVERSALS, highest_stable, stable_by_gain
 
-GAINS = (4.0, 8.0, 12.0, 16.0, 20.0, 30.0, 40.0, 60.0, 90.0)
+GAINS = (1.0, 2.0, 4.0, 8.0, 12.0, 16.0, 20.0, 30.0, 40.0, 60.0, 90.0)
 """The λ grid (1/s)."""
 FRAME_PERIOD_MS = 1000.0 / 30.0
 FRAME_DELAYS_MS = (None, FRAME_PERIOD_MS, 2 * FRAME_PERIOD_MS, 3 * FRAME_PERIOD_MS)

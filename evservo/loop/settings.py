@@ -28,11 +28,12 @@ class LoopSettings:
 
     - ``pipeline``: the event pipeline's parameters; its ``classify`` band is the user's and is
       used as is when ``stages.band_fixed_by_user``, else stage 1 places the band around τ_b.
-    - ``lambda_per_s``: IBVS gain on the AVF (stage 2, 1/s); ``lambda_classical_per_s``: on the
-      frame camera (stage 3, 1/s). Each source has its own rate and latency, hence its own
-      stable gain: 20 /s is the highest stable classical gain of the sudden-start sweep
-      (``scripts/sweep_lambda.py``); on the two-tone top the AVF servo hardly depends on λ
-      (docs/results.md).
+    - ``lambda_per_s``: IBVS gain on the event features (stage 2, 1/s); ``lambda_classical_per_s``:
+      on the frame camera (stage 3, 1/s). Each source has its own rate and latency, hence its own
+      stable gain; the defaults are the highest stable ones of ``scripts/sweep_lambda.py`` (sudden
+      start at 0.3 m/s, 4 seeds; docs/results.md): 2 /s for the AVF on the two-tone top (4 /s for
+      the event tracker; 1 /s for both on the textured top, whose built-in scenario sets it) and
+      30 /s for the frame camera at its default pipeline (20.5 ms; 20, 12, 12 /s at 1, 2, 3 frames).
     - ``source``: where stage 2 takes its features, one of :data:`~evservo.control.stages.EVENT_SOURCES`:
       ``"avf"`` (the paper's active visual features) or ``"tracker"`` (the event tracker, run with
       ``pipeline.tracker`` or its defaults).
@@ -52,8 +53,8 @@ class LoopSettings:
     """
 
     pipeline: PipelineConfig = DEFAULT_PIPELINE
-    lambda_per_s: float = 60.0
-    lambda_classical_per_s: float = 20.0
+    lambda_per_s: float = 2.0
+    lambda_classical_per_s: float = 30.0
     mode: str = "auto"
     source: str = "avf"
     forced_stage: int | None = None

@@ -152,7 +152,7 @@ def test_settings_apply_at_the_next_step_and_forcing_is_kept():
     loop.step()
     new = replace(loop.settings, lambda_per_s=5.0, stages=replace(loop.settings.stages, band_fixed_by_user=True))
     loop.apply(new)
-    assert loop.snapshot.lambda_per_s == 60.0
+    assert loop.snapshot.lambda_per_s == LoopSettings().lambda_per_s
     assert loop.step().lambda_per_s == 5.0
     loop.force_stage(3)
     s = loop.step()

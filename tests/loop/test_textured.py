@@ -222,7 +222,10 @@ def test_the_robot_top_is_a_scenario_choice_with_the_two_tone_default(tmp_path):
     for name in BUILTIN:
         assert builtin(name).robot_top == ("textured" if name == "sudden-start-textured" else "two_tone")
     plain, textured = builtin("sudden-start"), builtin("sudden-start-textured")
-    assert dataclasses.replace(textured, name=plain.name, robot_top="two_tone", description=plain.description) == plain
+    same = dataclasses.replace(
+        textured, name=plain.name, robot_top="two_tone", description=plain.description, settings=plain.settings
+    )
+    assert same == plain  # only the top, its name and its event gain differ
     sc = scenario_from_dict({"scenario": {"extends": "line", "robot_top": "textured"}})
     assert sc.robot_top == "textured" and sc.name == "line"
     with pytest.raises(ValueError, match=r"scenario\.robot_top must be one of \('two_tone', 'textured'\)"):
