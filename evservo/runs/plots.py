@@ -20,7 +20,6 @@ from ..pipeline.features import POINT_NAMES  # noqa: E402
 from .figures import save_figure, shade_stages, stage_label  # noqa: E402
 
 
-
 def plot_run(result, out_dir: Path | str) -> list[Path]:
     """Write the three PNGs of one run into ``out_dir``; returns their paths."""
     out = Path(out_dir)
@@ -41,7 +40,10 @@ def plot_run(result, out_dir: Path | str) -> list[Path]:
     paths.append(save_figure(fig, out / "error.png"))
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
-    for ax, src, name, size in ((axes[0], 0, "event camera (DVS px)", (128, 128)), (axes[1], 1, "frame camera (px)", (320, 240))):
+    for ax, src, name, size in (
+        (axes[0], 0, "event camera (DVS px)", (128, 128)),
+        (axes[1], 1, "frame camera (px)", (320, 240)),
+    ):
         sel = tr["source"] == src
         s = tr["s_px"][sel]
         for k in range(4):
@@ -81,9 +83,11 @@ def plot_compare(rows: list[dict], path: Path | str) -> Path:
     for mode in sorted({r["mode"] for r in rows}):
         rs = sorted((r for r in rows if r["mode"] == mode), key=lambda r: r["speed_m_s"])
         v = [r["speed_m_s"] for r in rs]
-        line, = axes[0].plot(v, [r["max_error_px"] for r in rs], "o-", label=mode)
+        (line,) = axes[0].plot(v, [r["max_error_px"] for r in rs], "o-", label=mode)
         lost = [r for r in rs if r["lost"]]
-        axes[0].plot([r["speed_m_s"] for r in lost], [r["max_error_px"] for r in lost], "x", ms=12, color=line.get_color())
+        axes[0].plot(
+            [r["speed_m_s"] for r in lost], [r["max_error_px"] for r in lost], "x", ms=12, color=line.get_color()
+        )
         lat = [np.nan if r["response_latency_s"] is None else 1000 * r["response_latency_s"] for r in rs]
         axes[1].plot(v, lat, "o-", label=mode)
     axes[0].set_ylabel("max image error (DVS px); × = lost")

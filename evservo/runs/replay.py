@@ -25,17 +25,17 @@ from __future__ import annotations
 import heapq
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
 from ..events import empty_events
-
 from ..pipeline.classify import BAND
 from ..pipeline.classify import CLASS_NAMES as CLASS_KEYS
 from .replay_plots import plot_replay
+
 DT_EDGES_US = np.logspace(1, 7, 61)
 """Edges of the replay's Δt histogram: 10 µs to 10 s, ten log-spaced bins per decade."""
 
@@ -133,14 +133,30 @@ def iter_packets(chunks, packet_us: int) -> Iterator[tuple[int, np.ndarray, int]
 def _avf_dict(avf) -> dict | None:
     if avf is None:
         return None
-    return {"t_us": int(avf.t_us), "cluster_id": int(avf.cluster_id), "centre_px": [float(v) for v in avf.centre_px],
-            "points_px": [[float(a), float(b)] for a, b in avf.points_px], "orientation_rad": float(avf.orientation_rad),
-            "axis_length_px": float(avf.axis_length_px), "n_on_off": int(avf.n_on_off), "n_off_on": int(avf.n_off_on)}
+    return {
+        "t_us": int(avf.t_us),
+        "cluster_id": int(avf.cluster_id),
+        "centre_px": [float(v) for v in avf.centre_px],
+        "points_px": [[float(a), float(b)] for a, b in avf.points_px],
+        "orientation_rad": float(avf.orientation_rad),
+        "axis_length_px": float(avf.axis_length_px),
+        "n_on_off": int(avf.n_on_off),
+        "n_off_on": int(avf.n_off_on),
+    }
 
 
 def _clusters_list(clusters: np.ndarray) -> list:
-    return [{"id": int(c["id"]), "cls": int(c["cls"]), "x": round(float(c["x"]), 3), "y": round(float(c["y"]), 3),
-             "count": int(c["count"]), "t_mean_us": round(float(c["t_mean_us"]), 1)} for c in clusters]
+    return [
+        {
+            "id": int(c["id"]),
+            "cls": int(c["cls"]),
+            "x": round(float(c["x"]), 3),
+            "y": round(float(c["y"]), 3),
+            "count": int(c["count"]),
+            "t_mean_us": round(float(c["t_mean_us"]), 1),
+        }
+        for c in clusters
+    ]
 
 
 class _WindowAccumulator:
@@ -178,13 +194,17 @@ class _WindowAccumulator:
 
     def stats(self) -> dict:
         return {
-            "index": self.index, "t_start_us": self.t_start_us, "t_end_us": self.t_end_us,
-            "events_read": self.read, "events_kept": self.kept,
+            "index": self.index,
+            "t_start_us": self.t_start_us,
+            "t_end_us": self.t_end_us,
+            "events_read": self.read,
+            "events_kept": self.kept,
             "transitions": dict(zip(CLASS_KEYS, (int(v) for v in self.classes))),
             "clusters_max": dict(zip(CLASS_KEYS, (int(v) for v in self.clusters_max))),
             "band_cluster_max_members": self.band_max_members,
             "clusters_at_end": [] if self.last_clusters is None else _clusters_list(self.last_clusters),
-            "avf_packets": self.avf_packets, "avf": _avf_dict(self.avf),
+            "avf_packets": self.avf_packets,
+            "avf": _avf_dict(self.avf),
         }
 
     def image(self, sensor_size) -> WindowImage:
@@ -196,7 +216,9 @@ class _WindowAccumulator:
         return WindowImage(self.index, self.t_start_us, counts, cl, _avf_dict(self.avf), int(self.classes[BAND]))
 
 
-def replay(path, pipeline_config=None, replay_config: ReplayConfig | None = None, progress: bool = True) -> ReplayResult:
+def replay(
+    path, pipeline_config=None, replay_config: ReplayConfig | None = None, progress: bool = True
+) -> ReplayResult:
     """Run the pipeline over the event file ``path`` at full speed; see the module docstring.
 
     ``pipeline_config``: a :class:`~evservo.pipeline.PipelineConfig` (default: its defaults) whose
@@ -215,8 +237,11 @@ def replay(path, pipeline_config=None, replay_config: ReplayConfig | None = None
     src = open_events(path)
     cfg = replace(PipelineConfig() if pipeline_config is None else pipeline_config, sensor_size=src.sensor_size)
     pipe = EventPipeline(cfg)
-    result = ReplayResult({"file": str(src.path), "format": src.format,
-                           "sensor_size": [src.sensor_size.width, src.sensor_size.height]}, cfg, rc)
+    result = ReplayResult(
+        {"file": str(src.path), "format": src.format, "sensor_size": [src.sensor_size.width, src.sensor_size.height]},
+        cfg,
+        rc,
+    )
     ppw = rc.window_us // rc.packet_us
     sample_every = max(1, rc.track_sample_us // rc.packet_us)
     heap: list = []  # (band transitions, -index, WindowImage): the image_windows busiest windows
@@ -226,7 +251,9 @@ def replay(path, pipeline_config=None, replay_config: ReplayConfig | None = None
     def close(a: _WindowAccumulator) -> None:
         result.windows.append(a.stats())
         for dts in a.dt_parts:
-            result.dt_counts += np.bincount(np.searchsorted(DT_EDGES_US, dts, side="right"), minlength=DT_EDGES_US.size + 1)
+            result.dt_counts += np.bincount(
+                np.searchsorted(DT_EDGES_US, dts, side="right"), minlength=DT_EDGES_US.size + 1
+            )
         if rc.image_windows and a.classes[BAND] > 0:
             key = (int(a.classes[BAND]), -a.index)
             if len(heap) < rc.image_windows:
@@ -240,8 +267,15 @@ def replay(path, pipeline_config=None, replay_config: ReplayConfig | None = None
             yield chunk
 
     start = time.perf_counter()
-    with tqdm(total=src.n_events, unit="ev", unit_scale=True, disable=not progress, file=sys.stderr,
-              desc=src.path.name, leave=False) as bar:
+    with tqdm(
+        total=src.n_events,
+        unit="ev",
+        unit_scale=True,
+        disable=not progress,
+        file=sys.stderr,
+        desc=src.path.name,
+        leave=False,
+    ) as bar:
         res = None
         for k, packet, t_end in iter_packets(chunks(), rc.packet_us):
             if acc is None or k // ppw != acc.index:
@@ -284,11 +318,16 @@ def summary_dict(result: ReplayResult) -> dict:
         "windows_with_avf": sum(1 for w in windows if w["avf_packets"] > 0),
         "band_clusters_over_time": [w["clusters_max"]["band"] for w in windows],
         "avf_found_per_window": [w["avf_packets"] > 0 for w in windows],
-        "dt_histogram": {"edges_us": [float(e) for e in DT_EDGES_US], "counts": [int(c) for c in result.dt_counts],
-                         "note": "counts[0] below edges_us[0], counts[-1] at or above edges_us[-1]"},
+        "dt_histogram": {
+            "edges_us": [float(e) for e in DT_EDGES_US],
+            "counts": [int(c) for c in result.dt_counts],
+            "note": "counts[0] below edges_us[0], counts[-1] at or above edges_us[-1]",
+        },
         "windows": windows,
-        "run": {"wall_time_s": round(result.wall_time_s, 3),
-                "events_per_s": round(n / result.wall_time_s) if result.wall_time_s > 0 else None},
+        "run": {
+            "wall_time_s": round(result.wall_time_s, 3),
+            "events_per_s": round(n / result.wall_time_s) if result.wall_time_s > 0 else None,
+        },
     }
 
 

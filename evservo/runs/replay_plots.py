@@ -39,21 +39,32 @@ def plot_event_windows(result, path: Path) -> Path:
     n = max(1, len(images))
     cols = min(3, n)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 4.0 * rows + 0.6), squeeze=False,
-                             layout="constrained")
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 4.0 * rows + 0.6), squeeze=False, layout="constrained")
     for ax in axes.ravel():
         ax.set_axis_off()
     if not images:
-        axes[0, 0].text(0.5, 0.5, "no window with band transitions", ha="center", va="center", transform=axes[0, 0].transAxes)
+        axes[0, 0].text(
+            0.5, 0.5, "no window with band transitions", ha="center", va="center", transform=axes[0, 0].transAxes
+        )
     for ax, im in zip(axes.ravel(), images):
         ax.set_axis_on()
         diff = im.counts[1].astype(np.int64) - im.counts[0]
         h, w = diff.shape
-        ax.imshow(np.clip(diff, -3, 3), cmap="bwr_r", vmin=-3, vmax=3, interpolation="nearest", extent=(-0.5, w - 0.5, h - 0.5, -0.5))
+        ax.imshow(
+            np.clip(diff, -3, 3),
+            cmap="bwr_r",
+            vmin=-3,
+            vmax=3,
+            interpolation="nearest",
+            extent=(-0.5, w - 0.5, h - 0.5, -0.5),
+        )
         for c in im.clusters:
             colour, band = CLASS_COLOURS[c["cls"]], c["cls"] == 1
-            ax.add_patch(plt.Circle((c["x"], c["y"]), r_px, fill=False, color=colour, lw=1.6 if band else 0.7,
-                                    ls="-" if band else "--"))
+            ax.add_patch(
+                plt.Circle(
+                    (c["x"], c["y"]), r_px, fill=False, color=colour, lw=1.6 if band else 0.7, ls="-" if band else "--"
+                )
+            )
             ax.text(c["x"], c["y"], str(c["id"]), color=colour, fontsize=7, ha="center", va="center")
         if im.avf is not None:
             p = np.asarray(im.avf["points_px"])
@@ -63,17 +74,23 @@ def plot_event_windows(result, path: Path) -> Path:
                 ax.plot(x, y, marker, color="yellow", mec="k", ms=4, mew=0.6)
                 ax.annotate(name, (x, y), xytext=(3, 3), textcoords="offset points", fontsize=6)
         t = _seconds(im.t_start_us, t0)
-        ax.set_title(f"window {im.index}: {t:.1f}–{t + result.replay_config.window_us * 1e-6:.1f} s\n"
-                     f"{int(im.counts.sum())} kept ev, {im.band_transitions} band tr., "
-                     f"AVF {'yes' if im.avf else 'none'}", fontsize=8)
+        ax.set_title(
+            f"window {im.index}: {t:.1f}–{t + result.replay_config.window_us * 1e-6:.1f} s\n"
+            f"{int(im.counts.sum())} kept ev, {im.band_transitions} band tr., "
+            f"AVF {'yes' if im.avf else 'none'}",
+            fontsize=8,
+        )
         ax.set_xlim(-0.5, w - 0.5)
         ax.set_ylim(h - 0.5, -0.5)
         ax.tick_params(labelsize=7)
     handles = [plt.Line2D([], [], color=c, lw=1.5, label=f"{n} cluster") for c, n in zip(CLASS_COLOURS, CLASS_NAMES)]
     handles.append(plt.Line2D([], [], marker="o", color="yellow", mec="k", ls="", label="AVF"))
     fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8)
-    fig.suptitle("filtered events per window (red ON, blue OFF); clusters live at the window's end "
-                 "(solid: band, dashed: fast/slow); the window's last AVF", fontsize=9)
+    fig.suptitle(
+        "filtered events per window (red ON, blue OFF); clusters live at the window's end "
+        "(solid: band, dashed: fast/slow); the window's last AVF",
+        fontsize=9,
+    )
     return _save(fig, path)
 
 
@@ -82,12 +99,27 @@ def plot_dt_histogram(result, path: Path) -> Path:
     cls = result.pipeline_config.classify
     counts = result.dt_counts[1:-1]
     fig, ax = plt.subplots(figsize=(7.5, 3.6))
-    ax.axvspan(cls.tau1_us, cls.tau2_us, color="#c8f0c8", label=f"band τ1={cls.tau1_us / 1000:g} ms … τ2={cls.tau2_us / 1000:g} ms")
-    ax.stairs(counts, result.dt_edges_us, fill=True, color="#3060a0", alpha=0.85, label=f"{int(result.dt_counts.sum())} transitions")
+    ax.axvspan(
+        cls.tau1_us,
+        cls.tau2_us,
+        color="#c8f0c8",
+        label=f"band τ1={cls.tau1_us / 1000:g} ms … τ2={cls.tau2_us / 1000:g} ms",
+    )
+    ax.stairs(
+        counts,
+        result.dt_edges_us,
+        fill=True,
+        color="#3060a0",
+        alpha=0.85,
+        label=f"{int(result.dt_counts.sum())} transitions",
+    )
     ax.set_xscale("log")
     ax.set_xlabel("transition time Δt (µs)")
     ax.set_ylabel("transitions per bin (10 per decade)")
-    ax.set_title(f"Δt of all transitions · {Path(result.source['file']).name} · filter {result.pipeline_config.filter.kind}", fontsize=9)
+    ax.set_title(
+        f"Δt of all transitions · {Path(result.source['file']).name} · filter {result.pipeline_config.filter.kind}",
+        fontsize=9,
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     return _save(fig, path)
@@ -101,10 +133,18 @@ def plot_cluster_tracks(result, path: Path) -> Path:
     if wins:
         tw = np.array([_seconds(w["t_start_us"], t0) for w in wins])
         width = result.replay_config.window_us * 1e-6
-        for key, colour, label in (("events_read", "#bbbbbb", "events read"), ("events_kept", "#3060a0", "kept by the filter")):
+        for key, colour, label in (
+            ("events_read", "#bbbbbb", "events read"),
+            ("events_kept", "#3060a0", "kept by the filter"),
+        ):
             axes[0].bar(tw, [max(w[key], 0.5) for w in wins], width=width, align="edge", color=colour, label=label)
-        axes[0].step(tw + width, [max(w["transitions"]["band"], 0.5) for w in wins], where="pre", color=CLASS_COLOURS[1],
-                     label="band transitions")
+        axes[0].step(
+            tw + width,
+            [max(w["transitions"]["band"], 0.5) for w in wins],
+            where="pre",
+            color=CLASS_COLOURS[1],
+            label="band transitions",
+        )
         for w, t in zip(wins, tw):
             if w["avf_packets"]:
                 for ax in axes[1:]:
@@ -117,8 +157,16 @@ def plot_cluster_tracks(result, path: Path) -> Path:
     for ax, col, name in ((axes[1], 2, "x (column, px)"), (axes[2], 3, "y (row, px)")):
         if tr is not None and tr.size:
             ids = tr[:, 1].astype(np.int64)
-            ax.scatter(_seconds(tr[:, 0], t0), tr[:, col], c=ids % 10, cmap="tab10", vmin=0, vmax=9,
-                       s=np.clip(tr[:, 4], 1, 40) * 0.5, lw=0)
+            ax.scatter(
+                _seconds(tr[:, 0], t0),
+                tr[:, col],
+                c=ids % 10,
+                cmap="tab10",
+                vmin=0,
+                vmax=9,
+                s=np.clip(tr[:, 4], 1, 40) * 0.5,
+                lw=0,
+            )
         if avf is not None and avf.size:
             ax.plot(_seconds(avf[:, 0], t0), avf[:, col - 1], "k.", ms=1.5, label="AVF centre M")
             ax.legend(fontsize=7, loc="upper right")
@@ -134,5 +182,8 @@ def plot_cluster_tracks(result, path: Path) -> Path:
 def plot_replay(result, out_dir) -> list[Path]:
     """Write the three PNGs of a replay into ``out_dir``; returns their paths."""
     out = Path(out_dir)
-    return [plot_event_windows(result, out / "event_windows.png"), plot_dt_histogram(result, out / "dt_histogram.png"),
-            plot_cluster_tracks(result, out / "cluster_tracks.png")]
+    return [
+        plot_event_windows(result, out / "event_windows.png"),
+        plot_dt_histogram(result, out / "dt_histogram.png"),
+        plot_cluster_tracks(result, out / "cluster_tracks.png"),
+    ]

@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -61,9 +61,28 @@ class TraceRecorder:
     """Collects one row per snapshot."""
 
     def __init__(self) -> None:
-        self.rows: dict[str, list] = {k: [] for k in (
-            "time_s", "stage", "s_px", "s_d_px", "source", "error_px", "lost", "q", "camera_xyz_m", "camera_yaw_rad",
-            "camera_axis_tilt_deg", "object_pose", "target_px", "class_counts", "n_events", "tau1_us", "tau2_us")}
+        self.rows: dict[str, list] = {
+            k: []
+            for k in (
+                "time_s",
+                "stage",
+                "s_px",
+                "s_d_px",
+                "source",
+                "error_px",
+                "lost",
+                "q",
+                "camera_xyz_m",
+                "camera_yaw_rad",
+                "camera_axis_tilt_deg",
+                "object_pose",
+                "target_px",
+                "class_counts",
+                "n_events",
+                "tau1_us",
+                "tau2_us",
+            )
+        }
         self.dt_us: list[np.ndarray] = []
         self.dt_stage: list[np.ndarray] = []
         self.switches: list[tuple[float, int, int, str]] = []
@@ -166,7 +185,8 @@ def summarise(trace: Trace, switches: list, loop: ClosedLoop, wall_time_s: float
         "camera_reversals": velocity_reversals(tr["time_s"], tr["camera_xyz_m"][:, :2]) if err.size else 0,
         "max_axis_tilt_deg": float(np.max(tr["camera_axis_tilt_deg"])) if err.size else None,
         "camera_height_range_m": [float(np.min(tr["camera_xyz_m"][:, 2])), float(np.max(tr["camera_xyz_m"][:, 2]))]
-        if err.size else None,
+        if err.size
+        else None,
         "sim_time_s": float(snap.sim_time_s),
         "wall_time_s": float(wall_time_s),
         "rtf": float(snap.sim_time_s / wall_time_s) if wall_time_s > 0 else None,

@@ -50,8 +50,20 @@ def cli_replay(tmp_path_factory):
         key = (str(path), extra)
         if key not in cache:
             out = tmp_path_factory.mktemp("replay")
-            argv = ["replay", str(path), "--tau1", str(TAU1_US), "--tau2", str(TAU2_US), "--window-us", str(WINDOW_US),
-                    "--out", str(out), "--no-progress", *extra]
+            argv = [
+                "replay",
+                str(path),
+                "--tau1",
+                str(TAU1_US),
+                "--tau2",
+                str(TAU2_US),
+                "--window-us",
+                str(WINDOW_US),
+                "--out",
+                str(out),
+                "--no-progress",
+                *extra,
+            ]
             assert cli_main(argv) == 0
             cache[key] = out
         return cache[key]
@@ -156,8 +168,10 @@ def test_cli_summary_matches_a_direct_computation(short_recording, cli_replay):
     dt = TransitionDetector(DVS128).process(kept)["dt"]
     direct = class_counts(classify(dt, ClassifyConfig(TAU1_US, TAU2_US)))
     assert [s["transitions"][c] for c in ("fast", "band", "slow")] == [int(v) for v in direct]
-    assert s["dt_histogram"]["counts"] == np.bincount(np.searchsorted(DT_EDGES_US, dt, side="right"),
-                                                      minlength=DT_EDGES_US.size + 1).tolist()
+    assert (
+        s["dt_histogram"]["counts"]
+        == np.bincount(np.searchsorted(DT_EDGES_US, dt, side="right"), minlength=DT_EDGES_US.size + 1).tolist()
+    )
     assert s["n_windows"] == len(s["windows"]) == (int(events["t"][-1] - events["t"][0]) // WINDOW_US) + 1
     assert s["pipeline_config"]["classify"] == {"tau1_us": TAU1_US, "tau2_us": TAU2_US}
     for name in PNGS:
@@ -184,8 +198,9 @@ def test_npz_copy_replays_to_the_same_summary(short_recording, cli_replay, tmp_p
     assert a == b
 
 
-@given(st.lists(st.integers(0, 50), min_size=1, max_size=60), st.lists(st.integers(1, 40), max_size=8),
-       st.integers(1, 30))
+@given(
+    st.lists(st.integers(0, 50), min_size=1, max_size=60), st.lists(st.integers(1, 40), max_size=8), st.integers(1, 30)
+)
 @settings(max_examples=60, deadline=None)
 def test_packets_do_not_depend_on_chunks(gaps, cut_sizes, packet_us):
     """iter_packets over any chunking equals events.packets_by_time over the whole stream."""
@@ -221,7 +236,7 @@ def test_bad_input_gives_one_line_and_exit_code_2(short_recording, tmp_path, cap
     garbage.write_bytes(b"not an event file\n" * 10)
     assert "no known event format" in _bad([str(garbage)], capsys, out)
     truncated = tmp_path / "truncated.aedat"
-    truncated.write_bytes(short_recording.read_bytes()[:3383 + 8 * 100 + 5])  # header, 100 records, 5 stray bytes
+    truncated.write_bytes(short_recording.read_bytes()[: 3383 + 8 * 100 + 5])  # header, 100 records, 5 stray bytes
     assert "truncated.aedat" in _bad([str(truncated)], capsys, out)
     empty = tmp_path / "empty.npz"
     empty.write_bytes(b"")
@@ -239,7 +254,13 @@ def test_bad_input_gives_one_line_and_exit_code_2(short_recording, tmp_path, cap
 
 def test_bad_input_in_a_real_process(tmp_path):
     """The installed command line: exit code 2, one line on stderr, no traceback."""
-    proc = subprocess.run([sys.executable, "-m", "evservo.cli", "replay", str(tmp_path / "nope.aedat")],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "evservo.cli", "replay", str(tmp_path / "nope.aedat")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
-    assert proc.stderr.strip().splitlines() == [f"evservo replay: error: event file {tmp_path / 'nope.aedat'} does not exist"]
+    assert proc.stderr.strip().splitlines() == [
+        f"evservo replay: error: event file {tmp_path / 'nope.aedat'} does not exist"
+    ]

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from evservo.runs.run import response_latency_s, run_scenario, velocity_reversals, write_outputs
 from evservo.loop import builtin
+from evservo.runs.run import response_latency_s, run_scenario, velocity_reversals, write_outputs
 
 pytestmark = pytest.mark.slow  # closed-loop runs of simulated seconds
 
@@ -42,7 +42,8 @@ def two_runs():
 def test_same_scenario_and_seed_give_identical_results(two_runs):
     a, b = two_runs
     assert {k: v for k, v in a.summary.items() if k not in WALL_KEYS} == {
-        k: v for k, v in b.summary.items() if k not in WALL_KEYS}
+        k: v for k, v in b.summary.items() if k not in WALL_KEYS
+    }
     for key, arr in a.trace.arrays.items():
         assert np.array_equal(arr, b.trace[key], equal_nan=arr.dtype.kind == "f"), key
 
@@ -57,8 +58,17 @@ def test_another_seed_changes_the_noise_only_slightly():
 
 def test_summary_of_a_sudden_start(two_runs):
     s = two_runs[0].summary
-    for key in ("lost", "rms_error_px", "max_error_px", "response_latency_s", "stage_switch_times_s", "sim_time_s",
-                "wall_time_s", "seed", "mode"):
+    for key in (
+        "lost",
+        "rms_error_px",
+        "max_error_px",
+        "response_latency_s",
+        "stage_switch_times_s",
+        "sim_time_s",
+        "wall_time_s",
+        "seed",
+        "mode",
+    ):
         assert key in s
     assert s["mode"] == "auto" and s["seed"] == 0 and s["sim_time_s"] == pytest.approx(1.2)
     assert not s["lost"]
