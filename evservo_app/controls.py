@@ -22,14 +22,13 @@ import viser
 from evservo.pipeline.config import FILTER_KINDS
 
 from . import settings_map as sm
+from .notify import Notify, guarded
 from .runner import SimRunner
 
 log = logging.getLogger("evservo.app")
 
 MODE_LABELS = {"auto": "auto (events → classical)", "events": "events only", "classical": "classical only"}
 MODE_BY_LABEL = {v: k for k, v in MODE_LABELS.items()}
-
-Notify = Callable[[Any, str, str], None]  # (client or None, title, body)
 
 
 class Controls:
@@ -195,7 +194,7 @@ class Controls:
             if new == self.settings:
                 return
             self.settings = new
-        self._runner.request_settings(new)
+        self._runner.request_settings(new, client)
 
     def _force(self, client: Any, stage: int | None) -> None:
         """Pin ``stage`` (None: automatic switching) through the settings, like every other change."""
@@ -206,7 +205,7 @@ class Controls:
         with self._lock:
             new = sm.replace_path(self.settings, "forced_stage", stage)
             self.settings = new
-        self._runner.request_settings(new)
+        self._runner.request_settings(new, client)
 
     def adopt(self, settings: Any) -> None:
         """Show ``settings`` (a new scenario's) in every control without sending them back."""
@@ -222,18 +221,8 @@ class Controls:
         self.render_rgb.value = bool(settings.render_rgb)
 
     def _guard(self, what: str, fn: Callable[[Any], None]):
-        """A button/dropdown callback that turns any exception into a notification."""
-
-        async def callback(event: viser.GuiEvent) -> None:
-            try:
-                fn(event.client)
-            except ValueError as exc:
-                self._notify(event.client, f"Cannot {what}", str(exc))
-            except Exception as exc:
-                log.exception("%s failed", what)
-                self._notify(event.client, f"Cannot {what}", str(exc))
-
-        return callback
+        """A button/dropdown callback that turns any exception into a notification in the tab that sent it."""
+        return guarded(lambda client, title, body: self._notify(client, title, body), what, fn)
 
     def sync(self, playing: bool) -> None:
         """Reflect the runner's state in the controls (called by the GUI thread)."""

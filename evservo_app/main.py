@@ -29,6 +29,7 @@ from typing import Any
 import viser
 
 from .controls import Controls
+from .notify import Notifier
 from .panels import Panels
 from .replay_controls import ReplayControls
 from .replay_source import ReplaySnapshot, replay_status_markdown
@@ -68,6 +69,7 @@ class App:
         self.gui_hz = gui_hz
         self.scene_every = max(1, int(scene_every))
         self.server = server or viser.ViserServer(host=host, port=port, label="evservo", verbose=False)
+        self.notifier = Notifier(self.server)
         self.runner = SimRunner(make_loop, scenario, settings, realtime=realtime, on_error=self.notify)
         self.runner.repeat = repeat
         gui = self.server.gui
@@ -75,7 +77,7 @@ class App:
         gui.main_panel.dock_right()
         self.status = gui.add_markdown("starting …")
         self.controls = Controls(gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd)
-        self.replay = ReplayControls(gui, self.runner, lambda client, title, body: self.notify(client, title, body))
+        self.replay = ReplayControls(gui, self.runner, self.notify)
         with gui.add_folder("View", expand_by_default=False):
             rates = {f"{gui_hz / k:g} Hz": k for k in (1, 2, 5, 25) if gui_hz / k >= 1}
             self.scene_rate = gui.add_dropdown(
@@ -109,7 +111,6 @@ class App:
         self._gui_times: list[float] = []
         self.gui_rate_hz: float | None = None
         self.updates = 0
-        self._last_notified: dict[str, float] = {}
         self._scenario_shown = scenario
         self._status_t = 0.0
 
@@ -200,18 +201,8 @@ class App:
         return (DVS if stage == 2 else RGB) in sd
 
     def notify(self, client: Any, title: str, body: str, *, throttle_s: float = 0.0) -> None:
-        """A notification in ``client``'s tab (``None``: every tab) and a log line."""
-        log.warning("%s: %s", title, body)
-        now = time.monotonic()
-        if throttle_s and now - self._last_notified.get(title, -1e9) < throttle_s:
-            return
-        self._last_notified[title] = now
-        clients = [client] if client is not None else list(self.server.get_clients().values())
-        for c in clients:
-            try:
-                c.add_notification(title, body, color="red", auto_close_seconds=8.0)
-            except Exception:
-                log.exception("could not notify a client")
+        """A notification in ``client``'s tab (``None``: every tab) and a log line (:class:`Notifier`)."""
+        self.notifier(client, title, body, throttle_s=throttle_s)
 
 
 def default_app(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None, **kwargs) -> App:

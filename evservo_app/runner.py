@@ -7,8 +7,9 @@ between steps, in order). The latest snapshot is published as one immutable
 :class:`Published` record, so a reader never sees half of an update.
 
 An exception in a step or a command never ends the thread: it is logged with its
-traceback, reported through ``on_error`` (the app turns it into a notification in
-every open tab) and, for a failing step, pauses the simulation.
+traceback, reported through ``on_error`` — an :data:`evservo_app.notify.Notify`, called as
+``on_error(client, title, body)``: the app turns it into a notification in the tab that asked
+(``client``), or in every open tab when nobody did — and, for a failing step, pauses the simulation.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from .notify import Notify, describe
 from .rates import RateMeter
 from .view import DisplayWindow
 
@@ -62,9 +64,6 @@ class Published:
     scenario_obj: Any = None
 
 
-ErrorSink = Callable[[str, str, Any], None]
-"""``on_error(title, message, client)``; ``client`` is who asked (``None``: everyone)."""
-
 RTF_WINDOW_S = 2.0
 MAX_LAG_S = 0.25
 REPEAT_HOLD_S = 1.5
@@ -87,7 +86,7 @@ class SimRunner:
         settings: Any,
         *,
         realtime: bool = True,
-        on_error: ErrorSink | None = None,
+        on_error: Notify | None = None,
         start_playing: bool = True,
     ) -> None:
         self._make_loop = make_loop
@@ -96,10 +95,11 @@ class SimRunner:
         self._settings = settings
         self._loop.apply(settings)
         self._realtime = realtime
-        self._on_error = on_error or (lambda title, msg, client: None)
+        self._on_error = on_error or (lambda client, title, body: None)
         self._commands: queue.Queue = queue.Queue()
         self._wake = threading.Event()
         self._pending_settings: Any = None
+        self._pending_client: Any = None
         self._pending_lock = threading.Lock()
         self._playing = start_playing
         self._single_steps = 0
@@ -139,10 +139,11 @@ class SimRunner:
     def alive(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
-    def request_settings(self, settings: Any) -> None:
-        """Ask for ``settings`` at the next step (a newer request replaces an older one)."""
+    def request_settings(self, settings: Any, client: Any = None) -> None:
+        """Ask for ``settings`` at the next step (a newer request replaces an older one); ``client`` is
+        the tab that asked, told when they cannot be applied."""
         with self._pending_lock:
-            self._pending_settings = settings
+            self._pending_settings, self._pending_client = settings, client
         self._wake.set()
 
     def submit(self, what: str, fn: Callable[[Any], Any], client: Any = None) -> None:
@@ -241,13 +242,14 @@ class SimRunner:
 
     def _drain(self) -> None:
         with self._pending_lock:
-            pending, self._pending_settings = self._pending_settings, None
+            pending, client = self._pending_settings, self._pending_client
+            self._pending_settings = self._pending_client = None
         if pending is not None:
             try:
                 self._loop.apply(pending)
                 self._settings = pending
             except Exception as exc:
-                self._report("Settings not applied", exc, None)
+                self._report("Settings not applied", exc, client)
         while True:
             try:
                 what, fn, client = self._commands.get_nowait()
@@ -345,7 +347,7 @@ class SimRunner:
         log.error("%s: %s", title, exc, exc_info=exc)
         self._last_error = f"{title}: {exc}"
         try:
-            self._on_error(title, str(exc) or type(exc).__name__, client)
+            self._on_error(client, title, describe(exc))
         except Exception:  # a broken sink must not take the sim thread down
             log.exception("error sink failed")
 

@@ -113,11 +113,13 @@ def read_aedat2_header(path: str | os.PathLike) -> Aedat2Header:
 def _decode(records: np.ndarray, path: Path, first_index: int, wraps: int, last_raw: int | None):
     """Records → events; returns (events, wraps, last raw timestamp) for the next chunk."""
     address = records["address"].astype(np.uint32)
-    if np.any(address >> 15):
-        i = int(np.argmax(address >> 15))
+    foreign = (address >> 15) != 0
+    if np.any(foreign):
+        i = int(np.argmax(foreign))  # the first such event (argmax of a bool array), not the largest address
         raise ValueError(
-            f"{path}: event {first_index + i} has address 0x{int(address[i]):08x} with bits above 14 set; "
-            "a DVS128 polarity event uses bits 0-14 only (is this another chip, or special events?)"
+            f"{path}: event {first_index + i} (counting from 0 after the header) has address "
+            f"0x{int(address[i]):08x} with bits above 14 set; a DVS128 polarity event uses bits 0-14 only. "
+            "Is the file from another chip, or does it hold special events? Export DVS128 polarity events only"
         )
     raw = records["timestamp"].astype(np.int64)
     previous = np.concatenate(([raw[0] if last_raw is None else last_raw], raw[:-1]))
@@ -127,8 +129,9 @@ def _decode(records: np.ndarray, path: Path, first_index: int, wraps: int, last_
     if np.any(backwards):
         i = int(np.argmax(backwards))
         raise ValueError(
-            f"{path}: timestamps go back by {-int(step[i])} µs at event {first_index + i} "
-            "(a timestamp reset?); this reader needs monotonic time apart from 32-bit wrap-around"
+            f"{path}: timestamps go back by {-int(step[i])} µs at event {first_index + i} (counting from 0 after "
+            "the header; a timestamp reset?); this reader needs monotonic time apart from 32-bit wrap-around: "
+            "cut the file at the reset (e.g. in jAER) and replay the parts separately"
         )
     wrap_count = wraps + np.cumsum(wrapped, dtype=np.int64)
     events = np.empty(records.shape[0], dtype=EVENT_DTYPE)

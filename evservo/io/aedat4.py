@@ -35,11 +35,10 @@ import numpy as np
 
 from ..events import EVENT_DTYPE, SensorSize, empty_events
 from .atomic import atomic_write
-from .checks import check_file, check_sensor_size, validate_in_file
+from .checks import check_file, check_sensor_limits, check_sensor_size, validate_in_file
 
 MAGIC = b"#!AER-DAT4.0"
 DV_SUFFIX = ".aedat4"
-MAX_DV_COORDINATE = 32767
 CAMERA_NAME = "evservo"
 """Camera name written into files (dv needs one)."""
 WRITE_CHUNK_EVENTS = 1_000_000
@@ -69,11 +68,6 @@ def _dv_message(err: Exception) -> str:
 
 
 def _check_for_dv(events: np.ndarray, sensor_size: SensorSize, path: Path) -> None:
-    if sensor_size.width > MAX_DV_COORDINATE or sensor_size.height > MAX_DV_COORDINATE:
-        raise ValueError(
-            f"cannot write {path}: AEDAT4 (dv-processing) stores x, y as int16, so the sensor size must be at "
-            f"most {MAX_DV_COORDINATE}×{MAX_DV_COORDINATE}, got {sensor_size.width}×{sensor_size.height}"
-        )
     if events.size and int(events["t"][0]) < 0:
         raise ValueError(
             f"cannot write {path}: AEDAT4 (dv-processing) needs timestamps >= 0 µs, the first is "
@@ -116,6 +110,7 @@ def write_aedat4(path: str | os.PathLike, events: np.ndarray, sensor_size: Senso
     path = Path(path)
     if not isinstance(sensor_size, SensorSize):
         raise ValueError(f"write_aedat4 sensor_size must be an evservo.events.SensorSize, got {sensor_size!r}")
+    check_sensor_limits(path, sensor_size)  # the readers refuse larger ones
     validate_in_file(events, sensor_size, path)
     _check_for_dv(events, sensor_size, path)
     dv = import_dv()
@@ -169,9 +164,10 @@ def _open_recording(dv, path: Path, real_path: Path):
         raise ValueError(f"{real_path} holds no event stream (streams: {recording.getStreamNames()})")
     width, height = resolution
     try:
-        return recording, SensorSize(int(width), int(height))
+        size = SensorSize(int(width), int(height))
     except ValueError as err:
         raise ValueError(f"{real_path}: event stream resolution is invalid: {err}") from None
+    return recording, check_sensor_limits(real_path, size)
 
 
 def read_aedat4_sensor_size(path: str | os.PathLike, max_bytes: int | None = None) -> SensorSize:

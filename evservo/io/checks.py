@@ -1,6 +1,6 @@
 """Checks shared by the readers: the file exists, is not empty, is under a size limit,
-and holds events of the sensor size the caller expects. Each failure is a ``ValueError``
-that names the file and the problem."""
+holds events of a sensor no larger than any event camera made, and of the sensor size the
+caller expects. Each failure is a ``ValueError`` that names the file and the problem."""
 
 from __future__ import annotations
 
@@ -31,6 +31,24 @@ def check_file(path: str | os.PathLike, max_bytes: int | None = None, what: str 
             "cut the recording shorter or raise the limit"
         )
     return size
+
+
+MAX_SENSOR_SIDE_PX = 2048
+"""Largest sensor width or height a file may declare (px). The largest event cameras on sale have
+1280 columns (Sony/Prophesee IMX636 1280 × 720, Samsung DVS-Gen4 1280 × 960, per their data sheets);
+2048 leaves room. The pipeline keeps about 60 bytes of state per pixel (its per-pixel maps), so the
+limit bounds that state to about 250 MB; a file declaring 65535 × 65535 would ask for 250 GB."""
+
+
+def check_sensor_limits(path: Path, found: SensorSize) -> SensorSize:
+    """Refuse a declared sensor wider or taller than :data:`MAX_SENSOR_SIDE_PX` (a corrupt or hostile header)."""
+    if found.width > MAX_SENSOR_SIDE_PX or found.height > MAX_SENSOR_SIDE_PX:
+        raise ValueError(
+            f"{path} declares a {found.width}×{found.height} sensor, larger than any event camera "
+            f"(at most {MAX_SENSOR_SIDE_PX}×{MAX_SENSOR_SIDE_PX} px is read); the header is corrupt, "
+            "or the events need a smaller sensor_size when written"
+        )
+    return found
 
 
 def check_sensor_size(path: Path, found: SensorSize, expected: SensorSize | None) -> None:

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..events import EVENT_DTYPE, SensorSize
 from .atomic import atomic_write
-from .checks import check_file, validate_in_file
+from .checks import check_file, check_sensor_limits, validate_in_file
 
 FORMAT_TAG = "evservo-events"
 FORMAT_VERSION = 1
@@ -41,6 +41,7 @@ def write_npz(path: str | os.PathLike, events: np.ndarray, sensor_size: SensorSi
     path = Path(path)
     if not isinstance(sensor_size, SensorSize):
         raise ValueError(f"write_npz sensor_size must be an evservo.events.SensorSize, got {sensor_size!r}")
+    check_sensor_limits(path, sensor_size)  # the readers refuse larger ones
     validate_in_file(events, sensor_size, path)
     with atomic_write(path) as tmp:
         with open(tmp, "wb") as f:
@@ -150,6 +151,7 @@ def _read(path: Path, max_bytes: int | None, with_events: bool):
         sensor_size = SensorSize(int(size[0]), int(size[1]))
     except ValueError as err:
         raise ValueError(f"{path}: stored sensor_size is invalid: {err}") from None
+    check_sensor_limits(path, sensor_size)
     if not with_events:
         return None, sensor_size
     _check_events_layout(path, events.shape, events.dtype)

@@ -65,9 +65,7 @@ def app():
     """The real app over the real closed loop (sudden start), its threads not started."""
     a = default_app(port=0)
     a.notes = []
-    a.notify = lambda client, title, body, **kw: a.notes.append((title, body))
-    a.controls._notify = a.notify
-    a.runner._on_error = lambda title, body, client: a.notes.append((title, body))
+    a.notifier = lambda client, title, body, **kw: a.notes.append((title, body))  # behind every notify
     yield a
     a.server.stop()
 
@@ -189,7 +187,7 @@ def test_a_failing_step_becomes_a_notification_and_the_thread_lives():
         "fake",
         FakeSettings(),
         realtime=False,
-        on_error=lambda title, body, client: errors.append((title, body)),
+        on_error=lambda client, title, body: errors.append((title, body, client)),
     )
     runner.start()
     try:
@@ -202,7 +200,7 @@ def test_a_failing_step_becomes_a_notification_and_the_thread_lives():
         wait_for(lambda: runner.published.seq > seq + 5, what="steps after Play")
         runner.submit("explode", lambda loop: 1 / 0, client="tab")
         wait_for(lambda: len(errors) >= 2, what="the command error report")
-        assert errors[-1][0] == "Could not explode" and runner.alive
+        assert errors[-1][0] == "Could not explode" and errors[-1][2] == "tab" and runner.alive
     finally:
         runner.stop()
 

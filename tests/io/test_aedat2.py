@@ -139,8 +139,16 @@ def test_empty_file(tmp_path):
 
 def test_address_bits_above_14(tmp_path):
     path = encode_aedat2(tmp_path / "special.aedat", [(1, 2, 3, 1)], extra=struct.pack(">II", 1 << 15, 5))
-    with pytest.raises(ValueError, match=r"event 1 has address 0x00008000 with bits above 14"):
+    with pytest.raises(ValueError, match=r"event 1 \(counting from 0 after the header\) has address 0x00008000"):
         read_aedat2(path)
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 1000])
+def test_the_bad_address_message_names_the_first_bad_event_not_the_largest_address(tmp_path, chunk):
+    extra = struct.pack(">IIII", 1 << 15, 5, 0xFFFF0000, 6)  # event 1 is the first bad one, event 2 the largest
+    path = encode_aedat2(tmp_path / "special.aedat", [(1, 2, 3, 1)], extra=extra)
+    with pytest.raises(ValueError, match=r"event 1 \(counting.*0x00008000.*Export DVS128 polarity events only"):
+        list(iter_aedat2(path, chunk_events=chunk))
 
 
 def test_timestamp_going_back_is_refused(tmp_path):

@@ -427,10 +427,23 @@ def test_aedat4_limits_of_dv_processing_are_clear_errors(tmp_path):
     pytest.importorskip("dv_processing")
     with pytest.raises(ValueError, match="timestamps >= 0"):
         write_aedat4(tmp_path / "neg.aedat4", make_events([-5, 3], [0, 1], [0, 1], [1, 0], DVS128), DVS128)
-    huge = SensorSize(40_000, 10)
-    with pytest.raises(ValueError, match="at most 32767"):
+    huge = SensorSize(40_000, 10)  # past dv's int16 coordinates, and past any event camera
+    with pytest.raises(ValueError, match="larger than any event camera"):
         write_aedat4(tmp_path / "huge.aedat4", make_events([0], [39_999], [0], [1], huge), huge)
     assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("width, height", [(65535, 65535), (2049, 10), (10, 4000)])
+def test_an_npz_declaring_a_sensor_larger_than_any_camera_is_refused_before_any_allocation(tmp_path, width, height):
+    path = tmp_path / "huge.npz"
+    events = make_events([0, 5], [0, width - 1], [0, height - 1], [1, 0], SensorSize(width, height))
+    np.savez_compressed(
+        path, events=events, sensor_size=np.array([width, height]), format=np.array("evservo-events"), version=1
+    )
+    with pytest.raises(ValueError, match=rf"{path}.*declares a {width}×{height} sensor, larger than any event camera"):
+        open_events(path)
+    with pytest.raises(ValueError, match="larger than any event camera"):
+        write_npz(tmp_path / "again.npz", events, SensorSize(width, height))
 
 
 def test_missing_dv_processing_says_how_to_install_it(tmp_path, monkeypatch):
