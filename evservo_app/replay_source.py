@@ -3,13 +3,14 @@
 :func:`load_recording` reads a whole event file (AEDAT 2.0, AEDAT4 or evservo ``.npz``,
 recognised by content through :func:`evservo.io.open_events`) after checking its size
 against a limit and its sensor against the simulated camera's. AEDAT4 is read in a child
-process with a timeout, because dv-processing can hang forever on a corrupt file; the
-child writes the events to a temporary ``.npz`` that the app then reads.
+process with a timeout (:func:`evservo.io.isolated.read_aedat4_isolated`), because
+dv-processing can hang forever on a corrupt file.
 :func:`save_upload` writes an uploaded file atomically to a temporary directory first.
 
 :class:`ReplayLoop` has the interface the sim thread needs of a loop (``step``, ``apply``,
 ``reset``, ``snapshot``, ``dt_s``): each step runs the next ``packet_us`` µs of the
-recording (cut on the recording's clock from its first event, quiet packets included)
+recording (cut on the recording's clock from its first event, quiet packets included up to
+``max_quiet_us`` after the last event; a longer gap is skipped, :mod:`evservo.runs.packets`)
 through an :class:`~evservo.pipeline.EventPipeline`, and the runner paces the steps at
 real time. The arm is not simulated meanwhile: the snapshot carries the parked
 simulation's arm, robots and cameras unchanged. Settings from the sliders are taken at
@@ -19,9 +20,7 @@ recording starts again from its first packet with a fresh pipeline.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -30,13 +29,12 @@ import numpy as np
 
 from evservo.events import SensorSize
 from evservo.io import atomic_write, detect_format, open_events
-from evservo.io.npz import read_npz
+from evservo.io.isolated import AEDAT4_TIMEOUT_S, read_aedat4_isolated
 from evservo.pipeline import EventPipeline
+from evservo.runs.packets import DEFAULT_MAX_QUIET_US, plan_for_times
 
 UPLOAD_LIMIT_BYTES = 64 * 2**20
 """Largest recording the app replays (an upload or a path on the server): 64 MiB."""
-AEDAT4_TIMEOUT_S = 30.0
-"""How long the child process may take to read an AEDAT4 file before it is killed."""
 REPLAY_PACKET_US = 5000
 """µs of recording per replay step (the runner paces the steps at real time)."""
 
@@ -57,53 +55,6 @@ class Recording:
         return (int(t[-1]) - int(t[0])) / 1e6
 
 
-def _aedat4_to_npz(src: str, dst: str, sensor: tuple[int, int] | None, max_bytes: int) -> None:
-    """Child process: read an AEDAT4 file and write its events to ``dst`` (.npz)."""
-    from evservo.io import write_events
-
-    size = SensorSize(*sensor) if sensor is not None else None
-    source = open_events(src, expected_sensor_size=size, max_bytes=max_bytes)
-    write_events(dst, source.read(), source.sensor_size)
-
-
-def _read_aedat4_in_child(
-    path: Path, sensor: SensorSize | None, max_bytes: int, timeout_s: float
-) -> tuple[np.ndarray, SensorSize]:
-    ctx = multiprocessing.get_context("spawn")
-    with tempfile.TemporaryDirectory(prefix="evservo-aedat4-") as tmp:
-        dst = Path(tmp) / "events.npz"
-        err_r, err_w = ctx.Pipe(duplex=False)
-        proc = ctx.Process(
-            target=_child_main,
-            args=(err_w, str(path), str(dst), None if sensor is None else (sensor.width, sensor.height), max_bytes),
-            daemon=True,
-        )
-        proc.start()
-        err_w.close()
-        proc.join(timeout_s)
-        if proc.is_alive():
-            proc.kill()
-            proc.join(5.0)
-            raise ValueError(
-                f"{path}: reading the AEDAT4 file took more than {timeout_s:g} s and was stopped "
-                "(a corrupt AEDAT4 file can make dv-processing hang); check the file in DV"
-            )
-        message = err_r.recv() if err_r.poll() else None
-        if message:
-            raise ValueError(message)
-        if proc.exitcode != 0 or not dst.is_file():
-            raise ValueError(f"{path}: the AEDAT4 reader crashed (exit code {proc.exitcode}); the file is corrupt")
-        return read_npz(dst)
-
-
-def _child_main(err_pipe, src: str, dst: str, sensor, max_bytes: int) -> None:
-    try:
-        _aedat4_to_npz(src, dst, sensor, max_bytes)
-        err_pipe.send(None)
-    except Exception as exc:  # a ValueError naming the file, or whatever dv-processing raised
-        err_pipe.send(str(exc) if isinstance(exc, ValueError) else f"{src}: cannot read AEDAT4: {exc}")
-
-
 def load_recording(
     path: str | os.PathLike,
     expected_sensor_size: SensorSize | None,
@@ -121,7 +72,7 @@ def load_recording(
     label = name or path.name
     try:
         if detect_format(path, max_bytes) == "aedat4":  # even its header is read in the child
-            events, sensor_size = _read_aedat4_in_child(path, expected_sensor_size, max_bytes, aedat4_timeout_s)
+            events, sensor_size = read_aedat4_isolated(path, expected_sensor_size, max_bytes, aedat4_timeout_s)
             fmt = "aedat4"
         else:
             source = open_events(path, expected_sensor_size=expected_sensor_size, max_bytes=max_bytes)
@@ -185,7 +136,12 @@ class ReplayLoop:
     """Steps a :class:`Recording` through the pipeline, one ``packet_us`` packet per :meth:`step`."""
 
     def __init__(
-        self, recording: Recording, settings: Any, idle: Any = None, packet_us: int = REPLAY_PACKET_US
+        self,
+        recording: Recording,
+        settings: Any,
+        idle: Any = None,
+        packet_us: int = REPLAY_PACKET_US,
+        max_quiet_us: int = DEFAULT_MAX_QUIET_US,
     ) -> None:
         if not isinstance(packet_us, int) or packet_us < 100:
             raise ValueError(f"packet_us must be an integer >= 100 µs, got {packet_us!r}")
@@ -194,17 +150,16 @@ class ReplayLoop:
         self.dt_s = packet_us / 1e6
         self.settings = settings
         self._idle = idle
-        t = recording.events["t"]
-        self._t0 = int(t[0])
-        n_packets = (int(t[-1]) - self._t0) // packet_us + 1
-        edges = self._t0 + np.arange(n_packets + 1, dtype=np.int64) * packet_us
-        self._cuts = np.searchsorted(t, edges, side="left")
+        self._t0, self._k, self._start, self._stop = plan_for_times(
+            recording.events["t"], packet_us, max_quiet_us, recording.name
+        )
         self._pending: Any = None
         self.reset()
 
     @property
     def n_packets(self) -> int:
-        return len(self._cuts) - 1
+        """Packets one pass runs (quiet ones after a gap's first ``max_quiet_us`` are skipped)."""
+        return int(self._k.size)
 
     def pipeline_config(self, settings: Any) -> Any:
         """The pipeline part of ``settings`` on the recording's sensor size."""
@@ -218,7 +173,7 @@ class ReplayLoop:
     def reset(self) -> ReplaySnapshot:
         """Back to the recording's first packet with a fresh pipeline."""
         self._pipeline = EventPipeline(self.pipeline_config(self.settings))
-        self._k = 0
+        self._j = 0
         self.snapshot = self._snapshot(None, 0.0)
         return self.snapshot
 
@@ -226,13 +181,13 @@ class ReplayLoop:
         if self._pending is not None:
             self.settings, self._pending = self._pending, None
             self._pipeline.reconfigure(self.pipeline_config(self.settings))
-        if self._k >= self.n_packets:  # the end: start again
+        if self._j >= self.n_packets:  # the end: start again
             self.reset()
-        k = self._k
-        packet = self.recording.events[self._cuts[k] : self._cuts[k + 1]]
-        t_end = self._t0 + (k + 1) * self.packet_us
+        j = self._j
+        packet = self.recording.events[self._start[j] : self._stop[j]]
+        t_end = self._t0 + (int(self._k[j]) + 1) * self.packet_us
         result = self._pipeline.process(packet, t_end)
-        self._k += 1
+        self._j += 1
         self.snapshot = self._snapshot(result, (t_end - self._t0) / 1e6)
         return self.snapshot
 
@@ -242,7 +197,7 @@ class ReplayLoop:
         n = 0 if result is None else len(result.events)
         return ReplaySnapshot(
             sim_time_s=t_s,
-            step_index=self._k,
+            step_index=self._j,
             pipeline_result=result,
             pipeline_config=cfg,
             band_us=(cfg.classify.tau1_us, cfg.classify.tau2_us),
@@ -251,7 +206,7 @@ class ReplayLoop:
             replay_name=self.recording.name,
             replay_duration_s=self.recording.duration_s,
             replay_n_events=int(self.recording.events.size),
-            replay_events_done=int(self._cuts[self._k]),
+            replay_events_done=int(self._stop[self._j - 1]) if self._j else 0,
             q=getattr(idle, "q", None),
             robot_poses=getattr(idle, "robot_poses", None),
             camera_poses=getattr(idle, "camera_poses", None),

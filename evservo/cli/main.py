@@ -22,8 +22,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from ..control.stages import MODES
+from .outputs import check_outputs
 from .replay import add_replay_parser, main_replay
 from .reproduce import add_reproduce_parser, main_reproduce
+from .signals import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, terminate_cleanly
 
 
 def _speeds(text: str) -> list[float]:
@@ -113,14 +115,8 @@ def cmd_run(args) -> int:
     from ..runs.run import run_scenario, write_outputs
 
     sc = _scenario(args, args.mode, args.speed)
-    if args.record is not None:
-        from ..io.open import WRITERS
-
-        if args.record.suffix.lower() not in WRITERS:  # say it before a long run, not after
-            raise ValueError(
-                f"--record {args.record}: unknown suffix {args.record.suffix!r}; use one of {sorted(WRITERS)}"
-            )
     out = args.out or Path("runs") / f"{sc.name}-{sc.settings.mode}"
+    check_outputs(out, args.record)  # say it before a long run, not after
     bar = tqdm(
         total=round(sc.duration_s, 3),
         unit="sim s",
@@ -161,6 +157,8 @@ def cmd_compare(args) -> int:
 
     from ..runs.compare import format_table, write_compare
 
+    out = args.out or Path("runs") / f"compare-{Path(args.scenario).stem}"
+    check_outputs(out)  # before the runs, not after
     jobs = [(args, m, v) for v in args.speeds for m in args.modes]
     rows = []
     with tqdm(total=len(jobs), unit="run") as bar:
@@ -174,7 +172,6 @@ def cmd_compare(args) -> int:
                 rows.append(_one_compare(job))
                 bar.update()
     print(format_table(rows))
-    out = args.out or Path("runs") / f"compare-{Path(args.scenario).stem}"
     written = write_compare(rows, out)
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
@@ -187,22 +184,30 @@ def cmd_bench(args) -> int:
 
 
 def main(argv: list[str] | None = None, extra_commands=()) -> int:
-    """Run one command; ``extra_commands`` as in :func:`build_parser` (the app adds ``app``)."""
+    """Run one command; ``extra_commands`` as in :func:`build_parser` (the app adds ``app``).
+
+    Bad input is one line on stderr and exit code 2; Ctrl-C (130) and SIGTERM (143) end the command
+    cleanly, leaving no temporary file (:mod:`evservo.cli.signals`)."""
     parser = build_parser(extra_commands)
     args = parser.parse_args(argv)
+    handlers = {
+        "run": cmd_run,
+        "compare": cmd_compare,
+        "replay": main_replay,
+        "reproduce": main_reproduce,
+        "bench": cmd_bench,
+    }
+    handlers.update({name: handler for name, _add, handler in extra_commands})
     try:
-        handlers = {
-            "run": cmd_run,
-            "compare": cmd_compare,
-            "replay": main_replay,
-            "reproduce": main_reproduce,
-            "bench": cmd_bench,
-        }
-        handlers.update({name: handler for name, _add, handler in extra_commands})
-        return handlers[args.command](args)
+        with terminate_cleanly():
+            return handlers[args.command](args)
     except ValueError as exc:
         print(f"evservo {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except (KeyboardInterrupt, Terminated) as exc:
+        why = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted (Ctrl-C)"
+        print(f"evservo {args.command}: {why}; no output was left half-written", file=sys.stderr)
+        return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -110,6 +110,7 @@ def pipeline_config_from_args(args):
 
 
 def _run(args) -> int:
+    from ..io.atomic import check_writable_dir
     from ..runs.replay import ReplayConfig, replay, summary_dict, write_replay
 
     cfg = pipeline_config_from_args(args)
@@ -118,8 +119,9 @@ def _run(args) -> int:
         raise ValueError(
             f"event file {args.file} does not exist" if not args.file.exists() else f"{args.file} is not a file"
         )
-    result = replay(args.file, cfg, rc, progress=not args.no_progress)
     out = args.out or Path("runs") / f"replay-{args.file.stem}"
+    check_writable_dir(out, "--out")  # before the replay, not after
+    result = replay(args.file, cfg, rc, progress=not args.no_progress)
     written = write_replay(result, out, plots=not args.no_plots)
     s = summary_dict(result)
     t = s["transitions"]

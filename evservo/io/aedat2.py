@@ -30,6 +30,7 @@ from typing import BinaryIO
 import numpy as np
 
 from ..events import DVS128, EVENT_DTYPE, empty_events, validate_events
+from .checks import check_file
 
 MAGIC = b"#!AER-DAT2.0"
 RECORD_BYTES = 8
@@ -76,7 +77,7 @@ def read_aedat2_header(path: str | os.PathLike) -> Aedat2Header:
     whole number of 8-byte records (a truncated file).
     """
     path = Path(path)
-    size = path.stat().st_size
+    size = check_file(path, what="AEDAT 2.0 file", allow_empty=True)
     if size == 0:
         raise ValueError(f"AEDAT 2.0 file {path} is empty (0 bytes); expected a '#!AER-DAT2.0' header and events")
     with open(path, "rb") as f:

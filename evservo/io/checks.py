@@ -10,20 +10,28 @@ from pathlib import Path
 import numpy as np
 
 from ..events import SensorSize, validate_events
+from .atomic import is_partial_name
 
 
-def check_file(path: str | os.PathLike, max_bytes: int | None = None, what: str = "event file") -> int:
-    """Return the size in bytes of ``path`` after checking it is a non-empty regular file
-    of at most ``max_bytes`` bytes (``None``: no limit)."""
+def check_file(
+    path: str | os.PathLike, max_bytes: int | None = None, what: str = "event file", allow_empty: bool = False
+) -> int:
+    """Return the size in bytes of ``path`` after checking it is a regular file (not an unfinished
+    temporary one), non-empty (unless ``allow_empty``), of at most ``max_bytes`` bytes (``None``: no limit)."""
     path = Path(path)
     if max_bytes is not None and (not isinstance(max_bytes, (int, np.integer)) or max_bytes < 1):
         raise ValueError(f"max_bytes must be a positive integer number of bytes or None, got {max_bytes!r}")
+    if is_partial_name(path):
+        raise ValueError(
+            f"{what} {path} is the unfinished temporary file of an interrupted write (a '.partial' name), "
+            "not a recording; delete it and write the file again"
+        )
     if not path.exists():
         raise ValueError(f"{what} {path} does not exist")
     if not path.is_file():
         raise ValueError(f"{what} {path} is not a regular file")
     size = path.stat().st_size
-    if size == 0:
+    if size == 0 and not allow_empty:
         raise ValueError(f"{what} {path} is empty (0 bytes)")
     if max_bytes is not None and size > max_bytes:
         raise ValueError(

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ..sensor import SensorConfig
-from ..world.assets import ROBOT_TOPS
+from ..world.assets import ROBOT_TOPS, TABLE_CENTER_XY_M, TABLE_SIZE_XY_M
 from ..world.paths import RobotPath
 from .settings import LoopSettings
 
@@ -26,6 +26,18 @@ across the flange, centred over (0.65, 0)); a test checks it against the world."
 VIEW_LIMITS_XY_M = (0.30, 0.70, -0.45, 0.45)
 """Where the DVS's view centre may start (x_min, x_max, y_min, y_max in m): the region the arm
 reaches at the home height with the camera looking straight down."""
+
+
+MAX_DURATION_S = 3600.0
+"""Longest scenario (simulated s). An assumption: an hour of simulated time is about an hour of wall
+time at the loop's real-time factor here (``evservo bench loop``) and a trace of 450,000 rows at
+125 Hz, far beyond the built-ins' 2–9 s; a longer study is a sweep of shorter runs."""
+
+
+def _on_table(x: float, y: float) -> bool:
+    """Whether world point (x, y) (m) lies on the table top (:mod:`evservo.world.assets`)."""
+    (cx, cy), (sx, sy) = TABLE_CENTER_XY_M, TABLE_SIZE_XY_M
+    return abs(x - cx) <= sx / 2 and abs(y - cy) <= sy / 2
 
 
 def _check(ok: bool, name: str, rule: str, value) -> None:
@@ -74,7 +86,20 @@ class Scenario:
         _check(1 <= len(self.robots) <= 8, "robots", "1..8 robot paths", len(self.robots))
         for i, r in enumerate(self.robots):
             _check(isinstance(r, RobotPath), f"robots[{i}]", "a RobotPath", r)
-        _check(_num(self.duration_s) and self.duration_s > 0, "duration_s", "> 0 (s)", self.duration_s)
+        _check(
+            _num(self.duration_s) and 0 < self.duration_s <= MAX_DURATION_S,
+            "duration_s",
+            f"> 0 and at most {MAX_DURATION_S:g} s (MAX_DURATION_S; run longer studies as several runs)",
+            self.duration_s,
+        )
+        (cx, cy), (sx, sy) = TABLE_CENTER_XY_M, TABLE_SIZE_XY_M
+        for i, r in enumerate(self.robots):
+            _check(
+                _on_table(r.start_x_m, r.start_y_m),
+                f"robots[{i}] start (start_x_m, start_y_m)",
+                f"on the table top, x {cx - sx / 2:g}..{cx + sx / 2:g} m and y {cy - sy / 2:g}..{cy + sy / 2:g} m",
+                (r.start_x_m, r.start_y_m),
+            )
         _check(
             isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0,
             "seed",

@@ -194,15 +194,42 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     return _located(ROOT, "Scenario", Scenario, **changes)
 
 
-def load_toml(path: Path | str) -> Scenario:
-    """Read a scenario file; errors name the file and the key."""
-    path = Path(path)
+MAX_TOML_BYTES = 1 << 20
+"""Largest scenario file read (bytes). The built-ins written out are under 2 KB; a megabyte is a
+mistake (a recording or a log given by accident), not a scenario."""
+
+
+def _read_text(path: Path) -> str:
+    """The file's text, with every way of failing named (missing, a folder, too big, not UTF-8)."""
+    if path.is_dir():
+        raise ValueError(f"scenario file {path} is a folder, not a file; give the path of a .toml file in it")
     if not path.is_file():
         raise ValueError(f"scenario file {path} does not exist; give a built-in name {sorted(BUILTIN)} or a .toml path")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        size = path.stat().st_size
+        if size > MAX_TOML_BYTES:
+            raise ValueError(
+                f"scenario file {path} is {size:,} bytes, more than {MAX_TOML_BYTES:,}; is it really a scenario?"
+            )
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{path}: not UTF-8 text (byte {exc.start} is 0x{exc.object[exc.start]:02x}); save the file as UTF-8"
+        ) from None
+    except OSError as exc:
+        raise ValueError(f"scenario file {path} cannot be read: {exc.strerror or exc}") from None
+
+
+def load_toml(path: Path | str) -> Scenario:
+    """Read a scenario file; errors name the file and the key."""
+    path = Path(path)
+    text = _read_text(path)
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib recurses once per level of nested arrays and inline tables
+        raise ValueError(f"{path}: not a scenario: its arrays or tables nest too deeply to parse") from None
     try:
         return scenario_from_dict(data, str(path))
     except ValueError as exc:

@@ -4,9 +4,11 @@
 content) in packets of ``packet_us`` µs cut on the recording's own clock: with ``t0`` the first
 event's time, packet k holds ``t0 + k·packet_us <= t < t0 + (k+1)·packet_us`` and ends at
 ``t0 + (k+1)·packet_us`` (quiet packets are run too, so clusters expire and the AVF ages out
-as they would live). Statistics are gathered per window of ``window_us`` µs, aligned the same
-way and a whole number of packets long, from what each packet's
-:class:`~evservo.pipeline.PipelineResult` reports at its end:
+as they would live — up to ``max_quiet_us`` after an event; the rest of a longer gap is skipped,
+so time and memory follow the events, not the time span: :mod:`evservo.runs.packets`). AEDAT4
+files are read in a child process with a timeout (:mod:`evservo.io.isolated`). Statistics are
+gathered per window of ``window_us`` µs, aligned the same way and a whole number of packets
+long, from what each packet's :class:`~evservo.pipeline.PipelineResult` reports at its end:
 
 - ``events_read``, ``events_kept`` (by the noise filter), ``transitions`` per class;
 - ``clusters_max``: the most clusters live at a packet end, per class (fast, band, slow);
@@ -25,16 +27,20 @@ from __future__ import annotations
 import heapq
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..events import empty_events
+from ..events import SensorSize
 from ..pipeline.classify import BAND
 from ..pipeline.classify import CLASS_NAMES as CLASS_KEYS
+from .packets import DEFAULT_MAX_QUIET_US, iter_packets
 from .replay_plots import plot_replay
+from .replay_windows import WindowAccumulator
+
+__all__ = ["DT_EDGES_US", "ReplayConfig", "ReplayResult", "iter_packets", "replay", "summary_dict", "write_replay"]
 
 DT_EDGES_US = np.logspace(1, 7, 61)
 """Edges of the replay's Δt histogram: 10 µs to 10 s, ten log-spaced bins per decade."""
@@ -44,15 +50,17 @@ DT_EDGES_US = np.logspace(1, 7, 61)
 class ReplayConfig:
     """How the recording is cut: ``packet_us`` (µs per packet), ``window_us`` (µs per statistics
     window, a multiple of ``packet_us``), ``image_windows`` (event images kept for the PNG, 0..24),
-    ``track_sample_us`` (µs between samples of the cluster tracks, >= ``packet_us`` in effect)."""
+    ``track_sample_us`` (µs between samples of the cluster tracks, >= ``packet_us`` in effect),
+    ``max_quiet_us`` (µs of quiet packets run after an event before the rest of a gap is skipped)."""
 
     packet_us: int = 1000
     window_us: int = 100_000
     image_windows: int = 6
     track_sample_us: int = 10_000
+    max_quiet_us: int = DEFAULT_MAX_QUIET_US
 
     def __post_init__(self) -> None:
-        for name in ("packet_us", "window_us", "track_sample_us"):
+        for name in ("packet_us", "window_us", "track_sample_us", "max_quiet_us"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v <= 0:
                 raise ValueError(f"ReplayConfig.{name} must be a whole number of µs > 0, got {v!r}")
@@ -64,18 +72,6 @@ class ReplayConfig:
             )
         if not 0 <= self.image_windows <= 24:
             raise ValueError(f"ReplayConfig.image_windows must be in 0..24, got {self.image_windows!r}")
-
-
-@dataclass(frozen=True)
-class WindowImage:
-    """One window's filtered events as counts ``(2, height, width)`` (0 OFF, 1 ON) with its clusters and AVF."""
-
-    index: int
-    t_start_us: int
-    counts: np.ndarray
-    clusters: list
-    avf: dict | None
-    band_transitions: int
 
 
 @dataclass
@@ -92,6 +88,7 @@ class ReplayResult:
     dt_counts: np.ndarray = field(default_factory=lambda: np.zeros(DT_EDGES_US.size + 1, np.int64))
     dt_edges_us: np.ndarray = field(default_factory=lambda: DT_EDGES_US.copy())
     wall_time_s: float = 0.0
+    quiet_skipped_us: int = 0
 
     @property
     def events_read(self) -> int:
@@ -105,115 +102,25 @@ class ReplayResult:
         return {k: sum(w["transitions"][k] for w in self.windows) for k in CLASS_KEYS}
 
 
-def iter_packets(chunks, packet_us: int) -> Iterator[tuple[int, np.ndarray, int]]:
-    """Cut a stream of time-sorted chunks into consecutive packets ``(k, events, t_end_us)``.
-
-    Packet k covers ``[t0 + k·packet_us, t0 + (k+1)·packet_us)`` with ``t0`` the first event's time;
-    every k from 0 to the last event's packet is yielded, empty ones too. Chunk boundaries do not
-    matter: a packet that goes on in the next chunk is held back until it is complete.
-    """
-    t0 = None
-    k = 0
-    carry = None
-    for chunk in chunks:
-        if chunk.size == 0:
-            continue
-        buf = chunk if carry is None or carry.size == 0 else np.concatenate((carry, chunk))
-        if t0 is None:
-            t0 = int(buf["t"][0])
-        last_k = (int(buf["t"][-1]) - t0) // packet_us  # may go on in the next chunk
-        cuts = np.searchsorted(buf["t"], t0 + np.arange(k, last_k + 1, dtype=np.int64) * packet_us, side="left")
-        for i in range(last_k - k):
-            yield k + i, buf[cuts[i] : cuts[i + 1]], t0 + (k + i + 1) * packet_us
-        carry, k = buf[cuts[-1] :], last_k
-    if t0 is not None:
-        yield k, carry, t0 + (k + 1) * packet_us
+@dataclass(frozen=True)
+class _Source:
+    path: Path
+    format: str
+    sensor_size: SensorSize
+    n_events: int | None
+    chunks: Callable[[], Iterator[np.ndarray]]
 
 
-def _avf_dict(avf) -> dict | None:
-    if avf is None:
-        return None
-    return {
-        "t_us": int(avf.t_us),
-        "cluster_id": int(avf.cluster_id),
-        "centre_px": [float(v) for v in avf.centre_px],
-        "points_px": [[float(a), float(b)] for a, b in avf.points_px],
-        "orientation_rad": float(avf.orientation_rad),
-        "axis_length_px": float(avf.axis_length_px),
-        "n_on_off": int(avf.n_on_off),
-        "n_off_on": int(avf.n_off_on),
-    }
+def _open(path: Path, chunk_events: int = 100_000) -> _Source:
+    """The recording at ``path`` as chunks; an AEDAT4 file is read whole in a child process with a timeout."""
+    from ..io import detect_format, isolated, open_events
 
-
-def _clusters_list(clusters: np.ndarray) -> list:
-    return [
-        {
-            "id": int(c["id"]),
-            "cls": int(c["cls"]),
-            "x": round(float(c["x"]), 3),
-            "y": round(float(c["y"]), 3),
-            "count": int(c["count"]),
-            "t_mean_us": round(float(c["t_mean_us"]), 1),
-        }
-        for c in clusters
-    ]
-
-
-class _WindowAccumulator:
-    """Gathers the packets of one window into its statistics."""
-
-    def __init__(self, index: int, t_start_us: int, window_us: int) -> None:
-        self.index, self.t_start_us, self.t_end_us = index, t_start_us, t_start_us + window_us
-        self.read = self.kept = self.avf_packets = 0
-        self.classes = np.zeros(3, np.int64)
-        self.clusters_max = np.zeros(3, np.int64)
-        self.band_max_members = 0
-        self.kept_parts: list[np.ndarray] = []
-        self.dt_parts: list[np.ndarray] = []
-        self.last_clusters = None
-        self.avf = None
-
-    def add(self, res) -> None:
-        self.read += int(res.events.shape[0])
-        self.kept += int(res.filtered.shape[0])
-        if res.filtered.shape[0]:
-            self.kept_parts.append(res.filtered)
-        if res.transitions.shape[0]:
-            self.dt_parts.append(res.transitions["dt"])
-        self.classes += res.class_counts
-        cl = res.clusters
-        if cl.shape[0]:
-            self.clusters_max = np.maximum(self.clusters_max, np.bincount(cl["cls"], minlength=3)[:3])
-            band = cl["count"][cl["cls"] == BAND]
-            if band.size:
-                self.band_max_members = max(self.band_max_members, int(band.max()))
-        self.last_clusters = cl
-        if res.avf is not None:
-            self.avf_packets += 1
-            self.avf = res.avf
-
-    def stats(self) -> dict:
-        return {
-            "index": self.index,
-            "t_start_us": self.t_start_us,
-            "t_end_us": self.t_end_us,
-            "events_read": self.read,
-            "events_kept": self.kept,
-            "transitions": dict(zip(CLASS_KEYS, (int(v) for v in self.classes))),
-            "clusters_max": dict(zip(CLASS_KEYS, (int(v) for v in self.clusters_max))),
-            "band_cluster_max_members": self.band_max_members,
-            "clusters_at_end": [] if self.last_clusters is None else _clusters_list(self.last_clusters),
-            "avf_packets": self.avf_packets,
-            "avf": _avf_dict(self.avf),
-        }
-
-    def image(self, sensor_size) -> WindowImage:
-        ev = np.concatenate(self.kept_parts) if self.kept_parts else empty_events()
-        h, w = sensor_size.height, sensor_size.width
-        flat = (ev["p"].astype(np.int64) * h + ev["y"]) * w + ev["x"]
-        counts = np.bincount(flat, minlength=2 * h * w).reshape(2, h, w).astype(np.int32)
-        cl = [] if self.last_clusters is None else _clusters_list(self.last_clusters)
-        return WindowImage(self.index, self.t_start_us, counts, cl, _avf_dict(self.avf), int(self.classes[BAND]))
+    if detect_format(path) == "aedat4":
+        events, size = isolated.read_aedat4_isolated(path, timeout_s=isolated.AEDAT4_TIMEOUT_S)
+        chunks = lambda: (events[i : i + chunk_events] for i in range(0, events.size, chunk_events))
+        return _Source(path, "aedat4", size, int(events.size), chunks)
+    src = open_events(path, chunk_events)
+    return _Source(src.path, src.format, src.sensor_size, src.n_events, src.chunks)
 
 
 def replay(
@@ -230,11 +137,10 @@ def replay(
 
     from tqdm import tqdm
 
-    from ..io import open_events
     from ..pipeline import EventPipeline, PipelineConfig
 
     rc = ReplayConfig() if replay_config is None else replay_config
-    src = open_events(path)
+    src = _open(Path(path))
     cfg = replace(PipelineConfig() if pipeline_config is None else pipeline_config, sensor_size=src.sensor_size)
     pipe = EventPipeline(cfg)
     result = ReplayResult(
@@ -248,7 +154,7 @@ def replay(
     tracks, avf_track = [], []
     acc = None
 
-    def close(a: _WindowAccumulator) -> None:
+    def close(a: WindowAccumulator) -> None:
         result.windows.append(a.stats())
         for dts in a.dt_parts:
             result.dt_counts += np.bincount(
@@ -276,12 +182,15 @@ def replay(
         desc=src.path.name,
         leave=False,
     ) as bar:
-        res = None
-        for k, packet, t_end in iter_packets(chunks(), rc.packet_us):
+        res, last_k = None, None
+        for k, packet, t_end in iter_packets(chunks(), rc.packet_us, rc.max_quiet_us, str(src.path)):
+            if last_k is not None and k > last_k + 1:
+                result.quiet_skipped_us += (k - last_k - 1) * rc.packet_us
+            last_k = k
             if acc is None or k // ppw != acc.index:
                 if acc is not None:
                     close(acc)
-                acc = _WindowAccumulator(k // ppw, t_end - (k % ppw + 1) * rc.packet_us, rc.window_us)
+                acc = WindowAccumulator(k // ppw, t_end - (k % ppw + 1) * rc.packet_us, rc.window_us)
             res = pipe.process(packet, t_end)
             acc.add(res)
             if k % sample_every == 0:
@@ -316,6 +225,7 @@ def summary_dict(result: ReplayResult) -> dict:
         "n_windows": len(windows),
         "windows_with_band_clusters": sum(1 for w in windows if w["clusters_max"]["band"] > 0),
         "windows_with_avf": sum(1 for w in windows if w["avf_packets"] > 0),
+        "quiet_skipped_s": result.quiet_skipped_us / 1e6,
         "band_clusters_over_time": [w["clusters_max"]["band"] for w in windows],
         "avf_found_per_window": [w["avf_packets"] > 0 for w in windows],
         "dt_histogram": {

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..events import concatenate
+from ..io.atomic import atomic_write
 from ..loop import DVS, TIMING_PARTS, ClosedLoop, LoopSettings
 
 MOTION_THRESHOLD_M = 0.002
@@ -232,11 +233,14 @@ def run_scenario(
 
 
 def write_outputs(result: RunResult, out_dir: Path | str, plots: bool = True) -> list[Path]:
-    """Write ``trace.npz``, ``summary.json`` and (``plots``) the PNG plots into ``out_dir``."""
+    """Write ``trace.npz``, ``summary.json`` and (``plots``) the PNG plots into ``out_dir``, each atomically."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out / "trace.npz", **result.trace.arrays)
-    (out / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
+    with atomic_write(out / "trace.npz") as tmp:  # a kill mid-write leaves no truncated trace.npz
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **result.trace.arrays)
+    with atomic_write(out / "summary.json") as tmp:
+        tmp.write_text(json.dumps(result.summary, indent=2) + "\n")
     written = [out / "trace.npz", out / "summary.json"]
     if plots:
         from .plots import plot_run
