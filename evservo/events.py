@@ -99,10 +99,11 @@ def make_events(t, x, y, p, sensor_size: SensorSize) -> np.ndarray:
     return out
 
 
-def validate_events(events: np.ndarray, sensor_size: SensorSize) -> np.ndarray:
+def validate_events(events: np.ndarray, sensor_size: SensorSize, first_index: int = 0) -> np.ndarray:
     """Check dtype, time order, coordinates and polarity; return ``events`` unchanged.
 
-    Raises ``ValueError`` naming what is wrong and how to fix it.
+    Raises ``ValueError`` naming what is wrong, the first offending event (its index plus
+    ``first_index``, for a chunk of a longer stream) and how to fix it.
     """
     if not isinstance(events, np.ndarray) or events.dtype != EVENT_DTYPE:
         got = getattr(events, "dtype", type(events).__name__)
@@ -118,22 +119,23 @@ def validate_events(events: np.ndarray, sensor_size: SensorSize) -> np.ndarray:
     if np.any(t[1:] < t[:-1]):
         i = int(np.argmax(t[1:] < t[:-1]))
         raise ValueError(
-            f"events must be sorted by time 't': event {i + 1} at {t[i + 1]} µs comes after {t[i]} µs; "
+            f"events must be sorted by time 't': event {first_index + i + 1} at {t[i + 1]} µs comes after {t[i]} µs; "
             "sort with events[np.argsort(events['t'], kind='stable')]"
         )
-    if events["x"].max() >= sensor_size.width:
-        raise ValueError(
-            f"event column 'x' must be in 0..{sensor_size.width - 1} for a {sensor_size.width}×{sensor_size.height} "
-            f"sensor, got {int(events['x'].max())}"
-        )
-    if events["y"].max() >= sensor_size.height:
-        raise ValueError(
-            f"event row 'y' must be in 0..{sensor_size.height - 1} for a {sensor_size.width}×{sensor_size.height} "
-            f"sensor, got {int(events['y'].max())}"
-        )
+    size = f"{sensor_size.width}×{sensor_size.height}"
+    for field, limit, what in (("x", sensor_size.width, "column"), ("y", sensor_size.height, "row")):
+        bad = events[field] >= limit
+        if np.any(bad):
+            i = int(np.argmax(bad))
+            raise ValueError(
+                f"event {what} '{field}' must be in 0..{limit - 1} for a {size} sensor, "
+                f"got {int(events[field][i])} at event {first_index + i}"
+            )
     pol = events["p"]
-    if pol.min() < 0 or pol.max() > 1:
-        raise ValueError("event polarity 'p' must be 1 (ON) or 0 (OFF)")
+    bad = (pol < 0) | (pol > 1)
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise ValueError(f"event polarity 'p' must be 1 (ON) or 0 (OFF), got {int(pol[i])} at event {first_index + i}")
     return events
 
 

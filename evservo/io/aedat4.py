@@ -94,7 +94,10 @@ def from_dv_numpy(batch: np.ndarray) -> np.ndarray:
     out["t"] = batch["timestamp"]
     x, y = batch["x"], batch["y"]
     if batch.size and (x.min() < 0 or y.min() < 0):
-        raise ValueError(f"AEDAT4 batch has negative coordinates (x min {x.min()}, y min {y.min()})")
+        raise ValueError(
+            f"AEDAT4 batch has negative coordinates (x min {x.min()}, y min {y.min()}); "
+            "the file is corrupt: export it again from its source"
+        )
     out["x"] = x
     out["y"] = y
     out["p"] = batch["polarity"] != 0
@@ -208,7 +211,7 @@ def iter_aedat4(
 
 
 def _batches(recording, sensor_size: SensorSize, path: Path) -> Iterator[np.ndarray]:
-    last_t = None
+    last_t, done = None, 0
     while True:
         try:
             store = recording.getNextEventBatch()
@@ -222,8 +225,8 @@ def _batches(recording, sensor_size: SensorSize, path: Path) -> Iterator[np.ndar
             events = from_dv_numpy(store.numpy())
         except ValueError as err:
             raise ValueError(f"{path}: {err}") from None
-        validate_in_file(events, sensor_size, path, last_t)
-        last_t = int(events["t"][-1])
+        validate_in_file(events, sensor_size, path, last_t, done)
+        last_t, done = int(events["t"][-1]), done + events.size
         yield events
 
 

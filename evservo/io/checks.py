@@ -69,16 +69,23 @@ def check_sensor_size(path: Path, found: SensorSize, expected: SensorSize | None
         )
 
 
-def validate_in_file(events: np.ndarray, sensor_size: SensorSize, path: Path, last_t: int | None = None) -> np.ndarray:
-    """:func:`validate_events` with the file's name in the message; also checks that this
-    chunk does not start before ``last_t`` (the previous chunk's last time)."""
+def validate_in_file(
+    events: np.ndarray, sensor_size: SensorSize, path: Path, last_t: int | None = None, first_index: int = 0
+) -> np.ndarray:
+    """:func:`validate_events` with the file's name and the event's index in the file (the chunk
+    starts at ``first_index``) in the message; also checks that this chunk does not start before
+    ``last_t`` (the previous chunk's last time)."""
     try:
-        validate_events(events, sensor_size)
+        validate_events(events, sensor_size, first_index)
     except ValueError as err:
-        raise ValueError(f"{path}: {err}") from None
+        problem = str(err).split("; sort with")[0].split("; build one with")[0]
+        raise ValueError(f"{path}: {problem}{_FILE_FIX}") from None
     if last_t is not None and events.size and int(events["t"][0]) < last_t:
         raise ValueError(
-            f"{path}: events go back in time between batches ({int(events['t'][0])} µs after {last_t} µs); "
-            "the file is not time-sorted"
+            f"{path}: events go back in time at event {first_index} ({int(events['t'][0])} µs after {last_t} µs)"
+            f"{_FILE_FIX}"
         )
     return events
+
+
+_FILE_FIX = "; the file is corrupt or was written unsorted: export it again from its source"

@@ -12,7 +12,6 @@ import pytest
 from browser_util import FakeLoop
 
 from evservo.loop import LoopSettings
-
 from evservo_app.main import App
 from evservo_app.notify import Notifier, describe, guarded
 
