@@ -16,20 +16,28 @@ from evservo.bench import register_probe
 
 
 def add_app_parser(sub) -> None:
-    """``evservo app [--host 127.0.0.1] [--port 8080] [--scenario NAME_OR_TOML]``."""
+    """``evservo app [--host 127.0.0.1] [--port 8080] [--scenario NAME_OR_TOML] [--data-dir DIR|auto|off]``."""
     app = sub.add_parser("app", help="the browser app (viser): live 3D view, panels and sliders")
     app.add_argument(
         "--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1; 0.0.0.0 in a container)"
     )
-    app.add_argument("--port", type=int, default=8080, help="TCP port (default 8080)")
+    app.add_argument(
+        "--port", type=int, default=8080, help="TCP port (default 8080; in use: an error; 0: any free port, printed)"
+    )
     app.add_argument("--scenario", default=None, help="a built-in scenario name or a .toml file")
+    app.add_argument(
+        "--data-dir",
+        default="auto",
+        metavar="DIR",
+        help="the only folder 'File on the server' may replay from (default auto: ../shared/data/dvs128 "
+        "beside the checkout when present; off: none)",
+    )
 
 
 def cmd_app(args: argparse.Namespace) -> int:
-    from .main import main as app_main  # only this command pulls in viser
+    from .launch import serve  # only this command pulls in viser
 
-    app_main(host=args.host, port=args.port, scenario=args.scenario)
-    return 0
+    return serve(host=args.host, port=args.port, scenario=args.scenario, data_dir=args.data_dir)
 
 
 def _publishing_probe(scenario: str, duration_s: float) -> dict:

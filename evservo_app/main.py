@@ -1,9 +1,9 @@
 """The browser app: a viser server, the sim thread, and the GUI thread that pulls snapshots.
 
-Start it with ``evservo app`` (or ``make demo``), or from Python::
+Start it with ``evservo app`` (or ``make demo``; :mod:`evservo_app.launch`), or from Python::
 
-    from evservo_app.main import main
-    main(host="127.0.0.1", port=8080, scenario=None)
+    from evservo_app.main import default_app
+    app = default_app(host="127.0.0.1", port=8080).start()  # ... app.stop()
 
 Three threads, one direction of data:
 
@@ -29,6 +29,7 @@ from typing import Any
 import viser
 
 from .controls import Controls
+from .data_folder import NO_DATA_FOLDER, DataFolder
 from .notify import Notifier
 from .panels import Panels
 from .replay_controls import ReplayControls
@@ -36,6 +37,7 @@ from .replay_source import ReplaySnapshot, replay_status_markdown
 from .runner import Published, SimRunner
 from .scene import Scene3D
 from .status import status_markdown
+from .upload_guard import UploadGuard
 from .view import DVS, RGB, view_of
 
 log = logging.getLogger("evservo.app")
@@ -61,6 +63,7 @@ class App:
         server: viser.ViserServer | None = None,
         repeat: bool = True,
         scene_every: int = 2,
+        data: DataFolder = NO_DATA_FOLDER,
     ) -> None:
         if scenario not in scenarios:
             raise ValueError(f"scenario must be one of {scenarios}, got {scenario!r}")
@@ -77,7 +80,8 @@ class App:
         gui.main_panel.dock_right()
         self.status = gui.add_markdown("starting …")
         self.controls = Controls(gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd)
-        self.replay = ReplayControls(gui, self.runner, self.notify)
+        self.replay = ReplayControls(gui, self.runner, self.notify, data=data)
+        self.upload_guard = UploadGuard(self.server, self.replay.upload, self.replay.max_bytes, self.notify)
         with gui.add_folder("View", expand_by_default=False):
             rates = {f"{gui_hz / k:g} Hz": k for k in (1, 2, 5, 25) if gui_hz / k >= 1}
             self.scene_rate = gui.add_dropdown(
@@ -206,7 +210,8 @@ class App:
 
 
 def default_app(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None, **kwargs) -> App:
-    """The app over the real closed loop (:mod:`evservo.loop`) and the built-in scenarios."""
+    """The app over the real closed loop (:mod:`evservo.loop`) and the built-in scenarios; ``kwargs`` go to
+    :class:`App` (``data``: the :class:`~evservo_app.data_folder.DataFolder` server-path replay reads)."""
     from .core import default_settings, make_loop_factory, scenario_names
 
     names = scenario_names()
@@ -216,21 +221,3 @@ def default_app(host: str = "127.0.0.1", port: int = 8080, scenario: str | None 
             raise ValueError(f"--scenario must be one of {', '.join(names)} or a .toml file; got {chosen!r}")
         names = (chosen,) + names  # a TOML scenario file joins the dropdown
     return App(make_loop_factory(), default_settings(chosen), names, chosen, host=host, port=port, **kwargs)
-
-
-def main(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None) -> None:
-    """Serve the app on ``host:port`` (127.0.0.1 unless told otherwise), print the URL, run until Ctrl-C."""
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    app = default_app(host=host, port=port, scenario=scenario).start()
-    print(f"evservo app running at {app.url}  (Ctrl-C to stop)", flush=True)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        app.stop()
-
-
-if __name__ == "__main__":
-    main()

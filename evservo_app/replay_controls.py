@@ -1,11 +1,14 @@
-"""The "Replay a recording" folder: upload a file or give a path on the server, replay it, go back.
+"""The "Replay a recording" folder: upload a file or name one in the app's data folder, replay it, go back.
 
 Loading (size and sensor checks, reading; AEDAT4 in a child process with a timeout) runs in
 a worker thread, off viser's event loop. A file that cannot be replayed gives a notification
-in the tab that asked, naming the file and the problem, and changes nothing else. A good
-one replaces the simulation in the sim thread (:meth:`app.runner.SimRunner.start_replay`):
-the arm idles, the event, cluster and AVF panels and the Δt histogram show the recording,
-and the pipeline sliders apply to it at the next packet.
+in the tab that asked, naming the file and the problem — never a server path, file content or
+a size (:mod:`evservo_app.data_folder`) — and changes nothing else; the full message goes to the
+server log. Server files come only from the data folder: any other name gets one and the same
+refusal. Uploads are refused as soon as their declared or received size passes the limit
+(:mod:`evservo_app.upload_guard`). A good recording replaces the simulation in the sim thread
+(:meth:`app.runner.SimRunner.start_replay`): the arm idles, the event, cluster and AVF panels and
+the Δt histogram show the recording, and the pipeline sliders apply to it at the next packet.
 """
 
 from __future__ import annotations
@@ -19,22 +22,27 @@ from typing import Any
 
 import viser
 
+from .data_folder import NO_DATA_FOLDER, DataFolder, scrub
+from .notify import Notify, describe, guarded
 from .replay_source import UPLOAD_LIMIT_BYTES, Recording, ReplayLoop, load_recording, save_upload
 from .runner import SimRunner
 
 log = logging.getLogger("evservo.app")
 
 TITLE_BAD = "Cannot replay the recording"
-EXAMPLE_PATH = "../shared/data/dvs128/DVS128-2017-03-21-short.aedat"
-
-Notify = Callable[[Any, str, str], None]
 
 
 class ReplayControls:
-    """Builds the folder in the current GUI container and wires it to ``runner``."""
+    """Builds the folder in the current GUI container and wires it to ``runner``; server files come
+    from ``data`` only."""
 
     def __init__(
-        self, gui: viser.GuiApi, runner: SimRunner, notify: Notify, max_bytes: int = UPLOAD_LIMIT_BYTES
+        self,
+        gui: viser.GuiApi,
+        runner: SimRunner,
+        notify: Notify,
+        max_bytes: int = UPLOAD_LIMIT_BYTES,
+        data: DataFolder = NO_DATA_FOLDER,
     ) -> None:
         self._runner = runner
         self._notify = notify
@@ -46,16 +54,25 @@ class ReplayControls:
                 icon=viser.Icon.UPLOAD,
                 hint=f"AEDAT 2.0 (jAER DVS128), AEDAT4 or evservo .npz, up to {max_bytes / 2**20:g} MiB",
             )
-            self.path = gui.add_text(
-                "File on the server",
-                EXAMPLE_PATH,
-                hint="a path on the machine that runs the app (relative to its working directory)",
-            )
+            self.path = gui.add_text("File on the server", "")
             self.replay_file = gui.add_button("Replay file", icon=viser.Icon.PLAYER_PLAY)
             self.back = gui.add_button("Back to simulation", icon=viser.Icon.ARROW_BACK_UP, disabled=True)
-        self.upload.on_upload(self._on_upload)
-        self.replay_file.on_click(self._on_path)
-        self.back.on_click(self._on_back)
+        self.set_data_folder(data)
+        self.upload.on_upload(guarded(notify, "upload the recording", self._on_upload))
+        self.replay_file.on_click(guarded(notify, "replay the file", self._on_path))
+        self.back.on_click(guarded(notify, "return to the simulation", self._runner.stop_replay))
+
+    def set_data_folder(self, data: DataFolder) -> None:
+        """Replay server files from ``data`` (``DataFolder()``: not at all); shows it in the controls."""
+        self.data = data
+        names = data.names()
+        if data.enabled:
+            self.path.hint = f"a recording in the app's data folder ({data.describe()})"
+            if not self.path.value and names:
+                self.path.value = names[0]
+        else:
+            self.path.hint = "off: the app was started without --data-dir; upload the recording instead"
+        self.path.disabled = self.replay_file.disabled = not data.enabled
 
     def close(self) -> None:
         self._tmp.cleanup()
@@ -64,45 +81,50 @@ class ReplayControls:
     def _expected_sensor(self):
         return self._runner.published.settings.pipeline.sensor_size
 
-    async def _on_upload(self, event: viser.GuiEvent) -> None:
+    async def _on_upload(self, client: Any) -> None:
         file = self.upload.value
-        name = Path(file.name or "upload").name
-        await self._load_and_start(event.client, name, lambda: self._from_upload(name, file.content))
+        self.upload._impl.value = viser.UploadedFile("", b"")  # do not keep up to max_bytes alive in the handle
+        name = Path(file.name or "upload").name or "upload"
+        await self._load_and_start(client, name, lambda: self._from_upload(name, file.content))
 
-    def _from_upload(self, name: str, content: bytes) -> Recording:
-        path = save_upload(name, content, self._tmp.name, self.max_bytes)
+    def _from_upload(self, name: str, content: bytes) -> tuple[Recording, dict[str, str]]:
+        where = {self._tmp.name: "(upload)", str(Path(self._tmp.name) / name): name}
         try:
-            return load_recording(path, self._expected_sensor(), name=name, max_bytes=self.max_bytes)
+            path = save_upload(name, content, self._tmp.name, self.max_bytes)
+        except (ValueError, OSError) as exc:
+            raise ValueError(scrub(describe(exc), where)) from exc
+        try:
+            return load_recording(path, self._expected_sensor(), name=name, max_bytes=self.max_bytes), where
+        except (ValueError, OSError) as exc:
+            raise ValueError(scrub(describe(exc), where)) from exc
         finally:
             path.unlink(missing_ok=True)  # the events are in memory now
 
-    async def _on_path(self, event: viser.GuiEvent) -> None:
+    async def _on_path(self, client: Any) -> None:
         text = str(self.path.value).strip()
-        if not text:
-            self._notify(event.client, TITLE_BAD, "give the path of a recording on the server first")
-            return
-        await self._load_and_start(
-            event.client,
-            text,
-            lambda: load_recording(
-                Path(text).expanduser(), self._expected_sensor(), name=text, max_bytes=self.max_bytes
-            ),
-        )
+        await self._load_and_start(client, text, lambda: self._from_data_folder(text))
 
-    async def _load_and_start(self, client: Any, name: str, load: Callable[[], Recording]) -> None:
+    def _from_data_folder(self, text: str) -> tuple[Recording, dict[str, str]]:
+        real = self.data.resolve(text)  # the one refusal for any name outside, missing or odd
+        shown = self.data.shown_name(real)
+        where = {str(real): shown, str(self.data.root): "(the data folder)"}
         try:
-            recording = await asyncio.to_thread(load)
+            return load_recording(real, self._expected_sensor(), name=text, max_bytes=self.max_bytes), where
+        except (ValueError, OSError) as exc:
+            raise ValueError(scrub(describe(exc), where)) from exc
+
+    async def _load_and_start(self, client: Any, name: str, load: Callable[[], tuple[Recording, dict]]) -> None:
+        try:
+            recording, _ = await asyncio.to_thread(load)
         except ValueError as exc:
+            log.warning("%s %r: %s", TITLE_BAD, name, exc.__cause__ or exc)  # the log keeps the full message
             self._notify(client, TITLE_BAD, str(exc))
             return
-        except Exception as exc:  # never into viser
-            log.exception("loading %s failed", name)
-            self._notify(client, TITLE_BAD, f"{name}: {exc}")
+        except Exception as exc:  # never into viser, never a server path into the page
+            log.exception("loading %r failed", name)
+            self._notify(client, TITLE_BAD, f"{name}: {type(exc).__name__} while reading it; see the server log")
             return
         self._runner.start_replay(lambda idle, settings: ReplayLoop(recording, settings, idle), client)
-
-    async def _on_back(self, event: viser.GuiEvent) -> None:
-        self._runner.stop_replay(event.client)
 
     def sync(self, replaying: bool) -> None:
         """Enable 'Back to simulation' only while replaying (called by the GUI thread)."""

@@ -358,7 +358,10 @@ def _moving_square(n_packets: int = 60, packet_us: int = 5000):
 
 
 def _replay_path(app, path) -> None:
-    """Type ``path`` into 'File on the server' and press 'Replay file'."""
+    """Serve ``path``'s folder as the data folder, type ``path`` into 'File on the server', press 'Replay file'."""
+    from evservo_app.data_folder import DataFolder
+
+    app.replay.set_data_folder(DataFolder.at(Path(path).parent))
     set_from_page(app, app.replay.path, str(path))
     click(app, app.replay.replay_file)
 
@@ -463,7 +466,7 @@ def _bad_files(tmp_path):
         "empty.npz": "empty",
         "davis.npz": "240×180",
         "truncated.aedat": "",
-        "missing.npz": "does not exist",
+        "missing.npz": "is not a recording in the app's data folder",
     }
 
 
