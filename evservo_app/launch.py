@@ -74,6 +74,19 @@ def network_warning(host: str, port: int, data: DataFolder, upload_limit_bytes: 
     )
 
 
+class _QuietHandshakes(logging.Filter):
+    """A client that connects and sends no valid HTTP (a port scan, a health probe) is a warning line,
+    not an ERROR with a traceback: the server log's tracebacks stay for the server's own faults."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if str(record.msg).startswith("opening handshake failed"):
+            reason = record.exc_info[1] if record.exc_info else None
+            record.msg, record.args = f"a client's opening handshake failed: {reason!r}", ()
+            record.exc_info, record.exc_text = None, None
+            record.levelno, record.levelname = logging.WARNING, "WARNING"
+        return True
+
+
 def resolve_data_dir(value: str | None) -> DataFolder:
     """``--data-dir``: ``auto`` (default), ``off``, or a folder."""
     if value in (None, AUTO):
@@ -87,11 +100,12 @@ def serve(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None
     """Serve the app on ``host:port``, print its URL (and any warning), run until Ctrl-C or SIGTERM.
 
     Returns the exit code; bad ``--host``, ``--port`` or ``--data-dir`` raise ``ValueError``."""
+    data = resolve_data_dir(data_dir)  # bad flags fail before the slow imports
+    check_port(host, port)
     from .main import default_app  # pulls in viser and the loop
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    data = resolve_data_dir(data_dir)
-    check_port(host, port)
+    logging.getLogger("websockets.server").addFilter(_QuietHandshakes())
     app = default_app(host=host, port=port, scenario=scenario, data=data)
     bound = app.server.get_port()
     if port and bound != port:  # another program took it between the check and the bind
