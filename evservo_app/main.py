@@ -28,6 +28,7 @@ from typing import Any
 
 import viser
 
+from . import number_hint
 from .controls import Controls
 from .data_folder import NO_DATA_FOLDER, DataFolder
 from .notify import Notifier
@@ -82,6 +83,7 @@ class App:
         self.controls = Controls(gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd)
         self.replay = ReplayControls(gui, self.runner, self.notify, data=data)
         self.upload_guard = UploadGuard(self.server, self.replay.upload, self.replay.max_bytes, self.notify)
+        number_hint.install(self.server)  # a word when text typed into a number box vanishes
         with gui.add_folder("View", expand_by_default=False):
             rates = {f"{gui_hz / k:g} Hz": k for k in (1, 2, 5, 25) if gui_hz / k >= 1}
             self.scene_rate = gui.add_dropdown(

@@ -28,9 +28,10 @@ NOTE_SECONDS = 8.0
 
 
 def describe(exc: BaseException) -> str:
-    """The text of ``exc`` for a person: its message, or its type when it has none."""
+    """The text of ``exc`` for a person: the message of a ``ValueError`` or ``RuntimeError`` (written for
+    people here), else the type and message (a ``KeyError: 'x'`` says little without its type)."""
     text = str(exc).strip()
-    if isinstance(exc, ValueError) and text:
+    if isinstance(exc, (ValueError, RuntimeError)) and text:
         return text
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 

@@ -49,6 +49,13 @@ def chromium_or_skip() -> Path:
     return path
 
 
+def dismiss_webgl_notice(page) -> None:
+    """Close viser's 'Software WebGL rendering detected' notice (SwiftShader here) before screenshots."""
+    notice = page.locator(".mantine-Notification-root", has_text="Software WebGL")
+    if notice.count():
+        notice.first.locator("button").first.click()
+
+
 @dataclass(frozen=True)
 class FakeSettings:
     """Stands in for LoopSettings: the same field names the app maps its controls to."""

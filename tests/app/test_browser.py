@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, free_port
+from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
 
 from evservo_app import panels
 from evservo_app.main import default_app
@@ -98,13 +98,6 @@ def page(browser, app):
     pg.get_by_text("Real-time factor").wait_for(timeout=30_000)  # connected: the status line arrived
     yield pg
     pg.close()
-
-
-def dismiss_webgl_notice(page) -> None:
-    """Close viser's 'Software WebGL rendering detected' notice (SwiftShader here) before screenshots."""
-    notice = page.locator(".mantine-Notification-root", has_text="Software WebGL")
-    if notice.count():
-        notice.first.locator("button").first.click()
 
 
 def dvs_image_hash(page):

@@ -58,7 +58,7 @@ def test_a_failing_command_reaches_the_tab_that_asked_and_the_log(app, caplog):
     with caplog.at_level(logging.ERROR, logger="evservo.app"):
         app.runner.submit("capture s_d", lambda loop: loop.capture_sd(), tab)
         app.runner.run_steps(1)
-    assert tab.notes == [("Could not capture s_d", "RuntimeError: capture_sd: no features to capture")]
+    assert tab.notes == [("Could not capture s_d", "capture_sd: no features to capture")]
     assert other.notes == []
     assert any("Could not capture s_d" in r.getMessage() and r.exc_info for r in caplog.records)  # with traceback
 
