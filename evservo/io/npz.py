@@ -12,6 +12,7 @@ Written compressed (zip deflate) and atomically (see :mod:`evservo.io.atomic`).
 
 from __future__ import annotations
 
+import math
 import os
 import zipfile
 import zlib
@@ -62,37 +63,48 @@ def _not_ours(path: Path, problem: str) -> ValueError:
     )
 
 
-def _check_members(path: Path, max_bytes: int | None) -> None:
-    """Keys present, and (with ``max_bytes``) unpacked size within the limit, before loading."""
+def _npy_header(z: zipfile.ZipFile, info: zipfile.ZipInfo) -> tuple[tuple[int, ...], np.dtype]:
+    """Shape and dtype of one ``.npy`` member, from its header only."""
+    with z.open(info) as f:
+        version = np.lib.format.read_magic(f)
+        read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        shape, _, dtype = read_header(f)
+    return shape, dtype
+
+
+def _check_members(path: Path, max_bytes: int | None) -> tuple[tuple[int, ...], np.dtype]:
+    """Before anything is loaded: the keys are there, no member holds pickled objects or declares more data
+    than it holds (numpy would allocate what the header declares), and (with ``max_bytes``) the unpacked
+    size is within the limit. Returns the shape and dtype of ``events``."""
     try:
         with zipfile.ZipFile(path) as z:
-            infos = z.infolist()
-    except (zipfile.BadZipFile, OSError, EOFError) as err:
+            infos = {info.filename.removesuffix(".npy"): info for info in z.infolist()}
+            missing = [k for k in KEYS if k not in infos]
+            if missing:
+                raise _not_ours(path, f"missing {missing}, found {sorted(infos)}")
+            headers = {k: _npy_header(z, infos[k]) for k in KEYS}
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, KeyError) as err:
         raise ValueError(f"{path} is not a readable .npz (zip) file, truncated or corrupt: {err}") from None
-    names = {info.filename.removesuffix(".npy") for info in infos}
-    missing = [k for k in KEYS if k not in names]
-    if missing:
-        raise _not_ours(path, f"missing {missing}, found {sorted(names)}")
-    unpacked = sum(info.file_size for info in infos)
+    except ValueError as err:
+        if str(err).startswith(str(path)):
+            raise
+        raise ValueError(f"{path} is a truncated or corrupt .npz: {err}") from None
+    for key, (shape, dtype) in headers.items():
+        if dtype.hasobject:
+            raise _not_ours(path, f"member {key!r} holds Python objects, which are never unpickled")
+        declared = math.prod(shape) * dtype.itemsize
+        if declared > infos[key].file_size:
+            raise ValueError(
+                f"{path}: member {key!r} declares shape {shape} ({declared:,} bytes) but holds "
+                f"{infos[key].file_size:,}; the file is truncated or corrupt"
+            )
+    unpacked = sum(info.file_size for info in infos.values())
     if max_bytes is not None and unpacked > MAX_UNPACK_RATIO * max_bytes:
         raise ValueError(
             f"{path} unpacks to {unpacked:,} bytes, more than {MAX_UNPACK_RATIO} × max_bytes="
             f"{int(max_bytes):,}; is it a zip bomb? Otherwise cut the recording shorter or raise the limit"
         )
-
-
-def _events_header(path: Path) -> tuple[tuple[int, ...], np.dtype]:
-    """Shape and dtype of the ``events`` member, read from its .npy header only."""
-    try:
-        with zipfile.ZipFile(path) as z, z.open("events.npy") as f:
-            version = np.lib.format.read_magic(f)
-            read_header = (
-                np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-            )
-            shape, _, dtype = read_header(f)
-    except (ValueError, zipfile.BadZipFile, zlib.error, OSError, EOFError, KeyError) as err:
-        raise ValueError(f"{path} is a truncated or corrupt .npz: {type(err).__name__}: {err}") from None
-    return shape, dtype
+    return headers["events"]
 
 
 def read_npz_info(path: str | os.PathLike, max_bytes: int | None = None) -> tuple[SensorSize, int]:
@@ -101,9 +113,7 @@ def read_npz_info(path: str | os.PathLike, max_bytes: int | None = None) -> tupl
     Same checks as :func:`read_npz` apart from those on the event values.
     """
     path = Path(path)
-    sensor_size = _read(path, max_bytes, with_events=False)[1]
-    shape, dtype = _events_header(path)
-    _check_events_layout(path, shape, dtype)
+    sensor_size, shape = _read(path, max_bytes, with_events=False)[1:]
     return sensor_size, int(shape[0])
 
 
@@ -124,12 +134,13 @@ def read_npz(path: str | os.PathLike, max_bytes: int | None = None) -> tuple[np.
     empty, truncated or foreign
     file, a wrong dtype, a newer version, or events outside the stored sensor size.
     """
-    return _read(Path(path), max_bytes, with_events=True)
+    return _read(Path(path), max_bytes, with_events=True)[:2]
 
 
 def _read(path: Path, max_bytes: int | None, with_events: bool):
     check_file(path, max_bytes, what=".npz event file")
-    _check_members(path, max_bytes)
+    shape, dtype = _check_members(path, max_bytes)
+    _check_events_layout(path, shape, dtype)
     try:
         with np.load(path, allow_pickle=False) as archive:
             tag, version, size = archive["format"], archive["version"], archive["sensor_size"]
@@ -153,6 +164,6 @@ def _read(path: Path, max_bytes: int | None, with_events: bool):
         raise ValueError(f"{path}: stored sensor_size is invalid: {err}") from None
     check_sensor_limits(path, sensor_size)
     if not with_events:
-        return None, sensor_size
+        return None, sensor_size, shape
     _check_events_layout(path, events.shape, events.dtype)
-    return validate_in_file(events, sensor_size, path), sensor_size
+    return validate_in_file(events, sensor_size, path), sensor_size, shape

@@ -75,7 +75,10 @@ def _coerce(value, like, where: str):
     if isinstance(like, float):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{where} must be a number, got {value!r}")
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:  # an integer of hundreds of digits
+            raise ValueError(f"{where} must be a number of at most about 1.8e308, got an integer that large") from None
     if isinstance(like, str):
         raise ValueError(f"{where} must be a string, got {value!r}")
     return value
