@@ -40,11 +40,10 @@ def is_loopback(host: str) -> bool:
 
 
 def check_port(host: str, port: int) -> None:
-    """Refuse a port that is out of range or that another program holds (``port 0``: any free one)."""
+    """Refuse a port that is out of range or that another program holds (``port 0``: any free one), and an
+    address this machine cannot listen on (viser would try a thousand ports on it, then wait forever)."""
     if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
         raise ValueError(f"--port must be an integer in 0..65535 (0: any free port), got {port!r}")
-    if port == 0:
-        return
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     with socket.socket(family, socket.SOCK_STREAM) as s:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server itself binds

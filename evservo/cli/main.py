@@ -157,6 +157,8 @@ def cmd_compare(args) -> int:
 
     from ..runs.compare import format_table, write_compare
 
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1 (parallel runs), got {args.jobs}")
     out = args.out or Path("runs") / f"compare-{Path(args.scenario).stem}"
     check_outputs(out)  # before the runs, not after
     jobs = [(args, m, v) for v in args.speeds for m in args.modes]

@@ -236,7 +236,8 @@ def load_toml(path: Path | str) -> Scenario:
     try:
         return scenario_from_dict(data, str(path))
     except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+        text = str(exc)
+        raise ValueError(text if text.startswith(str(path)) else f"{path}: {text}") from None
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

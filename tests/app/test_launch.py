@@ -32,8 +32,9 @@ def test_a_busy_port_is_an_error_naming_it_and_the_way_out(busy_port):
     check_port("127.0.0.1", 0)  # any free port: nothing to check
     with pytest.raises(ValueError, match=r"--port must be an integer in 0\.\.65535"):
         check_port("127.0.0.1", 70000)
-    with pytest.raises(ValueError, match=r"cannot listen on 192\.0\.2\.1:8080: .*check --host"):
-        check_port("192.0.2.1", 8080)  # TEST-NET-1: not an address of this machine
+    for port in (8080, 0):  # with --port 0 too: viser would try a thousand ports there, then wait forever
+        with pytest.raises(ValueError, match=rf"cannot listen on 192\.0\.2\.1:{port}: .*check --host"):
+            check_port("192.0.2.1", port)  # TEST-NET-1: not an address of this machine
 
 
 def test_only_loopback_addresses_count_as_private():
