@@ -1,12 +1,16 @@
 # make demo: create .venv, install, start the app and print its URL.
 # make test: create .venv, install, lint, run every test (CI runs this).
 # make test-fast: lint and the tests without closed-loop runs or the browser (about a minute).
+# make soak: the app with 3 browser tabs for SOAK_S seconds (default 30 minutes): soak/soak.csv, soak.png.
+# make corpus: every bad input of tests/bad_input_cases.py, counted (clear, accepted, traceback, hang, leftover).
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast lint bench install browser clean
+SOAK_S ?= 1800
+
+.PHONY: demo test test-fast lint bench install browser clean soak corpus
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +41,12 @@ test: lint browser
 
 test-fast: lint
 	$(PY) -m pytest -q -m "not slow and not browser"
+
+soak: $(STAMP) browser
+	$(PY) scripts/soak.py --duration $(SOAK_S) --tabs 3 --sample-s 30 --out soak
+
+corpus: $(STAMP)
+	$(PY) tests/bad_inputs.py --json corpus.json
 
 bench: $(STAMP)
 	$(VENV)/bin/evservo bench all
