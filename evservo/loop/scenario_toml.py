@@ -98,7 +98,7 @@ def _segment(table, where: str):
     if not isinstance(table, dict):
         raise ValueError(f'{where} must be a table like {{ kind = "wait", duration_s = 1.0 }}, got {table!r}')
     kind = table.get("kind")
-    if kind not in SEGMENT_KINDS:
+    if not isinstance(kind, str) or kind not in SEGMENT_KINDS:
         raise ValueError(f"{where}.kind must be one of {sorted(SEGMENT_KINDS)}, got {kind!r}")
     cls = SEGMENT_KINDS[kind]
     fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -142,10 +142,12 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     _unknown(data, (ROOT,), "the file")
     if ROOT not in data:
         raise ValueError(f"{source}: a scenario file needs a [scenario] table (see docs/scenarios.md)")
+    if not isinstance(data[ROOT], dict):
+        raise ValueError(f"{source}: [scenario] must be a table of keys (see docs/scenarios.md), got {data[ROOT]!r}")
     table = dict(data[ROOT])
     _unknown(table, SCALAR_KEYS + ("extends", "robots", "sensor", "pipeline", "stages"), ROOT)
     extends = table.pop("extends", None)
-    if extends is not None and extends not in BUILTIN:
+    if extends is not None and (not isinstance(extends, str) or extends not in BUILTIN):
         raise ValueError(f"{ROOT}.extends must name a built-in scenario {sorted(BUILTIN)}, got {extends!r}")
     base = builtin(extends) if extends else None
     if base is None:

@@ -494,6 +494,18 @@ def test_an_upload_over_the_limit_is_refused_naming_the_limit(app):
     assert not app.runner.replaying
 
 
+def test_a_bad_upload_names_the_upload_and_never_the_servers_temp_folder(app):
+    from viser import UploadedFile
+
+    app.notes.clear()
+    app.replay.upload._impl.value = UploadedFile("garbage.aedat", b"SECRET bytes of no format\n" * 10)
+    click(app, app.replay.upload)
+    assert app.notes and "garbage.aedat" in app.notes[-1][1] and "no known event format" in app.notes[-1][1]
+    assert app.replay._tmp.name not in app.notes[-1][1] and "/tmp" not in app.notes[-1][1]
+    assert app.replay.upload.value.content == b""  # the upload is not kept alive in the handle
+    assert not app.runner.replaying
+
+
 def test_an_aedat4_upload_is_read_in_a_child_process_and_replays(app, tmp_path):
     from viser import UploadedFile
 

@@ -61,3 +61,23 @@ def test_the_table_edges_themselves_are_on_the_table():
     robot = {"start_x_m": 1.2, "start_y_m": -0.5, "segments": [{"kind": "wait", "duration_s": 1.0}]}
     sc = scenario_from_dict({"scenario": {"extends": "sudden-start", "robots": [robot]}})
     assert (sc.robots[0].start_x_m, sc.robots[0].start_y_m) == (1.2, -0.5)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("scenario = 5\n", r"\[scenario\] must be a table of keys"),
+        ("[scenario]\nextends = []\n", r"scenario\.extends must name a built-in scenario"),
+        (
+            '[scenario]\nextends = "line"\n[[scenario.robots]]\nstart_x_m = 0.5\nstart_y_m = 0\n'
+            "segments = [ { kind = [1] } ]\n",
+            r"segments\[0\]\.kind must be one of",
+        ),
+    ],
+)
+def test_values_of_the_wrong_kind_where_names_are_looked_up_are_clear_errors(tmp_path, text, message):
+    """Found by the property tests: a list where a name is looked up in a dict was a TypeError."""
+    f = tmp_path / "kinds.toml"
+    f.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        load_toml(f)
