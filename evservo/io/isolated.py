@@ -21,9 +21,11 @@ from ..events import SensorSize
 from .npz import read_npz
 
 AEDAT4_TIMEOUT_S = 30.0
-"""How long the child may read one AEDAT4 file before it is killed (s). An assumption with margin:
-dv-processing decodes tens of millions of events per second here (``evservo bench io``), so 30 s is
-far beyond what a file under the app's 64 MiB limit needs; only a hang takes longer."""
+"""How long the child may read one AEDAT4 file before it is killed (s). An assumption with a wide
+margin: here dv-processing read the 23.5 s real recording written as AEDAT4 (370,039 events,
+7.2 bytes each) at 19 million events per second, so a file of the app's 64 MiB limit (about 9
+million events) takes about half a second, plus a second or two to start the child; only a hang
+takes 30 s. A command-line file of several GB may need more: this is the place to raise it."""
 KILL_GRACE_S = 5.0
 """How long to wait for a killed child to be reaped (s)."""
 
