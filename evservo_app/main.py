@@ -211,10 +211,16 @@ class App:
         self.notifier(client, title, body, throttle_s=throttle_s)
 
 
-def default_app(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None, **kwargs) -> App:
-    """The app over the real closed loop (:mod:`evservo.loop`) and the built-in scenarios; ``kwargs`` go to
-    :class:`App` (``data``: the :class:`~evservo_app.data_folder.DataFolder` server-path replay reads)."""
+def default_app(
+    host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None, data: DataFolder | None = None, **kwargs
+) -> App:
+    """The app over the real closed loop (:mod:`evservo.loop`) and the built-in scenarios. ``data``: the
+    :class:`~evservo_app.data_folder.DataFolder` server-path replay reads (None: as ``evservo app``
+    does, the project's shared recordings when present); ``kwargs`` go to :class:`App`."""
     from .core import default_settings, make_loop_factory, scenario_names
+    from .data_folder import default_data_dir
+
+    data = DataFolder.at(default_data_dir()) if data is None else data
 
     names = scenario_names()
     chosen = scenario or names[0]
@@ -222,4 +228,4 @@ def default_app(host: str = "127.0.0.1", port: int = 8080, scenario: str | None 
         if not str(chosen).endswith(".toml"):
             raise ValueError(f"--scenario must be one of {', '.join(names)} or a .toml file; got {chosen!r}")
         names = (chosen,) + names  # a TOML scenario file joins the dropdown
-    return App(make_loop_factory(), default_settings(chosen), names, chosen, host=host, port=port, **kwargs)
+    return App(make_loop_factory(), default_settings(chosen), names, chosen, host=host, port=port, data=data, **kwargs)
