@@ -22,10 +22,9 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from ..control.stages import MODES
-from .outputs import check_outputs
 from .replay import add_replay_parser, main_replay
 from .reproduce import add_reproduce_parser, main_reproduce
-from .signals import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, terminate_cleanly
+from .safety import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, check_outputs, terminate_cleanly
 
 
 def _speeds(text: str) -> list[float]:
@@ -189,7 +188,7 @@ def main(argv: list[str] | None = None, extra_commands=()) -> int:
     """Run one command; ``extra_commands`` as in :func:`build_parser` (the app adds ``app``).
 
     Bad input is one line on stderr and exit code 2; Ctrl-C (130) and SIGTERM (143) end the command
-    cleanly, leaving no temporary file (:mod:`evservo.cli.signals`)."""
+    cleanly, leaving no temporary file (:mod:`evservo.cli.safety`)."""
     parser = build_parser(extra_commands)
     args = parser.parse_args(argv)
     handlers = {

@@ -5,7 +5,7 @@ final rename never crosses a file system), named ``.NAME.<pid>.<random>.partial<
 clean exit it fsyncs the temporary file, gives it the usual permissions (0666 less the umask, as
 ``open`` would), renames it over the destination and fsyncs the directory. If the writer raises
 — any exception, ``KeyboardInterrupt``, or the ``SystemExit`` that the command line turns SIGTERM
-into (:mod:`evservo.cli.signals`) — the temporary file is removed and the destination is left as
+into (:mod:`evservo.cli.safety`) — the temporary file is removed and the destination is left as
 it was (absent, or the old complete file).
 
 Only a process killed outright (SIGKILL, a power cut) can leave a temporary file behind; then:

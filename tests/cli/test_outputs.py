@@ -88,7 +88,7 @@ def test_write_outputs_is_atomic(tmp_path, monkeypatch):
 CHILD = textwrap.dedent(
     """
     import sys, time
-    from evservo.cli.signals import Terminated, terminate_cleanly
+    from evservo.cli.safety import Terminated, terminate_cleanly
     from evservo.io import atomic_write
     try:
         with terminate_cleanly(), atomic_write(sys.argv[1], suffix=".npz") as tmp:
