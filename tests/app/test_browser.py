@@ -184,8 +184,9 @@ def test_out_of_range_lambda_shows_a_notification_and_changes_nothing(page, app)
 
 def test_force_stage_3_puts_the_tracker_in_stage_3(page, app):
     page.get_by_role("button", name="Force stage 3").click()
-    wait_for(lambda: app.runner.published.snapshot.stage == 3, 10, "stage 3 in the core")
-    assert app.runner.published.snapshot.stage_forced
+    # stage 3 alone can come from automatic switching first: wait for the forced one
+    wait_for(lambda: app.runner.published.snapshot.stage_forced, 10, "the forced stage in the core")
+    assert app.runner.published.snapshot.stage == 3
     page.get_by_text("Stage 3 · classical servo").wait_for(timeout=10_000)
     page.wait_for_timeout(1500)
     page.screenshot(path=str(ARTIFACTS / "app_stage3.png"))
