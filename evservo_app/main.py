@@ -1,9 +1,9 @@
 """The browser app: a viser server, the sim thread, and the GUI thread that pulls snapshots.
 
-Start it with ``evservo app`` (or ``make demo``), or from Python::
+Start it with ``evservo app`` (or ``make demo``; :mod:`evservo_app.launch`), or from Python::
 
-    from evservo_app.main import main
-    main(host="127.0.0.1", port=8080, scenario=None)
+    from evservo_app.main import default_app
+    app = default_app(host="127.0.0.1", port=8080).start()  # ... app.stop()
 
 Three threads, one direction of data:
 
@@ -28,13 +28,17 @@ from typing import Any
 
 import viser
 
+from . import number_hint
 from .controls import Controls
+from .data_folder import NO_DATA_FOLDER, DataFolder
+from .notify import Notifier
 from .panels import Panels
 from .replay_controls import ReplayControls
 from .replay_source import ReplaySnapshot, replay_status_markdown
 from .runner import Published, SimRunner
 from .scene import Scene3D
 from .status import status_markdown
+from .upload_guard import UploadGuard
 from .view import DVS, RGB, view_of
 
 log = logging.getLogger("evservo.app")
@@ -60,6 +64,7 @@ class App:
         server: viser.ViserServer | None = None,
         repeat: bool = True,
         scene_every: int = 2,
+        data: DataFolder = NO_DATA_FOLDER,
     ) -> None:
         if scenario not in scenarios:
             raise ValueError(f"scenario must be one of {scenarios}, got {scenario!r}")
@@ -68,6 +73,7 @@ class App:
         self.gui_hz = gui_hz
         self.scene_every = max(1, int(scene_every))
         self.server = server or viser.ViserServer(host=host, port=port, label="evservo", verbose=False)
+        self.notifier = Notifier(self.server)
         self.runner = SimRunner(make_loop, scenario, settings, realtime=realtime, on_error=self.notify)
         self.runner.repeat = repeat
         gui = self.server.gui
@@ -75,7 +81,9 @@ class App:
         gui.main_panel.dock_right()
         self.status = gui.add_markdown("starting …")
         self.controls = Controls(gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd)
-        self.replay = ReplayControls(gui, self.runner, lambda client, title, body: self.notify(client, title, body))
+        self.replay = ReplayControls(gui, self.runner, self.notify, data=data)
+        self.upload_guard = UploadGuard(self.server, self.replay.upload, self.replay.max_bytes, self.notify)
+        number_hint.install(self.server)  # a word when text typed into a number box vanishes
         with gui.add_folder("View", expand_by_default=False):
             rates = {f"{gui_hz / k:g} Hz": k for k in (1, 2, 5, 25) if gui_hz / k >= 1}
             self.scene_rate = gui.add_dropdown(
@@ -109,7 +117,6 @@ class App:
         self._gui_times: list[float] = []
         self.gui_rate_hz: float | None = None
         self.updates = 0
-        self._last_notified: dict[str, float] = {}
         self._scenario_shown = scenario
         self._status_t = 0.0
 
@@ -200,23 +207,20 @@ class App:
         return (DVS if stage == 2 else RGB) in sd
 
     def notify(self, client: Any, title: str, body: str, *, throttle_s: float = 0.0) -> None:
-        """A notification in ``client``'s tab (``None``: every tab) and a log line."""
-        log.warning("%s: %s", title, body)
-        now = time.monotonic()
-        if throttle_s and now - self._last_notified.get(title, -1e9) < throttle_s:
-            return
-        self._last_notified[title] = now
-        clients = [client] if client is not None else list(self.server.get_clients().values())
-        for c in clients:
-            try:
-                c.add_notification(title, body, color="red", auto_close_seconds=8.0)
-            except Exception:
-                log.exception("could not notify a client")
+        """A notification in ``client``'s tab (``None``: every tab) and a log line (:class:`Notifier`)."""
+        self.notifier(client, title, body, throttle_s=throttle_s)
 
 
-def default_app(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None, **kwargs) -> App:
-    """The app over the real closed loop (:mod:`evservo.loop`) and the built-in scenarios."""
+def default_app(
+    host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None, data: DataFolder | None = None, **kwargs
+) -> App:
+    """The app over the real closed loop (:mod:`evservo.loop`) and the built-in scenarios. ``data``: the
+    :class:`~evservo_app.data_folder.DataFolder` server-path replay reads (None: as ``evservo app``
+    does, the project's shared recordings when present); ``kwargs`` go to :class:`App`."""
     from .core import default_settings, make_loop_factory, scenario_names
+    from .data_folder import default_data_dir
+
+    data = DataFolder.at(default_data_dir()) if data is None else data
 
     names = scenario_names()
     chosen = scenario or names[0]
@@ -224,22 +228,4 @@ def default_app(host: str = "127.0.0.1", port: int = 8080, scenario: str | None 
         if not str(chosen).endswith(".toml"):
             raise ValueError(f"--scenario must be one of {', '.join(names)} or a .toml file; got {chosen!r}")
         names = (chosen,) + names  # a TOML scenario file joins the dropdown
-    return App(make_loop_factory(), default_settings(chosen), names, chosen, host=host, port=port, **kwargs)
-
-
-def main(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None) -> None:
-    """Serve the app on ``host:port`` (127.0.0.1 unless told otherwise), print the URL, run until Ctrl-C."""
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    app = default_app(host=host, port=port, scenario=scenario).start()
-    print(f"evservo app running at {app.url}  (Ctrl-C to stop)", flush=True)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        app.stop()
-
-
-if __name__ == "__main__":
-    main()
+    return App(make_loop_factory(), default_settings(chosen), names, chosen, host=host, port=port, data=data, **kwargs)

@@ -78,7 +78,10 @@ def _coerce(value, like, where: str):
     if isinstance(like, float):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{where} must be a number, got {value!r}")
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:  # an integer of hundreds of digits
+            raise ValueError(f"{where} must be a number of at most about 1.8e308, got an integer that large") from None
     if isinstance(like, str):
         raise ValueError(f"{where} must be a string, got {value!r}")
     return value
@@ -98,7 +101,7 @@ def _segment(table, where: str):
     if not isinstance(table, dict):
         raise ValueError(f'{where} must be a table like {{ kind = "wait", duration_s = 1.0 }}, got {table!r}')
     kind = table.get("kind")
-    if kind not in SEGMENT_KINDS:
+    if not isinstance(kind, str) or kind not in SEGMENT_KINDS:
         raise ValueError(f"{where}.kind must be one of {sorted(SEGMENT_KINDS)}, got {kind!r}")
     cls = SEGMENT_KINDS[kind]
     fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -146,10 +149,12 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     _unknown(data, (ROOT,), "the file")
     if ROOT not in data:
         raise ValueError(f"{source}: a scenario file needs a [scenario] table (see docs/scenarios.md)")
+    if not isinstance(data[ROOT], dict):
+        raise ValueError(f"{source}: [scenario] must be a table of keys (see docs/scenarios.md), got {data[ROOT]!r}")
     table = dict(data[ROOT])
     _unknown(table, SCALAR_KEYS + ("extends", "robots", "pipeline", "stages") + SCENARIO_TABLES, ROOT)
     extends = table.pop("extends", None)
-    if extends is not None and extends not in BUILTIN:
+    if extends is not None and (not isinstance(extends, str) or extends not in BUILTIN):
         raise ValueError(f"{ROOT}.extends must name a built-in scenario {sorted(BUILTIN)}, got {extends!r}")
     base = builtin(extends) if extends else None
     if base is None:
@@ -205,19 +210,47 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     return _located(ROOT, "Scenario", Scenario, **changes)
 
 
-def load_toml(path: Path | str) -> Scenario:
-    """Read a scenario file; errors name the file and the key."""
-    path = Path(path)
+MAX_TOML_BYTES = 1 << 20
+"""Largest scenario file read (bytes). The built-ins written out are under 2 KB; a megabyte is a
+mistake (a recording or a log given by accident), not a scenario."""
+
+
+def _read_text(path: Path) -> str:
+    """The file's text, with every way of failing named (missing, a folder, too big, not UTF-8)."""
+    if path.is_dir():
+        raise ValueError(f"scenario file {path} is a folder, not a file; give the path of a .toml file in it")
     if not path.is_file():
         raise ValueError(f"scenario file {path} does not exist; give a built-in name {sorted(BUILTIN)} or a .toml path")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        size = path.stat().st_size
+        if size > MAX_TOML_BYTES:
+            raise ValueError(
+                f"scenario file {path} is {size:,} bytes, more than {MAX_TOML_BYTES:,}; is it really a scenario?"
+            )
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{path}: not UTF-8 text (byte {exc.start} is 0x{exc.object[exc.start]:02x}); save the file as UTF-8"
+        ) from None
+    except OSError as exc:
+        raise ValueError(f"scenario file {path} cannot be read: {exc.strerror or exc}") from None
+
+
+def load_toml(path: Path | str) -> Scenario:
+    """Read a scenario file; errors name the file and the key."""
+    path = Path(path)
+    text = _read_text(path)
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib recurses once per level of nested arrays and inline tables
+        raise ValueError(f"{path}: not a scenario: its arrays or tables nest too deeply to parse") from None
     try:
         return scenario_from_dict(data, str(path))
     except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+        text = str(exc)
+        raise ValueError(text if text.startswith(str(path)) else f"{path}: {text}") from None
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

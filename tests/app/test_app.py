@@ -65,9 +65,7 @@ def app():
     """The real app over the real closed loop (sudden start), its threads not started."""
     a = default_app(port=0)
     a.notes = []
-    a.notify = lambda client, title, body, **kw: a.notes.append((title, body))
-    a.controls._notify = a.notify
-    a.runner._on_error = lambda title, body, client: a.notes.append((title, body))
+    a.notifier = lambda client, title, body, **kw: a.notes.append((title, body))  # behind every notify
     yield a
     a.server.stop()
 
@@ -189,7 +187,7 @@ def test_a_failing_step_becomes_a_notification_and_the_thread_lives():
         "fake",
         FakeSettings(),
         realtime=False,
-        on_error=lambda title, body, client: errors.append((title, body)),
+        on_error=lambda client, title, body: errors.append((title, body, client)),
     )
     runner.start()
     try:
@@ -202,7 +200,7 @@ def test_a_failing_step_becomes_a_notification_and_the_thread_lives():
         wait_for(lambda: runner.published.seq > seq + 5, what="steps after Play")
         runner.submit("explode", lambda loop: 1 / 0, client="tab")
         wait_for(lambda: len(errors) >= 2, what="the command error report")
-        assert errors[-1][0] == "Could not explode" and runner.alive
+        assert errors[-1][0] == "Could not explode" and errors[-1][2] == "tab" and runner.alive
     finally:
         runner.stop()
 
@@ -360,7 +358,10 @@ def _moving_square(n_packets: int = 60, packet_us: int = 5000):
 
 
 def _replay_path(app, path) -> None:
-    """Type ``path`` into 'File on the server' and press 'Replay file'."""
+    """Serve ``path``'s folder as the data folder, type ``path`` into 'File on the server', press 'Replay file'."""
+    from evservo_app.data_folder import DataFolder
+
+    app.replay.set_data_folder(DataFolder.at(Path(path).parent))
     set_from_page(app, app.replay.path, str(path))
     click(app, app.replay.replay_file)
 
@@ -465,7 +466,7 @@ def _bad_files(tmp_path):
         "empty.npz": "empty",
         "davis.npz": "240×180",
         "truncated.aedat": "",
-        "missing.npz": "does not exist",
+        "missing.npz": "is not a recording in the app's data folder",
     }
 
 
@@ -490,6 +491,18 @@ def test_an_upload_over_the_limit_is_refused_naming_the_limit(app):
     app.replay.upload._impl.value = UploadedFile("huge.aedat", b"#!AER-DAT2.0\r\n" + bytes(limit))
     click(app, app.replay.upload)
     assert app.notes and "huge.aedat" in app.notes[-1][1] and f"{limit / 2**20:g} MiB" in app.notes[-1][1]
+    assert not app.runner.replaying
+
+
+def test_a_bad_upload_names_the_upload_and_never_the_servers_temp_folder(app):
+    from viser import UploadedFile
+
+    app.notes.clear()
+    app.replay.upload._impl.value = UploadedFile("garbage.aedat", b"SECRET bytes of no format\n" * 10)
+    click(app, app.replay.upload)
+    assert app.notes and "garbage.aedat" in app.notes[-1][1] and "no known event format" in app.notes[-1][1]
+    assert app.replay._tmp.name not in app.notes[-1][1] and "/tmp" not in app.notes[-1][1]
+    assert app.replay.upload.value.content == b""  # the upload is not kept alive in the handle
     assert not app.runner.replaying
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, free_port
+from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
 
 from evservo_app import panels
 from evservo_app.main import default_app
@@ -98,13 +98,6 @@ def page(browser, app):
     pg.get_by_text("Real-time factor").wait_for(timeout=30_000)  # connected: the status line arrived
     yield pg
     pg.close()
-
-
-def dismiss_webgl_notice(page) -> None:
-    """Close viser's 'Software WebGL rendering detected' notice (SwiftShader here) before screenshots."""
-    notice = page.locator(".mantine-Notification-root", has_text="Software WebGL")
-    if notice.count():
-        notice.first.locator("button").first.click()
 
 
 def dvs_image_hash(page):
@@ -191,8 +184,9 @@ def test_out_of_range_lambda_shows_a_notification_and_changes_nothing(page, app)
 
 def test_force_stage_3_puts_the_tracker_in_stage_3(page, app):
     page.get_by_role("button", name="Force stage 3").click()
-    wait_for(lambda: app.runner.published.snapshot.stage == 3, 10, "stage 3 in the core")
-    assert app.runner.published.snapshot.stage_forced
+    # stage 3 alone can come from automatic switching first: wait for the forced one
+    wait_for(lambda: app.runner.published.snapshot.stage_forced, 10, "the forced stage in the core")
+    assert app.runner.published.snapshot.stage == 3
     page.get_by_text("Stage 3 · classical servo").wait_for(timeout=10_000)
     page.wait_for_timeout(1500)
     page.screenshot(path=str(ARTIFACTS / "app_stage3.png"))
