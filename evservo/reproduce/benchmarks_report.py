@@ -63,7 +63,7 @@ def plot_pipeline(res: dict, path: Path) -> Path:
 
 def markdown(res: dict, fig: str, command: str) -> str:
     md = [
-        "## 6. Benchmarks",
+        "## 7. Benchmarks",
         "",
         f"Measured after the experiments, one at a time. Command: `{command}` "
         "(or `make bench` / `python -m evservo.bench all`, which prints the same kinds of figures).",
@@ -112,7 +112,7 @@ def markdown(res: dict, fig: str, command: str) -> str:
                     ]
                 )
     md += [
-        "**Table 6.1 — event pipeline against dv-processing and tonic** (1 ms packets; ratio = the reference's CPU "
+        "**Table 7.1 — event pipeline against dv-processing and tonic** (1 ms packets; ratio = the reference's CPU "
         "time / ours on the same slice, > 1 means we are faster; tonic runs as one call on the whole slice, so it "
         "has no per-packet latency; kept = events the noise filter kept).",
         "",
@@ -136,13 +136,13 @@ def markdown(res: dict, fig: str, command: str) -> str:
         "",
         f"![pipeline]({fig})",
         "",
-        f"*Figure 6.1 — events per CPU second of each implementation on the same slices.* Command: `{command}`.",
+        f"*Figure 7.1 — events per CPU second of each implementation on the same slices.* Command: `{command}`.",
         "",
     ]
     io = res["io"]
     if "rows" in io:
         md += [
-            f"**Table 6.2 — event files** ({io['events']} events of the real recording, best of {io['repeat']}).",
+            f"**Table 7.2 — event files** ({io['events']} events of the real recording, best of {io['repeat']}).",
             "",
             md_table(
                 ["operation", "time (ms)", "Meps", "file (KiB)"],
@@ -154,7 +154,7 @@ def markdown(res: dict, fig: str, command: str) -> str:
         md += [f"Event files: skipped ({io['skipped']}).", ""]
     loop = res["loop"]
     md += [
-        f"**Table 6.3 — the closed loop's real-time factor** (sudden start, {loop['duration_s']:g} simulated s; "
+        f"**Table 7.3 — the closed loop's real-time factor** (sudden start, {loop['duration_s']:g} simulated s; "
         "RTF = sim s per wall s; ms per control step by part).",
         "",
         md_table(
@@ -191,7 +191,7 @@ def markdown(res: dict, fig: str, command: str) -> str:
     pub = res["publishing"]
     if "app_rtf" in pub:
         md += [
-            "**Table 6.4 — with the app's snapshot publishing on** (one subprocess: the bare loop, then the app's sim "
+            "**Table 7.4 — with the app's snapshot publishing on** (one subprocess: the bare loop, then the app's sim "
             "thread unpaced with a GUI thread building the app's image payload at up to 25 Hz, no server).",
             "",
             md_table(
@@ -225,7 +225,7 @@ def markdown(res: dict, fig: str, command: str) -> str:
         md += [f"With the app's publishing: not measured ({pub.get('error')}).", ""]
     mem = res["memory"]["runs"]
     md += [
-        "**Table 6.5 — memory** (peak resident set of the whole child process, trace kept).",
+        "**Table 7.5 — memory** (peak resident set of the whole child process, trace kept).",
         "",
         md_table(
             ["command", "simulated (s)", "steps", "peak RSS (MiB)", "wall (s)", "RTF"],

@@ -135,9 +135,9 @@ def plan(p: CrossoverParams):
     }
     res = yield [j for jobs in sweep_jobs.values() for j in jobs]
     sweep = {name: [res[j.key] for j in jobs] for name, jobs in sweep_jobs.items()}
-    gains = {
-        name: highest_stable(rows, "gain_per_s", p.max_reversals) or min(p.gains_per_s) for name, rows in sweep.items()
-    }
+    picked = {name: highest_stable(rows, "gain_per_s", p.max_reversals) for name, rows in sweep.items()}
+    no_stable_gain = sorted(name for name, g in picked.items() if g is None)
+    gains = {name: min(p.gains_per_s) if g is None else g for name, g in picked.items()}
     grid = {}
     for c in cfgs:
         for accel in p.accels_m_s2:
@@ -146,4 +146,4 @@ def plan(p: CrossoverParams):
                     job = _job(p, c, speed, accel, seed, gains[c["name"]], p.duration_s)
                     grid[job.key] = job
     res = yield list(grid.values())
-    return {"configs": cfgs, "sweep": sweep, "gains": gains, "runs": res}
+    return {"configs": cfgs, "sweep": sweep, "gains": gains, "no_stable_gain": no_stable_gain, "runs": res}

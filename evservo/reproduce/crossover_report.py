@@ -89,6 +89,7 @@ def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
     return {
         "params": {"seeds": list(p.seeds), "max_reversals": p.max_reversals},
         "gains": gains,
+        "no_stable_gain": list(value.get("no_stable_gain", [])),
         "sweep": sweep,
         "runs": list(records.values()),
         "cells": cells,
@@ -137,25 +138,31 @@ def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
         for name, g in res["gains"].items()
     ]
     md = [
-        "## When events win",
+        "## 5. When events win: the first to respond, per speed and frame pipeline",
         "",
         "Sudden starts over speed × acceleration × frame pipeline × robot top × source, "
         f"{len(p.seeds)} seeds each, every source at its own highest stable gain (a gain is stable when no seed "
         f"loses the target and none turns round more than {p.max_reversals} times; the highest stable gain "
         "whose next lower grid gain is stable too). Command: `" + command + "`.",
         "",
-        "**Table 7.1 — gains per configuration** (λ, 1/s, from the sweep at "
+        "**Table 5.1 — gains per configuration** (λ, 1/s, from the sweep at "
         f"{p.sweep_speed_m_s:g} m/s, {p.sweep_accel_m_s2:g} m/s²)",
         "",
         md_table(["configuration", "λ (1/s)", "grid"], rows),
         "",
     ]
-    for (top, accel), path in figs.items():
+    if res["no_stable_gain"]:
+        md += [
+            "No grid gain was stable for " + ", ".join(res["no_stable_gain"]) + "; those run at the grid's lowest.",
+            "",
+        ]
+    for i, ((top, accel), path) in enumerate(figs.items(), start=1):
         md += [
             f"![first to respond, {top} top, {accel:g} m/s²]({path})",
             "",
-            f"*Figure 7 ({top} top, {accel:g} m/s²): which source sends the arm its first command first, per frame "
-            "pipeline and speed; A, T, F: the AVF, the event tracker, the frame camera held the target in every seed.*",
+            f"*Figure 5.{i} — {top} top, {accel:g} m/s²: which source sends the arm its first command first, per "
+            "frame pipeline and speed; A, T, F: the AVF, the event tracker, the frame camera held the target in every "
+            f"seed.* Command: `{command}`.",
             "",
         ]
     table = []
@@ -177,7 +184,7 @@ def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
                 ]
             )
     md += [
-        "**Table 7.2 — every cell**: held (seeds), command latency (median, min–max over seeds, ms), the 2 mm "
+        "**Table 5.2 — every cell**: held (seeds), command latency (median, min–max over seeds, ms), the 2 mm "
         "response latency (median, ms), max error (median, DVS px).",
         "",
         md_table(

@@ -34,7 +34,8 @@ class CrossoverParams:
     and the frame camera under each of ``frame_configs`` ((label, frame rate Hz, delay s from exposure
     midpoint to features) or None for the model's default), × ``seeds``, each run ``duration_s`` past
     the onset. Gains: each configuration's λ sweep over ``gains_per_s`` and the seeds at
-    ``sweep_speed_m_s`` / ``sweep_accel_m_s2``, each run ``sweep_duration_s`` past the onset (through the
+    ``sweep_speed_m_s`` / ``sweep_accel_m_s2`` (0.3 m/s, 5 m/s²: the sweep that set the shipped defaults,
+    scripts/sweep_lambda.py), each run ``sweep_duration_s`` past the onset (through the
     stop), the rule of :mod:`evservo.runs.gains` with ``max_reversals``."""
 
     speeds_m_s: tuple[float, ...]
@@ -44,7 +45,7 @@ class CrossoverParams:
     seeds: tuple[int, ...]
     duration_s: float
     gains_per_s: tuple[float, ...]
-    sweep_speed_m_s: float = 0.5
+    sweep_speed_m_s: float = 0.3
     sweep_accel_m_s2: float = 5.0
     sweep_duration_s: float = 2.5
     max_reversals: int = 4
@@ -148,7 +149,7 @@ FULL = Params(
         frame_configs=FRAME_CONFIGS,
         seeds=(0, 1, 2, 3),
         duration_s=1.5,
-        gains_per_s=(4.0, 8.0, 16.0, 30.0, 60.0, 90.0),
+        gains_per_s=(1.0, 2.0, 4.0, 8.0, 16.0, 30.0, 60.0, 90.0),
     ),
     figs45=Figs45Params(),
     fig8=Fig8Params(speed_m_s=0.3, duration_s=5.0),
@@ -173,7 +174,7 @@ QUICK = Params(
         frame_configs=(FRAME_CONFIGS[1], FRAME_CONFIGS[3]),
         seeds=(0, 1),
         duration_s=0.8,
-        gains_per_s=(8.0, 30.0),
+        gains_per_s=(2.0, 30.0),
         sweep_duration_s=1.0,
     ),
     figs45=Figs45Params(),

@@ -99,7 +99,7 @@ def plot_avf(summary: dict, path: Path) -> Path:
 
 
 def finish(p: RealRecordingParams, value: dict, out_dir: Path, command: str) -> tuple[dict, str]:
-    md = ["## 5. The real recording: clusters and AVF on DVS128 data", ""]
+    md = ["## 6. The real recording: clusters and AVF on DVS128 data", ""]
     if not value["files"]:
         md.append(
             f"Skipped: {DATA_DIR} holds none of {', '.join(p.files)} (the recordings are not part of the repository)."
@@ -158,7 +158,7 @@ def finish(p: RealRecordingParams, value: dict, out_dir: Path, command: str) -> 
         )
     md += [
         "",
-        "**Table 5.1 — the pipeline on the real recordings.**",
+        "**Table 6.1 — the pipeline on the real recordings.**",
         "",
         md_table(
             [
@@ -183,22 +183,22 @@ def finish(p: RealRecordingParams, value: dict, out_dir: Path, command: str) -> 
         md += [
             f"![event windows]({figs['windows']})",
             "",
-            f"*Figure 5.{i}a — {rec['name']}: the filtered events of the windows with the most band transitions, the "
+            f"*Figure 6.{i}a — {rec['name']}: the filtered events of the windows with the most band transitions, the "
             f"clusters live at each window's end (solid: band) and the window's last AVF.* Command: `{command}`.",
             "",
             f"![tracks]({figs['tracks']})",
             "",
-            f"*Figure 5.{i}b — {rec['name']}: events per window, then x and y of the live band clusters (colour = id) "
+            f"*Figure 6.{i}b — {rec['name']}: events per window, then x and y of the live band clusters (colour = id) "
             f"with the AVF centre over time.* Command: `{command}`.",
             "",
             f"![avf]({figs['avf']})",
             "",
-            f"*Figure 5.{i}c — {rec['name']}: band clusters per window and the four AVF over time.* "
+            f"*Figure 6.{i}c — {rec['name']}: band clusters per window and the four AVF over time.* "
             f"Command: `{command}`.",
             "",
             f"![dt]({figs['dt']})",
             "",
-            f"*Figure 5.{i}d — {rec['name']}: Δt of every transition, the band shaded.* Command: `{command}`.",
+            f"*Figure 6.{i}d — {rec['name']}: Δt of every transition, the band shaded.* Command: `{command}`.",
             "",
         ]
     return {

@@ -27,8 +27,9 @@ SECTION_HEADINGS = (
     "## 2. Figure 8",
     "## 3. Figure 10",
     "## 4. The sudden start",
-    "## 5. The real recording",
-    "## 6. Benchmarks",
+    "## 5. When events win",
+    "## 6. The real recording",
+    "## 7. Benchmarks",
     "## Targets",
     "## Where our system disagrees",
 )
@@ -76,7 +77,17 @@ def test_every_section_and_the_targets_are_present(report):
         assert heading in md, heading
     positions = [md.index(h) for h in SECTION_HEADINGS]
     assert positions == sorted(positions), "sections out of order"
-    for key in ("figs45", "fig8", "fig10", "sudden_start", "real_recording", "benchmarks", "targets", "meta"):
+    for key in (
+        "figs45",
+        "fig8",
+        "fig10",
+        "sudden_start",
+        "crossover",
+        "real_recording",
+        "benchmarks",
+        "targets",
+        "meta",
+    ):
         assert key in res, key
     assert res["meta"]["quick"] is True and "--quick" in res["meta"]["command"]
     for t in res["targets"]:

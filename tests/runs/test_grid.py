@@ -7,7 +7,7 @@ import importlib.metadata
 import pytest
 
 import evservo
-from evservo.loop import sudden_start
+from evservo.loop import builtin, sudden_start
 from evservo.runs.fingerprint import canonical, package_version, run_key
 from evservo.runs.grid import Grid, grid_from_dict, load_grid
 from evservo.runs.resolve import ScenarioSource
@@ -116,9 +116,10 @@ def test_every_value_is_checked_before_anything_is_returned():
 
 
 def test_a_run_key_follows_the_resolved_configuration_not_the_grid_names():
-    same = plan_runs(Grid("sudden-start", axes={"mode": ["events"]}, fixed={"lambda_per_s": 60.0}))
+    default_gain = builtin("sudden-start").settings.lambda_per_s
+    same = plan_runs(Grid("sudden-start", axes={"mode": ["events"]}, fixed={"lambda_per_s": default_gain}))
     default = plan_runs(Grid("sudden-start", axes={"mode": ["events"]}))
-    assert same[0].key == default[0].key  # 60 /s is the default gain: the same run
+    assert same[0].key == default[0].key  # naming the default gain is the same run
     other = plan_runs(Grid("sudden-start", axes={"mode": ["events"]}, fixed={"sensor.threshold_on": 0.21}))
     longer = plan_runs(Grid("sudden-start", axes={"mode": ["events"]}, duration_s=1.0))
     assert len({default[0].key, other[0].key, longer[0].key}) == 3
