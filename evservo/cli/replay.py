@@ -2,13 +2,14 @@
 
     evservo replay FILE [--tau1 US] [--tau2 US] [--eps US] [--r PX]
                         [--filter background_activity|median|none] [--correlation-us US]
-                        [--packet-us US] [--window-us US] [--images N] [--out DIR]
+                        [--source avf|tracker] [--packet-us US] [--window-us US] [--images N] [--out DIR]
                         [--no-plots] [--no-progress]
 
 Unset pipeline options keep :class:`~evservo.pipeline.PipelineConfig`'s defaults (made for the
 simulated robot: τ1 = 50 ms, τ2 = 1 s); a hand-moved pen in the real DVS128 recording wants
 about ``--tau1 5000 --tau2 60000`` (see tests/test_replay.py). Writes DIR/summary.json and
-event_windows.png, dt_histogram.png, cluster_tracks.png; prints a one-line headline.
+event_windows.png, dt_histogram.png, cluster_tracks.png (and, with ``--source tracker``, the event
+tracker's track in tracker_track.png and per window in the summary); prints a one-line headline.
 Bad input (missing or malformed file, τ1 >= τ2, a non-positive ε or r, ...) prints one line
 ``evservo replay: error: ...`` on stderr and returns 2. Importing this module is cheap.
 """
@@ -21,6 +22,7 @@ from dataclasses import replace
 from pathlib import Path
 
 FILTER_CHOICES = ("background_activity", "median", "none")
+SOURCE_CHOICES = ("avf", "tracker")
 DESCRIPTION = (
     "Run the event pipeline over a recording at full speed, in packets of --packet-us, and write "
     "DIR/summary.json (events read and kept, transitions per class, clusters and AVF per window) and "
@@ -43,6 +45,13 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--filter", metavar="KIND", help=f"noise filter: {'|'.join(FILTER_CHOICES)}")
     p.add_argument(
         "--correlation-us", type=int, metavar="US", help="correlation time of the background-activity filter (µs)"
+    )
+    p.add_argument(
+        "--source",
+        default="avf",
+        metavar="SOURCE",
+        help="feature source: avf (the paper's, always run) or tracker (the event tracker too, its track in "
+        "tracker_track.png)",
     )
     p.add_argument("--packet-us", type=int, default=1000, metavar="US", help="packet length (µs, default 1000)")
     p.add_argument(
@@ -83,12 +92,13 @@ def _check_flags(args) -> None:
         args.filter is None or args.filter in FILTER_CHOICES,
         f"--filter must be one of {', '.join(FILTER_CHOICES)}, got {args.filter!r}",
     )
+    need(args.source in SOURCE_CHOICES, f"--source must be one of {', '.join(SOURCE_CHOICES)}, got {args.source!r}")
     need(0 <= args.images <= 24, f"--images must be in 0..24, got {args.images}")
 
 
 def pipeline_config_from_args(args):
     """The :class:`~evservo.pipeline.PipelineConfig` the flags ask for (unset flags keep the defaults)."""
-    from ..pipeline import PipelineConfig
+    from ..pipeline import PipelineConfig, TrackerConfig
 
     _check_flags(args)
     cfg = PipelineConfig()
@@ -106,7 +116,10 @@ def pipeline_config_from_args(args):
         cl = replace(cl, eps_us=args.eps)
     if args.r is not None:
         cl = replace(cl, r_px=args.r)
-    return replace(cfg, filter=flt, classify=replace(cfg.classify, tau1_us=tau1, tau2_us=tau2), cluster=cl)
+    tracker = TrackerConfig() if args.source == "tracker" else None
+    return replace(
+        cfg, filter=flt, classify=replace(cfg.classify, tau1_us=tau1, tau2_us=tau2), cluster=cl, tracker=tracker
+    )
 
 
 def _run(args) -> int:
@@ -129,8 +142,9 @@ def _run(args) -> int:
         f"{args.file.name}: {s['events_read']:,} events read, {s['events_kept']:,} kept "
         f"({100 * s['kept_fraction']:.1f} %), "
         f"transitions fast/band/slow {t['fast']:,}/{t['band']:,}/{t['slow']:,}, band clusters in "
-        f"{s['windows_with_band_clusters']}/{s['n_windows']} windows, AVF in {s['windows_with_avf']}; "
-        f"{s['run']['events_per_s'] or 0:,} ev/s"
+        f"{s['windows_with_band_clusters']}/{s['n_windows']} windows, AVF in {s['windows_with_avf']}"
+        + (f", tracked in {s['windows_with_track']}" if s["tracker_run"] else "")
+        + f"; {s['run']['events_per_s'] or 0:,} ev/s"
     )
     print("wrote " + ", ".join(str(p) for p in written))
     return 0

@@ -14,11 +14,15 @@ long, from what each packet's :class:`~evservo.pipeline.PipelineResult` reports 
 - ``clusters_max``: the most clusters live at a packet end, per class (fast, band, slow);
   ``band_cluster_max_members``: the most members of a live band (class 1) cluster;
   ``clusters_at_end``: the clusters live at the window's last packet end;
-- ``avf_packets``: packets whose result holds a valid AVF; ``avf``: the last one of the window.
+- ``avf_packets``: packets whose result holds a valid AVF; ``avf``: the last one of the window;
+- ``tracked_packets``, ``tracked``: the same for the event tracker's tracked object, when the
+  pipeline config runs the tracker (``PipelineConfig.tracker``; ``evservo replay --source tracker``).
 
 The images, tracks and Δt histogram for the PNGs (:mod:`evservo.runs.replay_plots`) are kept in
 bounded memory: event images only of the ``image_windows`` windows with the most band
-transitions, cluster tracks sampled every ``track_sample_us``.
+transitions, cluster tracks sampled every ``track_sample_us``; the tracker's track (time µs, centre
+x, y px, velocity px/s, id) at every packet end with a supported cluster, and the kept events of the
+whole recording counted per pixel and polarity (the tracker plot's background).
 The command line part is :mod:`evservo.cli.replay` (``evservo replay``).
 """
 
@@ -85,6 +89,10 @@ class ReplayResult:
     images: list = field(default_factory=list)
     tracks: np.ndarray | None = None
     avf_track: np.ndarray | None = None
+    tracker_track: np.ndarray | None = None
+    """(n, 6): t_us, x, y (px), vx, vy (px/s), tracked id; None when the tracker was not run."""
+    event_counts: np.ndarray | None = None
+    """(2, height, width) kept events of the whole recording per polarity (0 OFF, 1 ON)."""
     dt_counts: np.ndarray = field(default_factory=lambda: np.zeros(DT_EDGES_US.size + 1, np.int64))
     dt_edges_us: np.ndarray = field(default_factory=lambda: DT_EDGES_US.copy())
     wall_time_s: float = 0.0
@@ -151,7 +159,9 @@ def replay(
     ppw = rc.window_us // rc.packet_us
     sample_every = max(1, rc.track_sample_us // rc.packet_us)
     heap: list = []  # (band transitions, -index, WindowImage): the image_windows busiest windows
-    tracks, avf_track = [], []
+    tracks, avf_track, tracker_track = [], [], []
+    h, w = cfg.sensor_size.height, cfg.sensor_size.width
+    event_counts = np.zeros(2 * h * w, np.int64)
     acc = None
 
     def close(a: WindowAccumulator) -> None:
@@ -193,6 +203,14 @@ def replay(
                 acc = WindowAccumulator(k // ppw, t_end - (k % ppw + 1) * rc.packet_us, rc.window_us)
             res = pipe.process(packet, t_end)
             acc.add(res)
+            kept = res.filtered
+            if kept.shape[0]:
+                event_counts += np.bincount(
+                    (kept["p"].astype(np.int64) * h + kept["y"]) * w + kept["x"], minlength=2 * h * w
+                )
+            tr = res.tracker
+            if tr is not None and tr.centre_px is not None:
+                tracker_track.append((t_end, *tr.centre_px, *tr.velocity_px_s, tr.tracked_id))
             if k % sample_every == 0:
                 band = res.clusters[res.clusters["cls"] == BAND]
                 tracks.extend((t_end, int(c["id"]), float(c["x"]), float(c["y"]), int(c["count"])) for c in band)
@@ -206,6 +224,9 @@ def replay(
     result.images = [item[2] for item in sorted(heap, key=lambda item: -item[1])]
     result.tracks = np.array(tracks, dtype=np.float64).reshape(-1, 5)
     result.avf_track = np.array(avf_track, dtype=np.float64).reshape(-1, 4)
+    if cfg.tracker is not None:
+        result.tracker_track = np.array(tracker_track, dtype=np.float64).reshape(-1, 6)
+    result.event_counts = event_counts.reshape(2, h, w)
     return result
 
 
@@ -228,6 +249,9 @@ def summary_dict(result: ReplayResult) -> dict:
         "quiet_skipped_s": result.quiet_skipped_us / 1e6,
         "band_clusters_over_time": [w["clusters_max"]["band"] for w in windows],
         "avf_found_per_window": [w["avf_packets"] > 0 for w in windows],
+        "tracker_run": result.tracker_track is not None,
+        "windows_with_track": sum(1 for w in windows if w["tracked_packets"] > 0),
+        "tracked_packets": int(0 if result.tracker_track is None else result.tracker_track.shape[0]),
         "dt_histogram": {
             "edges_us": [float(e) for e in DT_EDGES_US],
             "counts": [int(c) for c in result.dt_counts],

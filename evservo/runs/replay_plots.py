@@ -6,7 +6,10 @@
   window's last AVF (P1, P2, V1, V2 and its axis);
 - ``dt_histogram.png``: Δt of every transition of the recording (log bins), the band [τ1, τ2] shaded;
 - ``cluster_tracks.png``: events read and kept and band transitions per window, then the x and y
-  of the live band clusters over time (sampled, one colour per id) with the AVF centre.
+  of the live band clusters over time (sampled, one colour per id) with the AVF centre;
+- ``tracker_track.png`` (when the event tracker ran): the kept events of the whole recording with
+  the tracked centre's path over them (colour: time), then the raw events per window and the
+  tracked centre's x and y over time (colour: tracked id).
 
 Every PNG is written atomically (:func:`evservo.runs.figures.save_figure`).
 """
@@ -179,11 +182,52 @@ def plot_cluster_tracks(result, path: Path) -> Path:
     return _save(fig, path)
 
 
+def plot_tracker_track(result, path: Path) -> Path:
+    """The event tracker's track over the recording (see the module docstring)."""
+    wins = result.windows
+    t0 = wins[0]["t_start_us"] if wins else 0
+    tr = result.tracker_track
+    fig = plt.figure(figsize=(11, 5.2), layout="constrained")
+    grid = fig.add_gridspec(3, 2, width_ratios=(1, 1.5))
+    ax_img = fig.add_subplot(grid[:, 0])
+    ax_rate = fig.add_subplot(grid[0, 1])
+    ax_x = fig.add_subplot(grid[1, 1], sharex=ax_rate)
+    ax_y = fig.add_subplot(grid[2, 1], sharex=ax_rate)
+    counts = result.event_counts
+    h, w = counts.shape[1:]
+    ax_img.imshow(
+        np.log1p(counts.sum(axis=0)), cmap="Greys", interpolation="nearest", extent=(-0.5, w - 0.5, h - 0.5, -0.5)
+    )
+    if tr.size:
+        path_pts = ax_img.scatter(tr[:, 1], tr[:, 2], c=_seconds(tr[:, 0], t0), cmap="viridis", s=2, lw=0)
+        fig.colorbar(path_pts, ax=ax_img, shrink=0.7, label="time since the first event (s)")
+    ax_img.set_xlim(-0.5, w - 0.5)
+    ax_img.set_ylim(h - 0.5, -0.5)
+    ax_img.set_title(f"kept events (log count) and the tracked centre · {tr.shape[0]} packet ends tracked", fontsize=8)
+    if wins:
+        tw = np.array([_seconds(x["t_start_us"], t0) for x in wins])
+        width = result.replay_config.window_us * 1e-6
+        ax_rate.bar(tw, [max(x["events_read"], 0.5) for x in wins], width=width, align="edge", color="#bbbbbb")
+        ax_rate.set_yscale("log")
+    ax_rate.set_ylabel("raw events\nper window", fontsize=8)
+    for ax, col, name, size in ((ax_x, 1, "x (column, px)", w), (ax_y, 2, "y (row, px)", h)):
+        if tr.size:
+            ax.scatter(_seconds(tr[:, 0], t0), tr[:, col], c=tr[:, 5].astype(np.int64) % 10, cmap="tab10", s=2, lw=0)
+        ax.set_ylabel(name, fontsize=8)
+        ax.set_ylim((-0.5, size - 0.5) if col == 1 else (size - 0.5, -0.5))
+    ax_rate.set_title("the event tracker's tracked centre over time (colour: tracked id)", fontsize=8)
+    ax_y.set_xlabel("time since the first event (s)")
+    return _save(fig, path)
+
+
 def plot_replay(result, out_dir) -> list[Path]:
-    """Write the three PNGs of a replay into ``out_dir``; returns their paths."""
+    """Write the PNGs of a replay into ``out_dir`` (three, and the tracker's when it ran); returns their paths."""
     out = Path(out_dir)
-    return [
+    written = [
         plot_event_windows(result, out / "event_windows.png"),
         plot_dt_histogram(result, out / "dt_histogram.png"),
         plot_cluster_tracks(result, out / "cluster_tracks.png"),
     ]
+    if result.tracker_track is not None:
+        written.append(plot_tracker_track(result, out / "tracker_track.png"))
+    return written

@@ -1,7 +1,8 @@
 """One statistics window of a replay: its packets gathered into counts, clusters and AVF.
 
 :class:`WindowAccumulator` takes each packet's :class:`~evservo.pipeline.PipelineResult` and gives
-the window's statistics (:meth:`~WindowAccumulator.stats`, JSON-ready) and, for the busiest
+the window's statistics (:meth:`~WindowAccumulator.stats`, JSON-ready: with the event tracker run,
+``tracked_packets``, packets ending with a supported cluster, and ``tracked``, the last one) and, for the busiest
 windows, an event image (:class:`WindowImage`). Used by :func:`evservo.runs.replay.replay`.
 """
 
@@ -44,6 +45,22 @@ def avf_dict(avf) -> dict | None:
     }
 
 
+def tracked_dict(tracked) -> dict | None:
+    """The event tracker's tracked object (a :class:`~evservo.pipeline.TrackerResult` with a supported
+    cluster) as a JSON-ready dict (µs, px, px/s, rad), or None."""
+    if tracked is None or tracked.centre_px is None:
+        return None
+    return {
+        "t_us": int(tracked.t_us),
+        "tracked_id": int(tracked.tracked_id),
+        "centre_px": [float(v) for v in tracked.centre_px],
+        "velocity_px_s": [float(v) for v in tracked.velocity_px_s],
+        "orientation_rad": float(tracked.orientation_rad),
+        "axis_length_px": float(tracked.axis_length_px),
+        "live_clusters": int(tracked.clusters.shape[0]),
+    }
+
+
 def clusters_list(clusters: np.ndarray) -> list:
     """Live clusters as JSON-ready dicts (px, µs)."""
     return [
@@ -72,6 +89,8 @@ class WindowAccumulator:
         self.dt_parts: list[np.ndarray] = []
         self.last_clusters = None
         self.avf = None
+        self.tracked_packets = 0
+        self.tracked = None
 
     def add(self, res) -> None:
         self.read += int(res.events.shape[0])
@@ -91,6 +110,9 @@ class WindowAccumulator:
         if res.avf is not None:
             self.avf_packets += 1
             self.avf = res.avf
+        if res.tracker is not None and res.tracker.centre_px is not None:
+            self.tracked_packets += 1
+            self.tracked = res.tracker
 
     def stats(self) -> dict:
         return {
@@ -105,6 +127,8 @@ class WindowAccumulator:
             "clusters_at_end": [] if self.last_clusters is None else clusters_list(self.last_clusters),
             "avf_packets": self.avf_packets,
             "avf": avf_dict(self.avf),
+            "tracked_packets": self.tracked_packets,
+            "tracked": tracked_dict(self.tracked),
         }
 
     def image(self, sensor_size) -> WindowImage:

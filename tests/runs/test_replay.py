@@ -122,6 +122,50 @@ def test_the_avf_follows_both_sweeps(short_recording, cli_replay):
         assert np.sign(avf_x[-1] - avf_x[0]) == np.sign(raw_x[-1] - raw_x[0]) != 0
 
 
+def test_replay_with_the_tracker_follows_both_sweeps(short_recording, cli_replay):
+    """``--source tracker``: in every moving window (judged from the raw rate) a cluster is tracked and the
+    window's last tracked centre lies in the central box of that window's raw events; in quiet windows
+    nothing is tracked; over each sweep the tracked x follows the raw mean x (measured: one tracked id per
+    sweep, 25 of 62 windows tracked, the sweeps and the top-edge activity at the start and after 5.6 s)."""
+    events = read_aedat2(short_recording)
+    moving, quiet = judge_windows(events)
+    out = cli_replay(short_recording, "--source", "tracker")
+    s = _summary(out)
+    assert s["tracker_run"] and s["pipeline_config"]["tracker"] is not None
+    windows = s["windows"]
+    k = (events["t"] - events["t"][0]) // WINDOW_US
+    boxed = 0
+    for i in moving:
+        w = windows[i]
+        assert w["tracked_packets"] > 0 and w["tracked"] is not None, f"window {i}: nothing tracked while the bar moves"
+        (x0, x1), (y0, y1) = _central_box(events[k == i])
+        if x0 <= 0 or y0 <= 0 or x1 >= DVS128.width - 1 or y1 >= DVS128.height - 1:
+            continue  # the bar enters or leaves: the tracker's centre extrapolates past the edge (tracker.py)
+        cx, cy = w["tracked"]["centre_px"]
+        assert x0 <= cx <= x1 and y0 <= cy <= y1, f"window {i}: tracked centre {cx:.0f},{cy:.0f} off the bar"
+        boxed += 1
+    assert boxed >= 10, f"only {boxed} of {len(moving)} moving windows have the bar clear of the edges"
+    for i in quiet:
+        assert windows[i]["tracked_packets"] == 0, f"window {i} is quiet: {windows[i]['tracked']}"
+    for sweep in (moving[moving < 30], moving[moving > 30]):
+        raw_x = np.array([events["x"][k == i].mean() for i in sweep])
+        track_x = np.array([windows[i]["tracked"]["centre_px"][0] for i in sweep])
+        assert np.corrcoef(raw_x, track_x)[0, 1] > 0.95
+        assert np.sign(track_x[-1] - track_x[0]) == np.sign(raw_x[-1] - raw_x[0]) != 0
+        ids = {windows[i]["tracked"]["tracked_id"] for i in sweep}
+        assert len(ids) == 1, f"the tracked id changes within a sweep: {ids}"
+    assert s["tracked_packets"] == sum(w["tracked_packets"] for w in windows)
+    assert s["windows_with_track"] == sum(1 for w in windows if w["tracked_packets"])
+    with Image.open(out / "tracker_track.png") as im:
+        pixels = np.asarray(im.convert("RGB"))
+    assert pixels.shape[0] > 300 and np.unique(pixels.reshape(-1, 3), axis=0).shape[0] > 10
+    plain = _summary(cli_replay(short_recording))
+    assert not plain["tracker_run"] and plain["tracked_packets"] == 0
+    assert not (cli_replay(short_recording) / "tracker_track.png").exists()
+    # the AVF's figures do not depend on whether the tracker ran beside it
+    assert [w["avf"] for w in plain["windows"]] == [w["avf"] for w in windows]
+
+
 def test_band_brackets_the_dominant_dt(short_recording):
     """The reasons for τ1, τ2 in the module docstring hold on the data (transitions computed directly)."""
     kept = background_activity_filter(read_aedat2(short_recording), DVS128, CORRELATION_US)
