@@ -67,6 +67,9 @@ def test_docs_example_loads(tmp_path):
     assert isinstance(segs[0], Wait) and isinstance(segs[1], Accelerate) and isinstance(segs[2], Cruise)
     assert isinstance(segs[-1], Stop)
     assert sc.settings.pipeline.classify.tau2_us == 1_000_000 and sc.settings.stages.band_factor == 3.0
+    assert sc.settings.source == "avf" and sc.settings.pipeline.tracker.support_threshold == 10.0
+    assert (sc.dvs_rate_hz, sc.frame_camera.delay_s, sc.arm_drive.command_period_s) == (1000.0, 0.0205, 0.002)
+    assert sc.dvs_sampling.max_motion_px == 0.5
 
 
 def test_toml_without_extends(tmp_path):
