@@ -50,6 +50,7 @@ class Controls:
         self._lock = threading.Lock()
         self.settings = settings
         self.handles: dict[str, Any] = {}
+        self.scenario_in_force = scenario
 
         with gui.add_folder("Run"):
             self.play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
@@ -88,6 +89,21 @@ class Controls:
             )
             for key in ("filter_window", "window", "eps", "r"):
                 self._add_slider(gui, key)
+        with gui.add_folder("Event tracker", expand_by_default=False):
+            self.source = gui.add_dropdown(
+                "Stage 2 source",
+                tuple(sm.SOURCE_LABELS.values()),
+                initial_value=sm.SOURCE_LABELS[settings.source],
+                hint="where stage 2 takes its four points: the paper's AVF (transitions) or the event-by-event "
+                "cluster tracker (jAER style); the tracker's clusters are drawn on the event image either way "
+                "once it runs",
+            )
+            self.tracker_note = gui.add_markdown(
+                "*A tracker change takes effect at the next packet and restarts the tracker: its clusters "
+                "are rebuilt from the next events.*"
+            )
+            for spec in sm.TRACKER_SLIDERS:
+                self._add_slider(gui, spec.key)
         with gui.add_folder("Servo"):
             for key in ("lambda", "lambda_classical", "speed"):
                 self._add_slider(gui, key)
@@ -136,7 +152,12 @@ class Controls:
                 lambda s: bool(s.render_rgb),
             )
 
-        self.scenario.on_update(self._guard("load the scenario", lambda c: r.set_scenario(self.scenario.value, c)))
+        self.scenario.on_update(self._guard("load the scenario", self._scenario_from_gui))
+
+        @self.source.on_update
+        async def _(event: viser.GuiEvent) -> None:
+            self._change(event.client, self.source, self._source_from_gui, lambda s: sm.SOURCE_LABELS[s.source])
+
         self.repeat.on_update(self._guard("set repeat", lambda c: r.set_repeat(self.repeat.value)))
 
         @self.mode.on_update
@@ -166,6 +187,19 @@ class Controls:
                 lambda s: sm.replace_path(s, "stages.band_fixed_by_user", not self.band_auto.value),
                 lambda s: not self._band_fixed(s),
             )
+
+    def _scenario_from_gui(self, client: Any) -> None:
+        name = self.scenario.value
+        if name == self.scenario_in_force:
+            return  # the dropdown shows what a preset or a rebuild loaded
+        self.scenario_in_force = name
+        self._runner.set_scenario(name, client)
+
+    def _source_from_gui(self, s: Any) -> Any:
+        label = self.source.value
+        if label not in sm.SOURCE_BY_LABEL:
+            raise ValueError(f"stage 2 source must be one of {tuple(sm.SOURCE_LABELS.values())}, got {label!r}")
+        return sm.replace_path(s, "source", sm.SOURCE_BY_LABEL[label])
 
     def _mode_from_gui(self, s: Any) -> Any:
         label = self.mode.value
@@ -207,10 +241,14 @@ class Controls:
             self.settings = new
         self._runner.request_settings(new, client)
 
-    def adopt(self, settings: Any) -> None:
-        """Show ``settings`` (a new scenario's) in every control without sending them back."""
+    def adopt(self, settings: Any, scenario: str | None = None) -> None:
+        """Show ``settings`` (a new loop's) and ``scenario`` in every control without sending them back."""
         with self._lock:
             self.settings = settings
+        if scenario is not None:
+            self.scenario_in_force = scenario
+            self.scenario.value = scenario
+        self.source.value = sm.SOURCE_LABELS[settings.source]
         for key, handle in self.handles.items():
             spec = sm.SLIDER_BY_KEY[key]
             handle.value = min(max(spec.get(settings), spec.min), spec.max)

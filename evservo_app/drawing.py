@@ -20,6 +20,10 @@ AVF_RGB = (255, 240, 80)
 VIRTUAL_RGB = (255, 255, 255)
 SD_RGB = (80, 255, 200)
 CLASSICAL_RGB = (255, 40, 200)
+TRACKER_RGB = (90, 255, 140)  # supported tracker clusters and the tracker's four points: green
+TRACKER_WEAK_RGB = (120, 130, 140)  # clusters below the support threshold: grey
+ARROW_S = 0.1
+"""A tracker cluster's velocity arrow shows this much motion (s): its length is |v| × 0.1 s."""
 _SHIFT = 4  # cv2 fixed-point bits: coordinates × 16
 
 
@@ -104,6 +108,39 @@ def draw_clusters(img: np.ndarray, centres, radii, classes, k: int, tracked: int
         arm = 4 * k * (1 << _SHIFT) // 3
         cv2.line(img, (c[0] - arm, c[1]), (c[0] + arm, c[1]), colour, 2, cv2.LINE_AA, _SHIFT)
         cv2.line(img, (c[0], c[1] - arm), (c[0], c[1] + arm), colour, 2, cv2.LINE_AA, _SHIFT)
+    return img
+
+
+def draw_tracker_clusters(img: np.ndarray, clusters, tracked_id: int, k: float, arrow_s: float = ARROW_S) -> np.ndarray:
+    """Each tracker cluster (:data:`evservo.pipeline.tracker.TRACKER_CLUSTER_DTYPE`) as its ellipse
+    (half-extents along and across its major axis), a dot at its centre and its velocity as an arrow
+    of ``arrow_s`` seconds of motion; supported ones green, the others grey, the tracked one thick."""
+    if clusters is None or len(clusters) == 0:
+        return img
+    one = 1 << _SHIFT
+    for c in clusters:
+        if not (np.isfinite(c["x"]) and np.isfinite(c["y"])):
+            continue
+        colour = TRACKER_RGB if c["supported"] else TRACKER_WEAK_RGB
+        thick = 3 if int(c["id"]) == tracked_id else 1
+        centre = _fx(np.array([c["x"], c["y"]]), k)
+        axes = tuple(
+            int(round(max(0.5, float(r)) * k * one)) if np.isfinite(r) else one
+            for r in (c["half_length_px"], c["half_width_px"])
+        )
+        angle = float(np.degrees(c["orientation_rad"])) if np.isfinite(c["orientation_rad"]) else 0.0
+        cv2.ellipse(img, centre, axes, angle, 0.0, 360.0, colour, thick, cv2.LINE_AA, _SHIFT)
+        cv2.circle(img, centre, 3 * one, colour, -1, cv2.LINE_AA, _SHIFT)
+        v = np.array([c["vx"], c["vy"]], dtype=float)
+        if np.all(np.isfinite(v)) and np.hypot(*v) * arrow_s * k >= 2.0:
+            tip = _fx(np.array([c["x"], c["y"]]) + v * arrow_s, k)
+            cv2.arrowedLine(img, centre, tip, colour, 2, cv2.LINE_AA, _SHIFT, 0.25)
+    return img
+
+
+def draw_frame(img: np.ndarray, colour, width: int = 5) -> np.ndarray:
+    """A coloured border ``width`` px wide (tells the race's arms apart)."""
+    img[:width], img[-width:], img[:, :width], img[:, -width:] = colour, colour, colour, colour
     return img
 
 

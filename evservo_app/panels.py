@@ -18,7 +18,7 @@ from .view import View
 EVENT_SCALE = 3  # 128 px sensor → 384 px panel
 RGB_WIDTH = 384
 
-LABEL_EVENTS = "DVS events (ON orange, OFF blue) · AVF · s_d"
+LABEL_EVENTS = "DVS events (ON orange, OFF blue) · AVF · s_d · tracker clusters (green)"
 LABEL_CLUSTERS = "Transitions by class (fast red, band green, slow grey) · clusters"
 LABEL_RGB = "Conventional camera · classical four points"
 TITLE_HIST = "Δt histogram (ms, log) with τ1, τ2, τ_b"
@@ -29,11 +29,17 @@ def render_events(view: View) -> np.ndarray:
     """The event image of the last window with the AVF and s_d drawn over it."""
     img = drawing.upscale(drawing.event_image(view.events, view.sensor_shape), EVENT_SCALE)
     drawing.draw_desired(img, view.sd_px, EVENT_SCALE)
-    drawing.draw_four_points(img, view.avf_px, EVENT_SCALE, drawing.AVF_RGB, axis=True, labels=True)
+    drawing.draw_tracker_clusters(img, view.tracker_clusters, view.tracker_tracked_id, EVENT_SCALE)
+    tracker = view.source == "tracker"
+    points = view.tracker_px if tracker else view.avf_px
+    colour = drawing.TRACKER_RGB if tracker else drawing.AVF_RGB
+    drawing.draw_four_points(img, points, EVENT_SCALE, colour, axis=True, labels=True)
     n = 0 if view.events is None else len(view.events)
     drawing.caption(img, f"t = {view.sim_time_s:6.2f} s   {n} events")
-    if view.avf_px is None:
-        drawing.caption(img, "no valid AVF", row=1)
+    if points is None:
+        drawing.caption(img, "no supported tracker cluster" if tracker else "no valid AVF", row=1)
+    elif tracker and view.tracker_clusters is not None:
+        drawing.caption(img, f"tracker: {len(view.tracker_clusters)} clusters, arrows = 0.1 s of motion", row=1)
     if view.sd_px is None:
         drawing.caption(img, "s_d not captured yet", row=2)
     if view.lost:

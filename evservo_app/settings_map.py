@@ -206,3 +206,115 @@ def format_us(us: float | None) -> str:
     if us < 1_000_000:
         return f"{us / 1000:.3g} ms"
     return f"{us / 1e6:.3g} s"
+
+
+def tracker_of(settings: Any):
+    """The tracker config in force: the settings' own, or the defaults the loop runs when it is stage 2's
+    source (:meth:`evservo.loop.ClosedLoop._effective_pipeline`)."""
+    from evservo.pipeline.tracker_config import TrackerConfig
+
+    return settings.pipeline.tracker if settings.pipeline.tracker is not None else TrackerConfig()
+
+
+def _tracker_spec(key: str, label: str, lo: float, hi: float, step: float, hint: str, field: str, scale: float):
+    """A slider on ``TrackerConfig.field``, shown as ``field / scale`` (e.g. µs → ms with scale 1000)."""
+    from evservo.pipeline.tracker_config import TrackerConfig
+
+    integer = isinstance(getattr(TrackerConfig(), field), int)
+
+    def get(s: Any) -> float:
+        return float(getattr(tracker_of(s), field)) / scale
+
+    def set_(s: Any, v: float) -> Any:
+        value = int(round(v * scale)) if integer else float(v * scale)
+        return replace_path(s, "pipeline.tracker", dataclasses.replace(tracker_of(s), **{field: value}))
+
+    return SliderSpec(key, label, lo, hi, step, hint, get, set_)
+
+
+TRACKER_SLIDERS: tuple[SliderSpec, ...] = (
+    _tracker_spec(
+        "trk_radius",
+        "new cluster radius (px)",
+        3.2,
+        51.2,
+        0.1,
+        "half-extent of a new cluster (jAER clusterSize 0.1 × 128 px = 12.8); within the min and max radius",
+        "initial_radius_px",
+        1.0,
+    ),
+    _tracker_spec(
+        "trk_claim",
+        "claim scale (×)",
+        1.0,
+        10.0,
+        0.1,
+        "an event joins a cluster inside its ellipse scaled by this (jAER surround 2)",
+        "claim_scale",
+        1.0,
+    ),
+    _tracker_spec(
+        "trk_pos_tau",
+        "position τ (ms)",
+        1,
+        500,
+        1,
+        "time constant of the event mass weighting position and shape (25 ms, an assumption)",
+        "position_tau_us",
+        1000.0,
+    ),
+    _tracker_spec(
+        "trk_vel_tau",
+        "velocity τ (ms)",
+        1,
+        2000,
+        1,
+        "low-pass of the velocity (jAER velocityTauMs 100)",
+        "velocity_tau_us",
+        1000.0,
+    ),
+    _tracker_spec(
+        "trk_sup_tau",
+        "support τ (ms)",
+        1,
+        200,
+        1,
+        "decay of a cluster's support, an event mass (jAER clusterMassDecayTauUs 10 ms)",
+        "support_tau_us",
+        1000.0,
+    ),
+    _tracker_spec(
+        "trk_threshold",
+        "support threshold (events)",
+        1,
+        200,
+        1,
+        "a cluster is supported (can drive the arm) while its support is at least this (jAER 10)",
+        "support_threshold",
+        1.0,
+    ),
+    _tracker_spec(
+        "trk_max",
+        "max clusters",
+        1,
+        32,
+        1,
+        "live clusters at most (jAER maxNumClusters 10)",
+        "max_clusters",
+        1.0,
+    ),
+    _tracker_spec(
+        "trk_switch",
+        "switch ratio (×)",
+        1.0,
+        10.0,
+        0.1,
+        "another cluster becomes the tracked one when its support exceeds the tracked one's by this",
+        "switch_ratio",
+        1.0,
+    ),
+)
+SLIDER_BY_KEY.update({spec.key: spec for spec in TRACKER_SLIDERS})
+
+SOURCE_LABELS = {"avf": "AVF (paper)", "tracker": "event tracker"}
+SOURCE_BY_LABEL = {v: k for k, v in SOURCE_LABELS.items()}

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from evservo.control.desired import TRACKER_SD
 from evservo.world.assets import DVS_FRAME as DVS
 from evservo.world.assets import RGB_FRAME as RGB
 from evservo.world.cameras import DVS128_SPEC, RGB_SPEC
@@ -92,6 +93,10 @@ class View:
     camera_poses: dict[str, np.ndarray]  # camera frame name → 4×4 T_world_camera
     lambda_per_s: float | None
     loop_rtf: float | None  # the loop's own sim/wall since its reset
+    tracker_clusters: np.ndarray | None = None  # TRACKER_CLUSTER_DTYPE of the last packet (None: not run)
+    tracker_tracked_id: int = -1  # id of the tracked tracker cluster (−1 none)
+    tracker_px: np.ndarray | None = None  # (4, 2) the tracker's P1, P2, V1, V2
+    source: str = "avf"  # stage 2's source: "avf" or "tracker"
 
 
 def pose_matrix(x_m: float, y_m: float, yaw_rad: float, z_m: float = 0.0) -> np.ndarray:
@@ -133,6 +138,7 @@ def view_of(snap: Any, window: tuple = (), settings: Any = None) -> View:
         hits = np.flatnonzero(clusters["id"] == getattr(result, "tracked_cluster_id", -1))
         tracked = int(hits[0]) if hits.size else None
     avf = getattr(result, "avf", None)
+    tracked_result = getattr(result, "tracker", None)
     classical = getattr(snap, "classical", None)
     sd = getattr(snap, "sd_px", None) or {}
     band = getattr(snap, "band_us", None)
@@ -156,7 +162,7 @@ def view_of(snap: Any, window: tuple = (), settings: Any = None) -> View:
         cluster_classes=cls,
         tracked_cluster=tracked,
         avf_px=_points(getattr(avf, "points_px", None)),
-        sd_px=_points(sd.get(DVS)),
+        sd_px=_points(sd.get(TRACKER_SD if getattr(settings, "source", "avf") == "tracker" else DVS, sd.get(DVS))),
         rgb=getattr(snap, "rgb", None),
         rgb_time_s=getattr(snap, "rgb_time_s", None),
         classical_px=_points(getattr(classical, "points_px", None)),
@@ -174,4 +180,8 @@ def view_of(snap: Any, window: tuple = (), settings: Any = None) -> View:
         camera_poses={k: np.asarray(v, dtype=float) for k, v in (getattr(snap, "camera_poses", None) or {}).items()},
         lambda_per_s=getattr(snap, "lambda_per_s", None),
         loop_rtf=getattr(snap, "rtf", None),
+        tracker_clusters=None if tracked_result is None else tracked_result.clusters,
+        tracker_tracked_id=-1 if tracked_result is None else int(tracked_result.tracked_id),
+        tracker_px=None if tracked_result is None else _points(tracked_result.points_px),
+        source=str(getattr(settings, "source", "avf") or "avf"),
     )
