@@ -48,7 +48,10 @@ class Published:
     window); ``capacity`` is sim seconds per second spent inside ``step()`` (how fast
     the loop could run unpaced); ``steps_per_s`` is the step rate; ``window`` the pipeline
     results of the last display window (see :class:`evservo_app.view.DisplayWindow`);
-    ``scenario_obj`` the loop's scenario object (for the planned paths), if it has one.
+    ``scenario_obj`` the loop's scenario object (for the planned paths), if it has one;
+    ``race`` the loop's :class:`evservo_app.race.RaceState` in race mode (None otherwise);
+    ``generation`` grows by one whenever a new loop replaces the old one (a scenario loaded, a
+    rebuild), so the GUI knows to show that loop's settings.
     """
 
     seq: int
@@ -62,6 +65,8 @@ class Published:
     error: str | None
     window: tuple = ()
     scenario_obj: Any = None
+    race: Any = None
+    generation: int = 0
 
 
 RTF_WINDOW_S = 2.0
@@ -115,6 +120,8 @@ class SimRunner:
         self._window = DisplayWindow()
         self._window_results: tuple = ()
         self._parked: LoopLike | None = None  # the simulation, while a recording replays
+        self._generation = 0
+        self._rebuild_at_reset = False
         self.published = self._publish(self._loop.snapshot)
 
     # ----------------------------------------------------------- public, any thread
@@ -171,6 +178,20 @@ class SimRunner:
 
     def set_scenario(self, name: str, client: Any = None) -> None:
         self.submit(f"load scenario {name!r}", lambda loop: self._load(name), client)
+
+    def rebuild(self, settings: Any = None, client: Any = None, name: str | None = None) -> None:
+        """Replace the loop now by a fresh ``make_loop(name)`` (default: the scenario in use) running
+        ``settings`` (None: the settings in force; a new ``name`` without settings: its own)."""
+        self.submit("build the new loop", lambda loop: self._rebuild(name, settings), client)
+
+    def rebuild_at_reset(self) -> None:
+        """Build a fresh loop (``make_loop`` again) at the next reset instead of resetting this one:
+        for what a loop fixes when it is built (its scenario's sensors)."""
+
+        def mark(loop):
+            self._rebuild_at_reset = True
+
+        self.submit("note the change for the next reset", mark)
 
     @property
     def replaying(self) -> bool:
@@ -320,6 +341,10 @@ class SimRunner:
             return 50_000
 
     def _reset(self) -> None:
+        if self._rebuild_at_reset and self._parked is None:
+            self._rebuild(None, None)
+            self._last_error = None
+            return
         self._window.clear()
         self._window_results = ()
         self._loop.reset()
@@ -328,12 +353,30 @@ class SimRunner:
         self._rates.clear()
         self._last_error = None
 
-    def _load(self, name: str) -> None:
-        """Replace the loop by one for scenario ``name``, with that scenario's own settings."""
+    def _rebuild(self, name: str | None, settings: Any) -> None:
+        """A fresh loop for ``name`` (None: the scenario in use) with ``settings`` (None: those in force,
+        or a new scenario's own)."""
+        if name is None or name == self._scenario:
+            self._load(self._scenario, self._settings if settings is None else settings)
+        else:
+            self._load(name, settings)
+
+    def _load(self, name: str, settings: Any = None) -> None:
+        """Replace the loop by one for scenario ``name``, with ``settings`` (None: that scenario's own)."""
         loop = self._make_loop(name)  # raises before anything changes when the name is bad
+        if settings is not None:
+            try:
+                loop.apply(settings)
+            except Exception:
+                if hasattr(loop, "close"):
+                    loop.close()
+                raise
         self._end_replay()
         old = self._loop
-        self._loop, self._scenario, self._settings = loop, name, loop.settings
+        self._loop, self._scenario = loop, name
+        self._settings = loop.settings if settings is None else settings
+        self._rebuild_at_reset = False
+        self._generation += 1
         with self._pending_lock:
             self._pending_settings = None  # meant for the old scenario
         if hasattr(old, "close"):
@@ -366,4 +409,6 @@ class SimRunner:
             error=self._last_error,
             window=self._window_results,
             scenario_obj=getattr(self._loop, "scenario", None),
+            race=getattr(self._loop, "race", None),
+            generation=self._generation,
         )
