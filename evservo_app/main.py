@@ -30,9 +30,11 @@ import viser
 
 from . import number_hint
 from .controls import Controls
+from .core import LoopPlan, PlanHolder
 from .data_folder import NO_DATA_FOLDER, DataFolder
 from .notify import Notifier
 from .panels import Panels
+from .race_gui import RaceGUI
 from .replay_controls import ReplayControls
 from .replay_source import ReplaySnapshot, replay_status_markdown
 from .runner import Published, SimRunner
@@ -65,12 +67,14 @@ class App:
         repeat: bool = True,
         scene_every: int = 2,
         data: DataFolder = NO_DATA_FOLDER,
+        plan: PlanHolder | None = None,
     ) -> None:
         if scenario not in scenarios:
             raise ValueError(f"scenario must be one of {scenarios}, got {scenario!r}")
         if not 1.0 <= gui_hz <= 60.0:
             raise ValueError(f"gui_hz must be in 1..60 Hz, got {gui_hz!r}")
         self.gui_hz = gui_hz
+        self._plan = plan or PlanHolder()  # what make_loop builds beyond the scenario (race, latency budget)
         self.scene_every = max(1, int(scene_every))
         self.server = server or viser.ViserServer(host=host, port=port, label="evservo", verbose=False)
         self.notifier = Notifier(self.server)
@@ -108,6 +112,7 @@ class App:
             panel.set_width(330)
         main_panel = gui.main_panel
         main_panel.set_width(380)
+        self.race = RaceGUI(self.server, self, (event_panel, frame_panel), self.notify)
         self.server.initial_camera.position = (1.55, -1.35, 1.05)
         self.server.initial_camera.look_at = (0.45, 0.0, 0.15)
         first = view_of(self.runner.published.snapshot, (), settings)
@@ -117,7 +122,7 @@ class App:
         self._gui_times: list[float] = []
         self.gui_rate_hz: float | None = None
         self.updates = 0
-        self._scenario_shown = scenario
+        self._generation_shown = 0
         self._status_t = 0.0
 
     # --------------------------------------------------------------------- life
@@ -163,14 +168,17 @@ class App:
         """One GUI refresh from ``pub`` (default: the latest); errors become a notification."""
         pub = pub or self.runner.published
         try:
-            if pub.scenario != self._scenario_shown:
-                self._scenario_shown = pub.scenario
-                self.controls.adopt(pub.settings)  # a new scenario brings its own settings
+            if pub.generation != self._generation_shown:
+                self._generation_shown = pub.generation
+                self.controls.adopt(pub.settings, pub.scenario)  # a new loop brings its settings
             view = view_of(pub.snapshot, pub.window, pub.settings)
-            if self.updates % self.scene_every == 0:
+            move = self.updates % self.scene_every == 0
+            if move:
                 with self.server.atomic():  # arm, robots and cameras move together
                     self.scene.update(view, pub.scenario_obj)
-            self.panels.update(view)
+            if pub.race is None:
+                self.panels.update(view)
+            self.race.update(pub, view, move)
             self._tick()
             self._refresh_status(pub, view)
             self.updates += 1
@@ -201,6 +209,15 @@ class App:
             self.gui_rate_hz = (len(self._gui_times) - 1) / (self._gui_times[-1] - self._gui_times[0])
 
     # ------------------------------------------------------------------ helpers
+    @property
+    def plan(self) -> LoopPlan:
+        """What the next loop is built with beyond its scenario (race pair, latency budget)."""
+        return self._plan.plan
+
+    @plan.setter
+    def plan(self, plan: LoopPlan) -> None:
+        self._plan.plan = plan
+
     def _has_sd(self, stage: int) -> bool:
         """Whether the camera stage ``stage`` servoes with (2: DVS, 3: conventional) has an s_d."""
         sd = getattr(self.runner.published.snapshot, "sd_px", None) or {}
@@ -228,4 +245,15 @@ def default_app(
         if not str(chosen).endswith(".toml"):
             raise ValueError(f"--scenario must be one of {', '.join(names)} or a .toml file; got {chosen!r}")
         names = (chosen,) + names  # a TOML scenario file joins the dropdown
-    return App(make_loop_factory(), default_settings(chosen), names, chosen, host=host, port=port, data=data, **kwargs)
+    plan = PlanHolder()
+    return App(
+        make_loop_factory(lambda: plan.plan),
+        default_settings(chosen),
+        names,
+        chosen,
+        host=host,
+        port=port,
+        data=data,
+        plan=plan,
+        **kwargs,
+    )

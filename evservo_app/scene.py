@@ -80,29 +80,34 @@ class Scene3D:
         n_robots: int = 1,
         arm_base_pose: np.ndarray | None = None,
         table_pose: np.ndarray | None = None,
+        prefix: str = "",
     ) -> None:
+        """``prefix``: a scene node the whole world is drawn under (e.g. the race's second arm, whose
+        node is offset); without one the ground and lights are set up too."""
         self._server = server
+        self._prefix = prefix
         scene = server.scene
-        scene.set_up_direction("+z")
-        # No shadow maps: an extra render pass per frame for little insight, and costly in
-        # software WebGL; the default lights and the environment map stay.
-        scene.configure_default_lights(enabled=True, cast_shadow=False)
-        scene.add_grid(
-            "/ground",
-            width=4.0,
-            height=4.0,
-            cell_size=0.25,
-            position=(0.3, 0.0, assets.TABLE_TOP_Z_M - FLOOR_BELOW_TOP_M),
-        )
-        self._arm_root = scene.add_frame("/pa10", show_axes=False)
+        if not prefix:
+            scene.set_up_direction("+z")
+            # No shadow maps: an extra render pass per frame for little insight, and costly in
+            # software WebGL; the default lights and the environment map stay.
+            scene.configure_default_lights(enabled=True, cast_shadow=False)
+            scene.add_grid(
+                "/ground",
+                width=4.0,
+                height=4.0,
+                cell_size=0.25,
+                position=(0.3, 0.0, assets.TABLE_TOP_Z_M - FLOOR_BELOW_TOP_M),
+            )
+        self._arm_root = scene.add_frame(f"{prefix}/pa10", show_axes=False)
         if arm_base_pose is not None:
             self._arm_root.wxyz, self._arm_root.position = _wxyz_position(arm_base_pose)
-        self.arm = _load_urdf(server, "pa10.urdf", "/pa10")
-        table_root = scene.add_frame("/table", show_axes=False)
+        self.arm = _load_urdf(server, "pa10.urdf", f"{prefix}/pa10")
+        table_root = scene.add_frame(f"{prefix}/table", show_axes=False)
         if table_pose is None:
             table_pose = pose_matrix(*assets.TABLE_CENTER_XY_M, 0.0, assets.TABLE_TOP_Z_M)
         table_root.wxyz, table_root.position = _wxyz_position(table_pose)
-        self.table = _load_urdf(server, "table.urdf", "/table")
+        self.table = _load_urdf(server, "table.urdf", f"{prefix}/table")
         self._robot_roots: list[viser.FrameHandle] = []
         self.robots: list[ViserUrdf | None] = []
         self._robot_top = "two_tone"
@@ -119,12 +124,15 @@ class Scene3D:
                     urdf.remove()
             self._robot_top = robot_top
             name = assets.mobile_robot_top_urdf(robot_top).name
-            self.robots = [_load_urdf(self._server, name, f"/mobile_robot_{i}") for i in range(len(self._robot_roots))]
+            self.robots = [
+                _load_urdf(self._server, name, f"{self._prefix}/mobile_robot_{i}")
+                for i in range(len(self._robot_roots))
+            ]
         while len(self._robot_roots) < n:
             i = len(self._robot_roots)
-            self._robot_roots.append(self._server.scene.add_frame(f"/mobile_robot_{i}", show_axes=False))
+            self._robot_roots.append(self._server.scene.add_frame(f"{self._prefix}/mobile_robot_{i}", show_axes=False))
             name = assets.mobile_robot_top_urdf(self._robot_top).name
-            self.robots.append(_load_urdf(self._server, name, f"/mobile_robot_{i}"))
+            self.robots.append(_load_urdf(self._server, name, f"{self._prefix}/mobile_robot_{i}"))
         for i, root in enumerate(self._robot_roots):
             root.visible = i < n
 
@@ -132,7 +140,7 @@ class Scene3D:
         if name not in self._frustums:
             fov, aspect = CAMERA_FOV_ASPECT.get(name, (np.deg2rad(45.0), 1.0))
             self._frustums[name] = self._server.scene.add_camera_frustum(
-                f"/cameras/{name}",
+                f"{self._prefix}/cameras/{name}",
                 fov=fov,
                 aspect=aspect,
                 scale=0.08,
@@ -186,6 +194,6 @@ class Scene3D:
             colour = PATH_RGB if i == target else OTHER_PATH_RGB
             self._paths.append(
                 self._server.scene.add_line_segments(
-                    f"/paths/robot_{i}", points=segments, colors=colour, thickness=0.004
+                    f"{self._prefix}/paths/robot_{i}", points=segments, colors=colour, thickness=0.004
                 )
             )

@@ -1,0 +1,98 @@
+"""Presets for the crossover: a scenario, stage 2's source, a race pair, a latency budget and the gains.
+
+Named by their conditions (robot top, frame pipeline), not by a winner: which arm answers first is
+what the race then shows. The gains are each source's highest stable ones from the project's λ sweep
+(``scripts/sweep_lambda.py``, sudden start at 0.3 m/s, 4 seeds; docs/results.md and the docstring of
+:class:`evservo.loop.LoopSettings`): the frame camera 20, 12, 12 /s at 1, 2, 3 frames of delay at
+30 fps; the event sources 1 /s on the textured top (:data:`~evservo.loop.builtin_scenarios.
+TEXTURED_EVENT_GAIN_PER_S`), 2 /s for the AVF on the two-tone top (the LoopSettings default).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+from evservo.loop import LoopSettings
+from evservo.loop.builtin_scenarios import TEXTURED_EVENT_GAIN_PER_S
+from evservo.world import frame_camera as fc
+
+from .budget import LatencyBudget, frames_delay
+from .core import LoopPlan
+from .race import RACE_PAIRS
+
+FRAME_GAIN_PER_S = {1: 20.0, 2: 12.0, 3: 12.0}
+"""The frame camera's highest stable gain (1/s) at 1, 2, 3 frames of delay, 30 fps (scripts/sweep_lambda.py;
+the docstring of LoopSettings)."""
+AVF_TWO_TONE_GAIN_PER_S = LoopSettings().lambda_per_s
+"""2 /s: the AVF's highest stable gain on the two-tone top (the LoopSettings default)."""
+
+
+@dataclass(frozen=True)
+class Preset:
+    """``scenario`` (built-in name), ``source`` of stage 2, ``race`` (a RACE_PAIRS name), ``budget``,
+    ``lambda_per_s`` (event gain, 1/s) and ``lambda_classical_per_s`` (frame gain, 1/s)."""
+
+    name: str
+    scenario: str
+    source: str
+    race: str
+    budget: LatencyBudget
+    lambda_per_s: float
+    lambda_classical_per_s: float
+
+    def __post_init__(self) -> None:
+        if self.race not in RACE_PAIRS:
+            raise ValueError(f"Preset.race must be one of {tuple(RACE_PAIRS)}, got {self.race!r}")
+
+    @property
+    def plan(self) -> LoopPlan:
+        return LoopPlan(budget=self.budget, race=self.race)
+
+    def settings(self, base: Any) -> Any:
+        """``base`` (the scenario's own settings) with this preset's source and gains."""
+        return replace(
+            base,
+            source=self.source,
+            lambda_per_s=self.lambda_per_s,
+            lambda_classical_per_s=self.lambda_classical_per_s,
+            forced_stage=None,
+        )
+
+
+def _frames(n: int) -> LatencyBudget:
+    return LatencyBudget(
+        frame_rate_hz=fc.FRAME_RATE_HZ, exposure_ms=fc.EXPOSURE_S * 1e3, delay_ms=frames_delay(n, fc.FRAME_RATE_HZ)
+    )
+
+
+PRESETS: tuple[Preset, ...] = (
+    Preset(
+        "textured top, 3-frame camera (30 fps)",
+        "sudden-start-textured",
+        "tracker",
+        "event tracker vs frame camera",
+        _frames(3),
+        TEXTURED_EVENT_GAIN_PER_S,
+        FRAME_GAIN_PER_S[3],
+    ),
+    Preset(
+        "textured top, 1-frame camera (30 fps)",
+        "sudden-start-textured",
+        "avf",
+        "AVF vs frame camera",
+        _frames(1),
+        TEXTURED_EVENT_GAIN_PER_S,
+        FRAME_GAIN_PER_S[1],
+    ),
+    Preset(
+        "two-tone top, 1-frame camera (30 fps)",
+        "sudden-start",
+        "avf",
+        "AVF vs frame camera",
+        _frames(1),
+        AVF_TWO_TONE_GAIN_PER_S,
+        FRAME_GAIN_PER_S[1],
+    ),
+)
+PRESET_BY_NAME = {p.name: p for p in PRESETS}

@@ -1,0 +1,234 @@
+"""Race mode: two arms over the same robot path at once, stepped in lockstep, and who answered first.
+
+A :class:`RaceLoop` holds two :class:`evservo.loop.ClosedLoop` instances of the same scenario, each
+with its own world, cameras and pipeline; one call of :meth:`RaceLoop.step` steps both by one packet,
+in the runner's thread, so they share the robot's path and its sudden start to the step. Each arm
+takes the app's settings with its own ``mode`` and ``source`` (:class:`RaceSide`); gains, pipeline
+and tracker parameters are the shared ones.
+
+The runner sees a :class:`RaceLoop` as one loop: its :attr:`snapshot` is arm A's (so the status line
+and the usual panels keep working), and :attr:`race` is a :class:`RaceState` with arm B's snapshot and
+display window, the error curves and the verdict. The verdict is the time from the robot's motion
+onset to each arm's first command (:func:`evservo.runs.run.command_latency_s`: the commanded camera
+speed reaching :data:`evservo.runs.run.COMMAND_SPEED_M_S`), computed on every step, not on what the
+GUI happens to sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from evservo.runs.run import COMMAND_SPEED_M_S
+
+from .view import DisplayWindow
+
+CURVE_PERIOD_S = 0.005
+"""The error curves keep one sample per 5 ms of sim time (the plot is a few hundred pixels wide)."""
+
+
+@dataclass(frozen=True)
+class RaceSide:
+    """One arm of a race: ``label`` shown in the GUI, ``mode`` and ``source`` of its LoopSettings."""
+
+    label: str
+    mode: str
+    source: str = "avf"
+
+
+TRACKER = RaceSide("event tracker", "events", "tracker")
+AVF = RaceSide("AVF (paper)", "events", "avf")
+FRAMES = RaceSide("frame camera", "classical", "avf")
+
+RACE_PAIRS: dict[str, tuple[RaceSide, RaceSide]] = {
+    "event tracker vs frame camera": (TRACKER, FRAMES),
+    "AVF vs frame camera": (AVF, FRAMES),
+    "AVF vs event tracker": (AVF, TRACKER),
+}
+"""The races the app offers, by name; A first."""
+
+ARM_RGB = {"A": (255, 176, 0), "B": (0, 200, 255)}
+"""Colours telling the arms apart (amber A, cyan B), in images, plot and 3D labels."""
+
+
+def side_settings(settings: Any, side: RaceSide) -> Any:
+    """The app's settings as arm ``side`` runs them (its mode and source)."""
+    return replace(settings, mode=side.mode, source=side.source)
+
+
+def first_command_s(time_s, command_speed_m_s, onset_s: float | None) -> float | None:
+    """Seconds from ``onset_s`` to the first sample (at or after it) whose commanded camera speed reaches
+    :data:`COMMAND_SPEED_M_S` (None: not yet, or no onset). The same rule as the headless runs'."""
+    from evservo.runs.run import command_latency_s
+
+    return command_latency_s(time_s, command_speed_m_s, onset_s, COMMAND_SPEED_M_S)
+
+
+def verdict(labels: tuple[str, str], first_s: tuple[float | None, float | None], since_onset_s: float | None) -> str:
+    """One line saying which arm responded first (time to first arm command) and by how much.
+
+    ``first_s``: each arm's time from the onset to its first command (None: not yet);
+    ``since_onset_s``: sim time since the onset now (None: the robot has not started)."""
+    (la, lb), (fa, fb) = labels, first_s
+    if since_onset_s is None or since_onset_s < 0:
+        return "Race: waiting for the robot's sudden start"
+    if fa is None and fb is None:
+        return f"Race: neither arm has commanded yet ({since_onset_s * 1e3:.0f} ms after the start)"
+    if fa is not None and fb is not None:
+        if abs(fa - fb) < 1e-9:
+            return f"**A tie**: both arms commanded {fa * 1e3:.0f} ms after the start"
+        (w, lw, tw), (loser, ll, tl) = sorted((("A", la, fa), ("B", lb, fb)), key=lambda r: r[2])
+        return (
+            f"**{w} ({lw}) responded first**, {(tl - tw) * 1e3:.0f} ms sooner: first arm command "
+            f"{tw * 1e3:.0f} ms after the start, {loser} ({ll}) {tl * 1e3:.0f} ms"
+        )
+    w, lw, tw, loser, ll = ("A", la, fa, "B", lb) if fa is not None else ("B", lb, fb, "A", la)
+    return (
+        f"**{w} ({lw}) responded first**: first arm command {tw * 1e3:.0f} ms after the start; "
+        f"{loser} ({ll}) not yet, so at least {(since_onset_s - tw) * 1e3:.0f} ms later"
+    )
+
+
+class Curve:
+    """Append-only (t, error A, error B) samples; readers take a length and slice (no copies while
+    the sim thread appends; a reset starts new arrays, so old readers keep theirs intact)."""
+
+    def __init__(self, capacity: int = 1024) -> None:
+        self.data = np.full((capacity, 3), np.nan)
+        self.n = 0
+
+    def add(self, t: float, ea: float, eb: float) -> None:
+        if self.n == len(self.data):
+            grown = np.full((2 * len(self.data), 3), np.nan)
+            grown[: self.n] = self.data
+            self.data = grown  # readers still hold the old array
+        self.data[self.n] = (t, ea, eb)
+        self.n += 1
+
+
+@dataclass(frozen=True)
+class RaceState:
+    """What the GUI shows of a race at one step (see the module docstring)."""
+
+    labels: tuple[str, str]
+    sides: tuple[RaceSide, RaceSide]
+    b_snapshot: Any
+    b_window: tuple
+    b_settings: Any
+    a_settings: Any
+    onset_s: float | None
+    first_s: tuple[float | None, float | None]
+    verdict: str
+    curve: np.ndarray  # (n, 3): t s, error A px, error B px
+
+    def plot_data(self, max_points: int = 400) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t, error A, error B) for uPlot, at most about ``max_points`` samples; gaps as 0."""
+        c = self.curve
+        if len(c) < 2:
+            return (np.array([0.0, 1.0]), np.zeros(2), np.zeros(2))
+        if len(c) > max_points:
+            c = c[np.unique(np.linspace(0, len(c) - 1, max_points).round().astype(int))]
+        t, ea, eb = c[:, 0], c[:, 1], c[:, 2]
+        return (t, np.where(np.isfinite(ea), ea, 0.0), np.where(np.isfinite(eb), eb, 0.0))
+
+
+class RaceLoop:
+    """Two closed loops over one scenario, stepped together (module docstring).
+
+    ``make(scenario)`` builds one :class:`~evservo.loop.ClosedLoop`; ``settings`` are the app's."""
+
+    def __init__(self, make, scenario: Any, sides: tuple[RaceSide, RaceSide], settings: Any, name: str = "") -> None:
+        self.sides = sides
+        self.name = name
+        self.scenario = scenario
+        self.settings = settings
+        self.a = make(scenario)
+        try:
+            self.b = make(scenario)
+        except Exception:
+            self.a.close()
+            raise
+        self.dt_s = self.a.dt_s
+        self.apply(settings)
+        self._fresh()
+
+    # ------------------------------------------------------------- LoopLike
+    @property
+    def snapshot(self) -> Any:
+        return self.a.snapshot
+
+    def apply(self, settings: Any) -> None:
+        """Each arm takes ``settings`` with its side's mode and source (raises before either changes)."""
+        sa, sb = side_settings(settings, self.sides[0]), side_settings(settings, self.sides[1])
+        self.a.apply(sa)
+        self.b.apply(sb)
+        self.settings = settings
+
+    def step(self) -> Any:
+        sa, sb = self.a.step(), self.b.step()
+        self._b_window = self._window.add(sb.pipeline_result, self._window_us())
+        self._record(sa, sb)
+        return sa
+
+    def reset(self) -> Any:
+        self.a.reset()
+        self.b.reset()
+        self._fresh()
+        return self.a.snapshot
+
+    def close(self) -> None:
+        self.a.close()
+        self.b.close()
+
+    def capture_sd(self, fresh_frame: bool = False):
+        got = self.a.capture_sd(fresh_frame)
+        self.b.capture_sd(fresh_frame)
+        return got
+
+    # ------------------------------------------------------------------ race
+    @property
+    def race(self) -> RaceState:
+        t = float(self.a.snapshot.sim_time_s)
+        since = None if self._onset is None else t - self._onset
+        labels = (self.sides[0].label, self.sides[1].label)
+        return RaceState(
+            labels=labels,
+            sides=self.sides,
+            b_snapshot=self.b.snapshot,
+            b_window=self._b_window,
+            b_settings=self.b.settings,
+            a_settings=self.a.settings,
+            onset_s=self._onset,
+            first_s=tuple(self._first),
+            verdict=verdict(labels, tuple(self._first), since),
+            curve=self._curve.data[: self._curve.n],
+        )
+
+    def _fresh(self) -> None:
+        onset = self.scenario.target.motion_onset_s
+        scale = float(self.settings.robot_speed_scale)
+        self._onset = None if onset is None else onset / scale
+        self._first: list[float | None] = [None, None]
+        self._curve = Curve()
+        self._next_sample = 0.0
+        self._window = DisplayWindow()
+        self._b_window: tuple = ()
+
+    def _window_us(self) -> int:
+        try:
+            return int(self.settings.pipeline.feature.window_us)
+        except AttributeError:
+            return 50_000
+
+    def _record(self, sa: Any, sb: Any) -> None:
+        t = float(sa.sim_time_s)
+        if self._onset is not None and t >= self._onset - 1e-9:
+            for i, snap in enumerate((sa, sb)):
+                if self._first[i] is None:
+                    speed = float(np.linalg.norm(np.asarray(snap.twist_cmd)[:3]))
+                    self._first[i] = first_command_s([t], [speed], self._onset)
+        if t >= self._next_sample - 1e-9:
+            self._curve.add(t, float(sa.error_px), float(sb.error_px))
+            self._next_sample = t + CURVE_PERIOD_S

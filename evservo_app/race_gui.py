@@ -1,0 +1,293 @@
+"""The race, latency budget and preset controls, and the race's display (two columns, one plot, a verdict).
+
+Controls only change the app's :class:`~evservo_app.core.LoopPlan` (and settings) and ask the runner for
+a new loop: a race (on, off, another pair) or a preset builds it now; a latency budget change is
+checked at once and built at the next Reset (a loop's cameras are fixed when it is built). No numerics
+in callbacks: the budget's figures come from :mod:`evservo_app.budget`, the verdict from
+:mod:`evservo_app.race`, both computed outside the GUI.
+
+In race mode the two usual image columns are hidden and two race columns show instead, arm A at the
+left edge and B beside it, each in its own colour (:data:`evservo_app.race.ARM_RGB`); the control
+panel's Race folder holds the verdict line and both image errors on one plot; the 3D view draws arm B's
+world beside A's (:data:`B_OFFSET_Y_M`).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import viser
+
+from . import drawing
+from .budget import LatencyBudget, apply_budget, budget_markdown
+from .core import LoopPlan, default_settings
+from .notify import Notify, guarded
+from .panels import EVENT_SCALE, render_events, render_rgb
+from .presets import PRESET_BY_NAME, PRESETS
+from .race import ARM_RGB, RACE_PAIRS, RaceState
+from .scene import Scene3D
+from .view import View, view_of
+
+log = logging.getLogger("evservo.app")
+
+B_OFFSET_Y_M = 1.3
+"""Arm B's world is drawn this far along world +y from A's (the table is 1.0 m wide)."""
+RACE_CAMERA = ((2.9, 0.65, 1.7), (0.45, 0.65, 0.05))
+"""The 3D view's camera (position, look-at) when a race starts: both worlds side by side, A left."""
+NO_PRESET = "choose a preset …"
+TITLE_RACE = "Image error (px): arm A amber, arm B cyan"
+PANEL_W = 384
+
+BUDGET_SLIDERS = (  # key, label, min, max, step, field of LatencyBudget, hint
+    ("frame_rate", "frame rate (Hz)", 5.0, 240.0, 1.0, "frame_rate_hz", "frames per second of the conventional camera"),
+    ("exposure", "exposure (ms)", 0.1, 100.0, 0.1, "exposure_ms", "at most one frame period"),
+    (
+        "delay",
+        "frame delay (ms)",
+        0.0,
+        500.0,
+        0.5,
+        "delay_ms",
+        "exposure midpoint → features usable by the servo; at least half the exposure (33.3 ms = 1 frame at 30 fps)",
+    ),
+    ("dvs_rate", "DVS packet rate (Hz)", 50.0, 10_000.0, 50.0, "dvs_rate_hz", "the event loop's control rate"),
+)
+
+
+def _rgb_hex(rgb) -> str:
+    return "#{:02x}{:02x}{:02x}".format(*rgb)
+
+
+def render_arm(view: View, side, arm: str) -> np.ndarray:
+    """Arm ``arm``'s active camera: the frame camera for a classical arm, the event image otherwise;
+    a border in the arm's colour and its name."""
+    img = render_rgb(view) if side.mode == "classical" else render_events(view)
+    if side.mode == "classical" and img.shape[1] != PANEL_W:
+        img, _ = drawing.fit_width(img, PANEL_W)
+    drawing.draw_frame(img, ARM_RGB[arm])
+    h = img.shape[0]
+    text = f"arm {arm}: {side.label}"
+    import cv2
+
+    cv2.rectangle(img, (0, h - 26), (12 + 9 * len(text), h), (0, 0, 0), -1)
+    cv2.putText(img, text, (8, h - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.55, ARM_RGB[arm], 1, cv2.LINE_AA)
+    return img
+
+
+def arm_markdown(view: View, first_s: float | None, arm: str, side) -> str:
+    err = f"{view.error_px:.1f} px" if view.error_px is not None and np.isfinite(view.error_px) else "–"
+    first = f"{first_s * 1e3:.0f} ms after the start" if first_s is not None else "not yet"
+    return (
+        f"<span style='color:{_rgb_hex(ARM_RGB[arm])}'>**Arm {arm}: {side.label}**</span> (mode {side.mode}, "
+        f"source {side.source})  \nstage {view.stage} · error {err} · first command {first}"
+        + ("  \n**TARGET LOST**" if view.lost else "")
+    )
+
+
+class RaceGUI:
+    """Builds the Presets, Race and Latency budget folders in the current container and the two race
+    columns; :meth:`update` refreshes them from a published snapshot (GUI thread)."""
+
+    def __init__(self, server: viser.ViserServer, app: Any, normal_panels: tuple, notify: Notify) -> None:
+        gui = server.gui
+        self._server, self._app, self._notify = server, app, notify
+        self._normal = normal_panels
+        self._lock = threading.Lock()
+        self._racing = False
+        self._n = 0
+        first = app.runner.published.scenario_obj
+        self.budget = LatencyBudget.of(first) if first is not None and hasattr(first, "frame_camera") else None
+        with gui.add_folder("Presets", expand_by_default=False):
+            self.preset = gui.add_dropdown(
+                "Preset",
+                (NO_PRESET,) + tuple(p.name for p in PRESETS),
+                initial_value=NO_PRESET,
+                hint="named by their conditions; each sets the scenario, stage 2's source, the race pair, the "
+                "latency budget and both gains (each source's highest stable one), then starts the race",
+            )
+            self.load_preset = gui.add_button("Load preset", icon=viser.Icon.PLAYER_PLAY)
+        with gui.add_folder("Race"):
+            self.race_on = gui.add_checkbox(
+                "Race mode",
+                False,
+                hint="two arms, each with its own world and cameras, over the same robot path, stepped together; "
+                "each takes the settings here with its own mode and source. Starting or changing a race "
+                "resets the simulation (and takes a pending latency budget)",
+            )
+            self.pair = gui.add_dropdown("Race pair (A vs B)", tuple(RACE_PAIRS), initial_value=next(iter(RACE_PAIRS)))
+            self.verdict = gui.add_markdown("Race mode off")
+            self.plot = gui.add_uplot(
+                (np.array([0.0, 1.0]), np.zeros(2), np.zeros(2)),
+                (
+                    {"label": "t (s)"},
+                    {"label": "A", "stroke": _rgb_hex(ARM_RGB["A"]), "width": 2, "points": {"show": False}},
+                    {"label": "B", "stroke": _rgb_hex(ARM_RGB["B"]), "width": 2, "points": {"show": False}},
+                ),
+                title=TITLE_RACE,
+                scales={"x": {"time": False, "auto": True}, "y": {"auto": True}},
+                axes=({"label": "sim time (s)"}, {"label": "error (px)"}),
+                legend={"show": True, "live": False},
+                aspect=1.6,
+                visible=False,
+            )
+        with gui.add_folder("Latency budget", expand_by_default=False):
+            self.sliders: dict[str, Any] = {}
+            b = self.budget or LatencyBudget()
+            for key, label, lo, hi, step, field, hint in BUDGET_SLIDERS:
+                value = min(max(getattr(b, field), lo), hi)
+                self.sliders[key] = gui.add_slider(
+                    label, lo, hi, step, value, hint=f"{hint}; takes effect at the next Reset"
+                )
+            self.budget_text = gui.add_markdown("")
+        empty = drawing.blank((128 * EVENT_SCALE, 128 * EVENT_SCALE))
+        self.columns, self.images, self.texts = [], {}, {}
+        for arm in ("A", "B"):
+            panel = gui.add_panel(visible=False)
+            with panel.add_tab(f"Race · arm {arm}", viser.Icon.FLAG):
+                self.texts[arm] = gui.add_markdown(f"arm {arm}")
+                self.images[arm] = gui.add_image(empty, label=f"Race arm {arm} · active camera", format="jpeg")
+            panel.dock_left()
+            panel.set_width(400)
+            self.columns.append(panel)
+        self._b_root = server.scene.add_frame("/race_b", show_axes=False, position=(0.0, B_OFFSET_Y_M, 0.0))
+        self._b_root.visible = False
+        self.scene_b: Scene3D | None = None
+        self.labels = {
+            arm: server.scene.add_label(
+                f"/race_label_{arm}", f"arm {arm}", position=(0.3, dy, 1.0), visible=False, font_screen_scale=1.4
+            )
+            for arm, dy in (("A", 0.0), ("B", B_OFFSET_Y_M))
+        }
+        self._wire()
+
+    # ----------------------------------------------------------------- controls
+    def _wire(self) -> None:
+        g = lambda what, fn: guarded(lambda c, t, b: self._notify(c, t, b), what, fn)  # noqa: E731
+        self.load_preset.on_click(g("load the preset", self._apply_preset))
+        self.race_on.on_update(g("start or stop the race", self._race_changed))
+        self.pair.on_update(g("change the race pair", self._race_changed))
+        for key, handle in self.sliders.items():
+            handle.on_update(g("change the latency budget", lambda c, key=key: self._budget_changed(c, key)))
+
+    def _race_changed(self, client: Any) -> None:
+        race = self.pair.value if self.race_on.value else None
+        with self._lock:
+            plan = self._app.plan
+            if race == plan.race:
+                return  # an echo of a preset or already in force
+            if race is not None and race not in RACE_PAIRS:
+                raise ValueError(f"race pair must be one of {tuple(RACE_PAIRS)}, got {race!r}")
+            self._app.plan = replace(plan, race=race)
+        self._app.runner.rebuild(self._app.controls.settings, client)
+        if race is not None:
+            self._race_camera()
+
+    def _slider_budget(self) -> LatencyBudget:
+        values = {field: float(self.sliders[key].value) for key, _, _, _, _, field, _ in BUDGET_SLIDERS}
+        return LatencyBudget(**values)
+
+    def _budget_changed(self, client: Any, key: str) -> None:
+        with self._lock:
+            current = self._app.plan.budget or self.budget
+            try:
+                new = self._slider_budget()
+            except (ValueError, TypeError) as exc:
+                field = next(f for k, _, _, _, _, f, _ in BUDGET_SLIDERS if k == key)
+                good = getattr(current, field) if current is not None else None
+                self._notify(client, "Latency budget not accepted", f"{exc}. Kept {good!r}.")
+                if good is not None and self.sliders[key].value != good:
+                    self.sliders[key].value = good
+                return
+            if new == current:
+                return
+            self._app.plan = replace(self._app.plan, budget=new)
+        self._app.runner.rebuild_at_reset()
+
+    def _apply_preset(self, client: Any) -> None:
+        name = self.preset.value
+        if name == NO_PRESET:
+            raise ValueError("choose a preset in the list first")
+        if name not in PRESET_BY_NAME:
+            raise ValueError(f"unknown preset {name!r}; choose one of {tuple(PRESET_BY_NAME)}")
+        p = PRESET_BY_NAME[name]
+        settings = p.settings(default_settings(p.scenario))
+        with self._lock:
+            self._app.plan = p.plan
+            self.show_plan(p.plan)
+        self._app.runner.rebuild(settings, client, name=p.scenario)
+        self._race_camera()
+
+    def show_plan(self, plan: LoopPlan) -> None:
+        """Put the race and budget controls to ``plan`` (their callbacks then see no change)."""
+        if plan.race is not None:
+            self.pair.value = plan.race
+        self.race_on.value = plan.race is not None
+        if plan.budget is not None:
+            for key, _, lo, hi, _, field, _ in BUDGET_SLIDERS:
+                self.sliders[key].value = min(max(getattr(plan.budget, field), lo), hi)
+
+    def _race_camera(self) -> None:
+        position, look_at = RACE_CAMERA
+        for client in self._server.get_clients().values():
+            client.camera.position = position
+            client.camera.look_at = look_at
+
+    # ------------------------------------------------------------------ display
+    def update(self, pub: Any, view_a: View, move_scene: bool) -> None:
+        """Refresh from ``pub`` (GUI thread): the budget text always, the race columns when racing."""
+        self._n += 1
+        if self._n % 5 == 1:
+            self._budget_text(pub)
+        race: RaceState | None = getattr(pub, "race", None)
+        self._show_race(race is not None)
+        if race is None:
+            return
+        view_a = view_of(pub.snapshot, pub.window, race.a_settings)
+        view_b = view_of(race.b_snapshot, race.b_window, race.b_settings)
+        for arm, view, side, first in (
+            ("A", view_a, race.sides[0], race.first_s[0]),
+            ("B", view_b, race.sides[1], race.first_s[1]),
+        ):
+            self.images[arm].image = render_arm(view, side, arm)
+            self.texts[arm].content = arm_markdown(view, first, arm, side)
+        self.verdict.content = race.verdict
+        if self._n % 3 == 0:
+            self.plot.data = race.plot_data()
+        if move_scene:
+            if self.scene_b is None:
+                self.scene_b = Scene3D(self._server, prefix="/race_b")
+            self.scene_b.update(view_b, pub.scenario_obj)
+            for arm, side in zip(("A", "B"), race.sides):
+                self.labels[arm].text = f"arm {arm}: {side.label}"
+
+    def _show_race(self, on: bool) -> None:
+        if on == self._racing:
+            return
+        self._racing = on
+        for panel in self.columns:
+            panel.visible = on
+        for panel in self._normal:
+            panel.visible = not on
+        self._b_root.visible = on
+        self.plot.visible = on
+        for label in self.labels.values():
+            label.visible = on
+        if not on:
+            self.verdict.content = "Race mode off"
+
+    def _budget_text(self, pub: Any) -> None:
+        sc = pub.scenario_obj
+        if sc is None or not hasattr(sc, "frame_camera"):
+            self.budget_text.content = "*no simulation in force (a recording replays)*"
+            return
+        snap = pub.snapshot
+        steps = getattr(snap, "step_index", 0) or 0
+        total = getattr(snap, "timing_total_s", None) or {}
+        compute = 1e3 * (total.get("pipeline", 0.0) + total.get("control", 0.0)) / steps if steps else None
+        plan_budget = self._app.plan.budget
+        pending = apply_budget(sc, plan_budget) if plan_budget is not None else None
+        self.budget_text.content = budget_markdown(sc, compute, pending)
