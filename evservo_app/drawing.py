@@ -20,7 +20,7 @@ AVF_RGB = (255, 240, 80)
 VIRTUAL_RGB = (255, 255, 255)
 SD_RGB = (80, 255, 200)
 CLASSICAL_RGB = (255, 40, 200)
-TRACKER_RGB = (90, 255, 140)  # supported tracker clusters and the tracker's four points: green
+TRACKER_RGB = (200, 130, 255)  # supported tracker clusters and the tracker's four points: violet
 TRACKER_WEAK_RGB = (120, 130, 140)  # clusters below the support threshold: grey
 ARROW_S = 0.1
 """A tracker cluster's velocity arrow shows this much motion (s): its length is |v| × 0.1 s."""

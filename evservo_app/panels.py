@@ -18,7 +18,7 @@ from .view import View
 EVENT_SCALE = 3  # 128 px sensor → 384 px panel
 RGB_WIDTH = 384
 
-LABEL_EVENTS = "DVS events (ON orange, OFF blue) · AVF · s_d · tracker clusters (green)"
+LABEL_EVENTS = "DVS events (ON orange, OFF blue) · AVF · s_d · tracker clusters (violet)"
 LABEL_CLUSTERS = "Transitions by class (fast red, band green, slow grey) · clusters"
 LABEL_RGB = "Conventional camera · classical four points"
 TITLE_HIST = "Δt histogram (ms, log) with τ1, τ2, τ_b"

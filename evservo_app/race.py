@@ -123,6 +123,15 @@ class RaceState:
     verdict: str
     curve: np.ndarray  # (n, 3): t s, error A px, error B px
 
+    def max_errors_px(self) -> tuple[float | None, float | None]:
+        """Each arm's largest image error so far (px; None before any finite sample)."""
+        out = []
+        for col in (1, 2):
+            e = self.curve[:, col]
+            e = e[np.isfinite(e)]
+            out.append(float(e.max()) if e.size else None)
+        return tuple(out)
+
     def plot_data(self, max_points: int = 400) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(t, error A, error B) for uPlot, at most about ``max_points`` samples; gaps as 0."""
         c = self.curve

@@ -7,9 +7,9 @@ in callbacks: the budget's figures come from :mod:`evservo_app.budget`, the verd
 :mod:`evservo_app.race`, both computed outside the GUI.
 
 In race mode the two usual image columns are hidden and two race columns show instead, arm A at the
-left edge and B beside it, each in its own colour (:data:`evservo_app.race.ARM_RGB`); the control
-panel's Race folder holds the verdict line and both image errors on one plot; the 3D view draws arm B's
-world beside A's (:data:`B_OFFSET_Y_M`).
+left edge and B beside it, each in its own colour (:data:`evservo_app.race.ARM_RGB`); column A ends
+with the verdict line (also in the control panel's Race folder), column B with both image errors on
+one plot; the 3D view draws arm B's world beside A's (:data:`B_OFFSET_Y_M`).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ log = logging.getLogger("evservo.app")
 
 B_OFFSET_Y_M = 1.3
 """Arm B's world is drawn this far along world +y from A's (the table is 1.0 m wide)."""
-RACE_CAMERA = ((2.9, 0.65, 1.7), (0.45, 0.65, 0.05))
+RACE_CAMERA = ((3.6, 0.65, 2.0), (0.45, 0.65, 0.0))
 """The 3D view's camera (position, look-at) when a race starts: both worlds side by side, A left."""
 NO_PRESET = "choose a preset …"
 TITLE_RACE = "Image error (px): arm A amber, arm B cyan"
@@ -78,8 +78,10 @@ def render_arm(view: View, side, arm: str) -> np.ndarray:
     return img
 
 
-def arm_markdown(view: View, first_s: float | None, arm: str, side) -> str:
+def arm_markdown(view: View, first_s: float | None, arm: str, side, max_error_px: float | None = None) -> str:
     err = f"{view.error_px:.1f} px" if view.error_px is not None and np.isfinite(view.error_px) else "–"
+    if max_error_px is not None and np.isfinite(max_error_px):
+        err += f" (max {max_error_px:.1f} px)"
     first = f"{first_s * 1e3:.0f} ms after the start" if first_s is not None else "not yet"
     return (
         f"<span style='color:{_rgb_hex(ARM_RGB[arm])}'>**Arm {arm}: {side.label}**</span> (mode {side.mode}, "
@@ -120,20 +122,6 @@ class RaceGUI:
             )
             self.pair = gui.add_dropdown("Race pair (A vs B)", tuple(RACE_PAIRS), initial_value=next(iter(RACE_PAIRS)))
             self.verdict = gui.add_markdown("Race mode off")
-            self.plot = gui.add_uplot(
-                (np.array([0.0, 1.0]), np.zeros(2), np.zeros(2)),
-                (
-                    {"label": "t (s)"},
-                    {"label": "A", "stroke": _rgb_hex(ARM_RGB["A"]), "width": 2, "points": {"show": False}},
-                    {"label": "B", "stroke": _rgb_hex(ARM_RGB["B"]), "width": 2, "points": {"show": False}},
-                ),
-                title=TITLE_RACE,
-                scales={"x": {"time": False, "auto": True}, "y": {"auto": True}},
-                axes=({"label": "sim time (s)"}, {"label": "error (px)"}),
-                legend={"show": True, "live": False},
-                aspect=1.6,
-                visible=False,
-            )
         with gui.add_folder("Latency budget", expand_by_default=False):
             self.sliders: dict[str, Any] = {}
             b = self.budget or LatencyBudget()
@@ -144,15 +132,20 @@ class RaceGUI:
                 )
             self.budget_text = gui.add_markdown("")
         empty = drawing.blank((128 * EVENT_SCALE, 128 * EVENT_SCALE))
-        self.columns, self.images, self.texts = [], {}, {}
-        for arm in ("A", "B"):
+        self.columns, self.images, self.texts = {}, {}, {}
+        for arm in ("B", "A"):  # docked B first: A ends at the left edge
             panel = gui.add_panel(visible=False)
             with panel.add_tab(f"Race · arm {arm}", viser.Icon.FLAG):
                 self.texts[arm] = gui.add_markdown(f"arm {arm}")
                 self.images[arm] = gui.add_image(empty, label=f"Race arm {arm} · active camera", format="jpeg")
+                if arm == "A":
+                    self.verdict_column = gui.add_markdown("")
+                else:
+                    self.plot = self._add_plot(gui)
             panel.dock_left()
-            panel.set_width(400)
-            self.columns.append(panel)
+            self.columns[arm] = panel
+        for panel in self.columns.values():  # once both are docked, so that the two columns match
+            panel.set_width(PANEL_W + 16)
         self._b_root = server.scene.add_frame("/race_b", show_axes=False, position=(0.0, B_OFFSET_Y_M, 0.0))
         self._b_root.visible = False
         self.scene_b: Scene3D | None = None
@@ -163,6 +156,22 @@ class RaceGUI:
             for arm, dy in (("A", 0.0), ("B", B_OFFSET_Y_M))
         }
         self._wire()
+
+    @staticmethod
+    def _add_plot(gui: Any):
+        return gui.add_uplot(
+            (np.array([0.0, 1.0]), np.zeros(2), np.zeros(2)),
+            (
+                {"label": "t (s)"},
+                {"label": "A", "stroke": _rgb_hex(ARM_RGB["A"]), "width": 2, "points": {"show": False}},
+                {"label": "B", "stroke": _rgb_hex(ARM_RGB["B"]), "width": 2, "points": {"show": False}},
+            ),
+            title=TITLE_RACE,
+            scales={"x": {"time": False, "auto": True}, "y": {"auto": True}},
+            axes=({"label": "sim time (s)"}, {"label": "error (px)"}),
+            legend={"show": True, "live": False},
+            aspect=1.4,
+        )
 
     # ----------------------------------------------------------------- controls
     def _wire(self) -> None:
@@ -248,13 +257,12 @@ class RaceGUI:
             return
         view_a = view_of(pub.snapshot, pub.window, race.a_settings)
         view_b = view_of(race.b_snapshot, race.b_window, race.b_settings)
-        for arm, view, side, first in (
-            ("A", view_a, race.sides[0], race.first_s[0]),
-            ("B", view_b, race.sides[1], race.first_s[1]),
-        ):
-            self.images[arm].image = render_arm(view, side, arm)
-            self.texts[arm].content = arm_markdown(view, first, arm, side)
+        worst = race.max_errors_px()
+        for i, (arm, view) in enumerate((("A", view_a), ("B", view_b))):
+            self.images[arm].image = render_arm(view, race.sides[i], arm)
+            self.texts[arm].content = arm_markdown(view, race.first_s[i], arm, race.sides[i], worst[i])
         self.verdict.content = race.verdict
+        self.verdict_column.content = race.verdict
         if self._n % 3 == 0:
             self.plot.data = race.plot_data()
         if move_scene:
@@ -268,12 +276,13 @@ class RaceGUI:
         if on == self._racing:
             return
         self._racing = on
-        for panel in self.columns:
+        for panel in self.columns.values():
             panel.visible = on
+            if on:
+                panel.set_width(PANEL_W + 16)  # a docked column shown later takes the default width otherwise
         for panel in self._normal:
             panel.visible = not on
         self._b_root.visible = on
-        self.plot.visible = on
         for label in self.labels.values():
             label.visible = on
         if not on:

@@ -177,6 +177,7 @@ def test_the_race_loop_records_both_arms_first_commands_every_step():
     race = loop.race
     assert race.first_s[1] == pytest.approx(0.072)
     assert "59 ms sooner" in race.verdict
+    assert race.max_errors_px()[0] == pytest.approx(10.0 * race.curve[-1, 0])  # the fake's error grows with t
     t, ea, eb = race.plot_data()
     assert len(t) == len(ea) == len(eb) >= 2 and np.all(np.diff(t) > 0)
     loop.reset()
@@ -254,7 +255,7 @@ def test_race_mode_from_the_controls_then_a_preset_then_off(app):
     pub = app.runner.run_steps(2)
     assert pub.race is not None and pub.race.labels == ("AVF (paper)", "event tracker")
     app.update_once(pub)
-    assert all(c.visible for c in app.race.columns)
+    assert all(c.visible for c in app.race.columns.values())
     assert app.race.images["A"].image.shape[1] == 384
     p = PRESETS[2]
     set_from_page(app, app.race.preset, p.name)
@@ -268,6 +269,6 @@ def test_race_mode_from_the_controls_then_a_preset_then_off(app):
     set_from_page(app, app.race.race_on, False)
     pub = app.runner.run_steps(1)
     app.update_once(pub)
-    assert pub.race is None and not any(c.visible for c in app.race.columns)
+    assert pub.race is None and not any(c.visible for c in app.race.columns.values())
     assert pub.scenario == p.scenario and pub.settings.lambda_classical_per_s == p.lambda_classical_per_s
     assert LoopPlan(budget=p.budget) == app.plan
