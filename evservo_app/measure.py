@@ -2,6 +2,10 @@
 the app with 0, 1 or 3 browser tabs (Debian chromium through playwright).
 
     .venv/bin/python -m evservo_app.measure --cycles 2 --tabs 0 1 3
+    .venv/bin/python -m evservo_app.measure --race "event tracker vs frame camera" --cycles 1 --tabs 0 1
+
+With ``--race PAIR`` both the headless figure and the app's are those of race mode (two closed loops
+stepped in lockstep, :mod:`evservo_app.race`).
 
 The scenario repeats (as in the app), and a step costs very different times in its
 phases (stage 3 renders the frame camera), so every figure is taken over whole
@@ -49,10 +53,13 @@ COUNT_UPDATES_JS = """(label) => {
 }"""
 
 
-def headless_rtf(scenario: str, cycles: int) -> float:
-    """Sim s per wall s of the bare loop over ``cycles`` whole runs of the scenario (restarted
-    ``REPEAT_HOLD_S`` after its end, as the app's repeat does; the restarts are timed too)."""
-    loop = ClosedLoop(load_scenario(scenario))
+def headless_rtf(scenario: str, cycles: int, race: str | None = None) -> float:
+    """Sim s per wall s of the bare loop (``race``: the race of that pair) over ``cycles`` whole runs of
+    the scenario (restarted ``REPEAT_HOLD_S`` after its end, as the app's repeat does; the restarts are
+    timed too)."""
+    from .core import LoopPlan, build_loop
+
+    loop = ClosedLoop(load_scenario(scenario)) if race is None else build_loop(scenario, LoopPlan(race=race))
     for _ in range(30):  # warm-up (numba, caches)
         loop.step()
     loop.reset()
@@ -89,13 +96,19 @@ def _wait_restart(app, timeout_s: float = 120.0) -> None:
     raise TimeoutError("the scenario did not restart")
 
 
-def run_app(scenario: str, cycles: int, tabs: int, paced: bool, scene_every: int) -> dict:
+def run_app(scenario: str, cycles: int, tabs: int, paced: bool, scene_every: int, race: str | None = None) -> dict:
     import psutil
     from playwright.sync_api import sync_playwright
 
     from . import panels
 
-    app = default_app(port=0, scenario=scenario, realtime=paced, repeat=True, scene_every=scene_every).start()
+    app = default_app(port=0, scenario=scenario, realtime=paced, repeat=True, scene_every=scene_every)
+    if race is not None:
+        from .core import LoopPlan
+
+        app.plan = LoopPlan(race=race)
+        app.runner.rebuild(app.controls.settings)
+    app.start()
     pages, browser, pw = [], None, None
     try:
         if tabs:
@@ -109,8 +122,9 @@ def run_app(scenario: str, cycles: int, tabs: int, paced: bool, scene_every: int
         procs = [p for p in psutil.Process().children(recursive=True) if "chrom" in p.name().lower()]
         me = psutil.Process()
         _wait_restart(app)
+        label = panels.LABEL_EVENTS if race is None else "Race arm A · active camera"  # the race hides the former
         for page in pages:
-            page.evaluate(COUNT_UPDATES_JS, panels.LABEL_EVENTS)
+            page.evaluate(COUNT_UPDATES_JS, label)
         t0, n0, steps0 = time.perf_counter(), app.updates, app.runner.steps_done
         own0, browser0 = _cpu_seconds([me]), _cpu_seconds(procs)
         for _ in range(cycles):
@@ -141,14 +155,16 @@ def main() -> None:
     ap.add_argument("--tabs", type=int, nargs="+", default=[0, 1, 3])
     ap.add_argument("--paced", action="store_true", help="real time, as the app runs normally")
     ap.add_argument("--scene-every", type=int, default=2, help="move the 3D scene every n-th GUI update")
+    ap.add_argument("--race", default=None, help="measure race mode with this pair (evservo_app.race.RACE_PAIRS)")
     args = ap.parse_args()
     print(
         f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; scenario {args.scenario}, "
         f"{args.cycles} cycles per figure{', paced' if args.paced else ', unpaced'}"
+        + (f"; race {args.race!r}" if args.race else "")
     )
     for tabs in args.tabs:
-        h = headless_rtf(args.scenario, args.cycles)  # a fresh baseline right before each case
-        r = run_app(args.scenario, args.cycles, tabs, args.paced, args.scene_every)
+        h = headless_rtf(args.scenario, args.cycles, args.race)  # a fresh baseline right before each case
+        r = run_app(args.scenario, args.cycles, tabs, args.paced, args.scene_every, args.race)
         tab = ", ".join(f"{x:.1f}" for x in r["tab_hz"]) or "–"
         print(
             f"{tabs} tab(s): headless RTF {h:.3f} | app RTF {r['rtf']:.3f} ({100 * (r['rtf'] / h - 1):+.0f}%) | "
