@@ -1,18 +1,19 @@
 """Race mode in a real browser (Debian chromium through playwright): ticking "Race mode" in the page
 starts two arms over the same sudden start; both arms move, both error curves of the race plot
 update in the page, both race columns' images change, and the verdict line appears. Screenshots of
-the race and of the tracker's clusters go to docs/images/ (look at them).
+the race and of the tracker's clusters go to test-artifacts/ (docs/images/ with EVSERVO_DOCS_IMAGES=1).
 
 Select with ``-m browser``; without /usr/bin/chromium it skips (fails in CI), as tests/app/test_browser.py.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-from browser_util import CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
+from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
 from test_browser import IMAGE_HASH_JS, wait_for
 
 from evservo_app.main import default_app
@@ -20,6 +21,9 @@ from evservo_app.main import default_app
 pytestmark = pytest.mark.browser
 
 DOCS_IMAGES = Path(__file__).resolve().parents[2] / "docs" / "images"
+OUT = DOCS_IMAGES if os.environ.get("EVSERVO_DOCS_IMAGES") == "1" else ARTIFACTS
+"""Screenshots go to test-artifacts/; with EVSERVO_DOCS_IMAGES=1 they replace docs/images/race.png and
+tracker_clusters.png (look at them before committing)."""
 
 RACE_PLOT_JS = """(uuid) => {
   const tp = window.__viserTestpoints?.uplots?.[uuid];
@@ -68,9 +72,9 @@ def test_race_mode_in_the_browser(tmp_path):
             app.runner.pause()  # from here, not the page: a click waits for the busy page, the arm does not
             wait_for(lambda: not app.runner.published.playing, 10, "the pause")
             page.wait_for_timeout(1200)
-            DOCS_IMAGES.mkdir(exist_ok=True)
+            OUT.mkdir(exist_ok=True)
             column = page.get_by_text("Race arm A · active camera", exact=True).locator("xpath=following-sibling::div")
-            column.screenshot(path=str(DOCS_IMAGES / "tracker_clusters.png"))
+            column.screenshot(path=str(OUT / "tracker_clusters.png"))
             app.runner.play()
 
             page.get_by_text("responded first").first.wait_for(timeout=60_000)  # the verdict line, in the page
@@ -99,7 +103,7 @@ def test_race_mode_in_the_browser(tmp_path):
             app.runner.pause()
             wait_for(lambda: not app.runner.published.playing, 10, "the pause")
             page.wait_for_timeout(2000)
-            page.screenshot(path=str(DOCS_IMAGES / "race.png"))
+            page.screenshot(path=str(OUT / "race.png"))
             browser.close()
     finally:
         app.stop()
