@@ -166,8 +166,11 @@ def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
             "",
         ]
     table = []
+    first_frames = res["cells"][0]["frames"] if res["cells"] else None
     for c in res["cells"]:
         for kind, v in c["sources"].items():
+            if kind != "frames" and c["frames"] != first_frames:
+                continue  # the event sources do not depend on the frame pipeline: their rows once
             lat = v["command_latency_ms"]
             table.append(
                 [
@@ -185,7 +188,8 @@ def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
             )
     md += [
         "**Table 5.2 — every cell**: held (seeds), command latency (median, min–max over seeds, ms), the 2 mm "
-        "response latency (median, ms), max error (median, DVS px).",
+        "response latency (median, ms), max error (median, DVS px); the event sources' rows once per top, "
+        "acceleration and speed (they do not depend on the frame pipeline).",
         "",
         md_table(
             ["top", "a (m/s²)", "frames", "v (m/s)", "source", "held", "cmd lat", "spread", "2 mm lat", "max err"],
