@@ -1,100 +1,116 @@
-"""The paper's claim, measured in the simulation (slow: closed-loop runs of 3 simulated seconds).
+"""The map's key cells (``evservo reproduce``, section 5 "When events win"), re-run and asserted as measured.
 
-Scenario ``sudden-start``: the robot rests at the DVS image centre for 0.5 s, accelerates at
-5 m/s² to the speed under test, cruises 0.45 m to the image's right and stops. The robot's top
-is 0.06 m above the table, seen from 0.54 m at the home pose. Gains, with each source's own rate
-and latency:
+Scenarios: the built-in ``sudden-start`` (two-tone top) and ``sudden-start-textured``: the robot rests at
+the DVS image centre for 0.5 s, then accelerates at 5 m/s² to the speed under test, cruises 0.45 m to the
+image's right and stops; each run lasts 1.5 s past the onset, as the map's do. Seed 0 (the map's four
+seeds agree to within 1 ms on every command latency here).
 
-- classical (frame camera, 30 Hz, one frame of latency): λ = 20 /s, the highest stable one of the
-  offline sweep ``scripts/sweep_lambda.py`` at 0.3 m/s (stable = never lost and at most four
-  reversals of the camera's velocity; λ = 25 gives 11 reversals);
-- events / auto (DVS packets at 125 Hz): λ = 60 /s, the built-in default. The sweep's rule
-  returns 4 (λ = 8 gave 6 reversals, 12…60 gave 0–3), but that verdict is seed noise: over seeds
-  0–3 every λ of 4, 8, 12, 60 has runs with 0–6 reversals and the same max error (20–23 px), and
-  ``compare --lambda 4`` gives the max errors of λ = 60 within 4.1 px up to 0.9 m/s, the same
-  latencies and the same lost verdicts. The AVF servo is bounded by the 0.6 m/s twist limit, so
-  its behaviour hardly depends on λ; auto's classical stage runs at the classical λ = 20 /s.
+Model (docs/model.md): the DVS in 1 ms packets (ESIM-style sampling, ≤ 0.5 px per render); the frame
+camera at 30 fps, 10 ms exposure, delay from the exposure midpoint to features 20.5 ms (the model's
+pipeline) or 100 ms (three frames); the PA10 with a 2 ms command cycle and the URDF's joint limits.
 
-Measured (``evservo compare sudden-start --speeds 0.1,...,1.2 --modes auto,classical,events``,
-docs/results.md):
+Gains (the map's Table 5.1: each configuration's highest stable gain of the λ sweep at 0.3 m/s, 5 m/s²,
+4 seeds, grid 1, 2, 4, 8, 16, 30, 60, 90 /s): AVF 2 /s (two-tone), 1 /s (textured); event tracker 4 /s
+(two-tone), 1 /s (textured); frame camera 30 /s (model pipeline), 8 /s (three frames).
 
-- auto and classical both hold 0.9 m/s (max error 55.7 and 44.2 DVS px) and both lose 1.0 m/s
-  (66.1 and 64.3 px): at that speed both servos are capped by the same 0.6 m/s twist limit and
-  the robot leaves the active camera's image (auto's lag at 1.0 m/s, 66 px, exceeds the DVS's
-  64 px of room on the robot's side). "Auto tracks 1.0 m/s where classical loses it" does not hold.
-- The paper's latency claim does NOT show: classical responds in 92 ms at every speed; auto
-  (and events) respond only once the robot has moved 0.09 m — the length of a uniform half of its
-  two-tone top — because a pixel yields its first transition only when the second edge arrives
-  (Δt = L / v): 0.356 s at 0.3 m/s, 0.220 s at 1.0 m/s (≤ 30 ms more than the travel time).
-- Up to 0.6 m/s the classical servo tracks with 3.7–13× smaller max image error (4.0–7.1× rms)
-  than the AVF servo, whose features exist only while there is relative motion (no features →
-  zero command: stick-slip); at 0.3 m/s 21.4 against 4.6 px.
+"Command latency": from the onset to the first non-zero arm command (``summary["command_latency_s"]``).
+"Holds": the robot's true centre never leaves the active camera's image (``not summary["lost"]``).
+
+Measured (the figures asserted below, with two DVS packets of tolerance on each latency):
+- Two-tone top, 0.3 m/s: the event tracker commands at 14 ms, the frame camera at 59 ms, the paper's
+  AVF at 339 ms (it needs 0.09 m of travel: tests/loop/test_physical_bounds.py); all three hold.
+- Textured top, 0.3 m/s: tracker 12 ms, AVF 56 ms, a three-frame camera 139 ms; all hold.
+- Textured top, 0.9 m/s: the frame camera (model pipeline) holds, both event sources at their 1 /s lose.
+- Two-tone top, 1.2 m/s: the tracker holds and the model's frame camera holds, a three-frame camera
+  loses; the AVF loses from 0.9 m/s.
 """
 
 from __future__ import annotations
 
-import math
-
 import pytest
 
-from evservo.loop import builtin
+from evservo.loop import BUILTIN
 from evservo.runs.run import run_scenario
 
 pytestmark = pytest.mark.slow
 
-LAMBDA_EVENTS = 60.0
-LAMBDA_CLASSICAL = 20.0
-HALF_TOP_M = 0.09  # a uniform half of the robot's top (assets/urdf/make_urdf.py)
 ACCEL_M_S2 = 5.0
-ONSET_S = 0.5
+AFTER_ONSET_S = 1.5
+THREE_FRAMES_S = 3 / 30.0  # 100 ms: three frame periods at 30 fps
+TOPS = {"two_tone": "sudden-start", "textured": "sudden-start-textured"}
+GAINS_PER_S = {
+    ("avf", "two_tone"): 2.0,
+    ("avf", "textured"): 1.0,
+    ("tracker", "two_tone"): 4.0,
+    ("tracker", "textured"): 1.0,
+    ("frames", None): 30.0,
+    ("frames", THREE_FRAMES_S): 8.0,
+}
+PACKET_S = 1e-3
 
 
-def _summary(mode: str, speed: float) -> dict:
-    sc = builtin("sudden-start").with_overrides(
-        mode=mode, speed_m_s=speed, lambda_per_s=LAMBDA_EVENTS, lambda_classical_per_s=LAMBDA_CLASSICAL
-    )
-    return run_scenario(sc, speed_m_s=speed).summary
-
-
-def _time_to_cover_s(distance_m: float, speed: float) -> float:
-    """Time from the onset until the robot has covered ``distance_m`` (ramp at ACCEL_M_S2, then cruise)."""
-    ramp_m = speed**2 / (2 * ACCEL_M_S2)
-    if distance_m <= ramp_m:
-        return math.sqrt(2 * distance_m / ACCEL_M_S2)
-    return speed / ACCEL_M_S2 + (distance_m - ramp_m) / speed
+def _run(source: str, top: str, speed_m_s: float, frame_delay_s: float | None = None) -> dict:
+    """One sudden start: ``source`` "avf" / "tracker" (events mode) or "frames" (classical mode)."""
+    sc = BUILTIN[TOPS[top]](speed_m_s, ACCEL_M_S2)
+    if source == "frames":
+        lam = GAINS_PER_S[("frames", frame_delay_s)]
+        sc = sc.with_overrides(mode="classical", frame_delay_s=frame_delay_s, lambda_classical_per_s=lam, seed=0)
+    else:
+        sc = sc.with_overrides(mode="events", source=source, lambda_per_s=GAINS_PER_S[(source, top)], seed=0)
+    onset = sc.target.motion_onset_s
+    return run_scenario(sc, duration_s=onset + AFTER_ONSET_S, speed_m_s=speed_m_s).summary
 
 
 @pytest.fixture(scope="module")
-def runs():
-    return {(m, v): _summary(m, v) for m in ("auto", "classical") for v in (0.3, 0.9, 1.0)}
+def cells():
+    return {
+        ("two_tone", 0.3): {s: _run(s, "two_tone", 0.3) for s in ("avf", "tracker", "frames")},
+        ("textured", 0.3): {
+            "avf": _run("avf", "textured", 0.3),
+            "tracker": _run("tracker", "textured", 0.3),
+            "frames_3": _run("frames", "textured", 0.3, THREE_FRAMES_S),
+        },
+        ("textured", 0.9): {s: _run(s, "textured", 0.9) for s in ("avf", "tracker", "frames")},
+        ("two_tone", 0.9): {"avf": _run("avf", "two_tone", 0.9)},
+        ("two_tone", 1.2): {
+            "tracker": _run("tracker", "two_tone", 1.2),
+            "frames": _run("frames", "two_tone", 1.2),
+            "frames_3": _run("frames", "two_tone", 1.2, THREE_FRAMES_S),
+        },
+    }
 
 
-def test_auto_and_classical_both_hold_0_9_m_s_and_both_lose_1_m_s(runs):
-    """Measured: both hold 0.3 and 0.9 m/s, both lose 1.0 m/s."""
-    for speed in (0.3, 0.9):
-        assert not runs[("auto", speed)]["lost"] and not runs[("classical", speed)]["lost"], speed
-    assert runs[("auto", 1.0)]["lost"]
-    assert runs[("classical", 1.0)]["lost"]
+def _latency_ms(summary: dict) -> float:
+    assert summary["command_latency_s"] is not None, "the arm was never commanded"
+    return 1e3 * summary["command_latency_s"]
 
 
-def test_event_response_waits_for_the_robot_to_cross_a_uniform_half_of_its_top(runs):
-    for speed in (0.3, 1.0):
-        lat = runs[("auto", speed)]["response_latency_s"]
-        expected = _time_to_cover_s(HALF_TOP_M, speed)
-        # measured: 0.356 − 0.330 s at 0.3 m/s, 0.220 − 0.190 s at 1.0 m/s
-        assert 0.0 <= lat - expected <= 0.04, (speed, lat, expected)
-        # measured: stage 1 → 2 at 0.848 s (0.3 m/s) and 0.712 s (1.0 m/s)
-        assert runs[("auto", speed)]["stage_switch_times_s"][0] == pytest.approx(ONSET_S + lat, abs=0.03)
+def test_two_tone_top_the_tracker_commands_first_then_frames_then_the_avf(cells):
+    c = cells[("two_tone", 0.3)]
+    tol = 2e3 * PACKET_S
+    assert _latency_ms(c["tracker"]) == pytest.approx(14.0, abs=tol)
+    assert _latency_ms(c["frames"]) == pytest.approx(59.0, abs=tol)
+    assert _latency_ms(c["avf"]) == pytest.approx(339.0, abs=tol)
+    assert all(not s["lost"] for s in c.values())
 
 
-def test_classical_responds_within_about_three_frames_and_sooner_than_auto(runs):
-    for speed in (0.3, 1.0):
-        lat_c = runs[("classical", speed)]["response_latency_s"]
-        assert lat_c <= 0.11  # measured 0.092 s at every speed (before: 0.100 s, 0.108 s at 0.1 m/s)
-        assert runs[("auto", speed)]["response_latency_s"] > lat_c + 0.05
+def test_textured_top_both_event_sources_command_before_a_three_frame_camera(cells):
+    c = cells[("textured", 0.3)]
+    tol = 2e3 * PACKET_S
+    assert _latency_ms(c["tracker"]) == pytest.approx(12.0, abs=tol)
+    assert _latency_ms(c["avf"]) == pytest.approx(56.0, abs=tol)
+    assert _latency_ms(c["frames_3"]) == pytest.approx(139.0, abs=tol)
+    assert all(not s["lost"] for s in c.values())
 
 
-def test_classical_tracks_more_closely_at_moderate_speed(runs):
-    # measured at 0.3 m/s: classical 4.6 px, auto 21.4 px (4.7×); before: 4.0 and 19.8 px (5.0×)
-    assert runs[("classical", 0.3)]["max_error_px"] < 8.0
-    assert runs[("auto", 0.3)]["max_error_px"] > 3 * runs[("classical", 0.3)]["max_error_px"]
+def test_textured_top_at_0_9_m_s_only_the_frame_camera_holds(cells):
+    c = cells[("textured", 0.9)]
+    assert not c["frames"]["lost"]
+    assert c["avf"]["lost"] and c["tracker"]["lost"]
+
+
+def test_two_tone_top_at_speed_the_tracker_holds_where_a_three_frame_camera_loses(cells):
+    c = cells[("two_tone", 1.2)]
+    assert not c["tracker"]["lost"] and not c["frames"]["lost"]
+    assert c["frames_3"]["lost"]
+    assert cells[("two_tone", 0.9)]["avf"]["lost"]
