@@ -53,13 +53,26 @@ class Transition:
 
 def pixel_luma(boxes, y: float, p: float, s: np.ndarray, x0: float = 0.1) -> np.ndarray:
     """Mean luma over a pixel of side ``p`` whose centre sits ``x0`` ahead of the robot's centre at
-    travel 0, at lateral offset ``y``, for each travel in ``s`` (m); quadrature 41 × 11 points."""
+    travel 0, at lateral offset ``y``, for each travel in ``s`` (m); quadrature 41 × 11 points.
+
+    A quadrature point takes the luma of the last box (in URDF order) that holds it, x_lo <= x < x_hi and
+    y_lo <= y < y_hi, else the table's. Per row of points (one y), the boxes holding that y paint a
+    piecewise-constant function of x, looked up by bisection: the same values as testing every point
+    against every box, about ten times sooner."""
     us, vs = np.linspace(-p / 2, p / 2, 41), np.linspace(-p / 2, p / 2, 11) + y
-    x = np.broadcast_to(x0 - s[:, None, None] + us[None, :, None], (s.size, us.size, vs.size))
-    yy = np.broadcast_to(vs[None, None, :], x.shape)
-    luma = np.full(x.shape, TABLE_LUMA)
-    for x_lo, x_hi, y_lo, y_hi, value in boxes:
-        luma[(x >= x_lo) & (x < x_hi) & (yy >= y_lo) & (yy < y_hi)] = value
+    x = x0 - s[:, None] + us[None, :]
+    luma = np.empty((s.size, us.size, vs.size))
+    for j, v in enumerate(vs):
+        active = [b for b in boxes if b[2] <= v < b[3]]
+        edges = np.unique([e for b in active for e in b[:2]])
+        values = np.full(max(edges.size - 1, 0), TABLE_LUMA)
+        for x_lo, x_hi, _, _, value in active:  # in order: a later box paints over an earlier one
+            values[(edges[:-1] >= x_lo) & (edges[:-1] < x_hi)] = value
+        idx = np.searchsorted(edges, x, side="right") - 1
+        inside = (idx >= 0) & (idx < values.size)
+        row = np.full(x.shape, TABLE_LUMA)
+        row[inside] = values[idx[inside]]
+        luma[:, :, j] = row
     return luma.mean(axis=(1, 2))
 
 

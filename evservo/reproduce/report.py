@@ -87,7 +87,8 @@ def targets(results: dict) -> list[dict]:
                     "measured": rtf,
                     "required": 1.0,
                     "met": rtf >= 1.0,
-                    "why": "rendering the DVS view every control step is most of a step (table 6.3)"
+                    "why": "a 1 ms control step costs about as much wall time as it simulates, spread over rendering, "
+                    "physics, the sensor, the pipeline and control (table 7.3); the machine is shared"
                     + ("; the classical source adds the frame camera's render at 30 Hz" if mode != "events" else ""),
                 }
             )
@@ -98,7 +99,7 @@ def targets(results: dict) -> list[dict]:
                     "measured": h["rtf_app"],
                     "required": 1.0,
                     "met": h["rtf_app"] >= 1.0,
-                    "why": "the GUI thread's payload shares the interpreter with the sim thread (table 6.4)",
+                    "why": "the GUI thread's payload shares the interpreter with the sim thread (table 7.4)",
                 }
             )
     ss = results.get("sudden_start")
