@@ -12,8 +12,8 @@ mismatch and background noise on): noise is part of what the bound must survive.
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 
+import area_model
 import pytest
 
 from evservo.loop import DVS, ClosedLoop, builtin
@@ -23,16 +23,11 @@ pytestmark = pytest.mark.slow  # closed-loop runs of a simulated second
 
 
 def _half_top_length_m() -> float:
-    """The x length (m) of the two-tone top's boxes in the URDF (both halves alike)."""
-    root = ET.parse(assets.mobile_robot_top_urdf("two_tone")).getroot()
-    sizes = [
-        tuple(float(v) for v in box.get("size").split())
-        for visual in root.iter("visual")
-        for box in visual.iter("box")
-        if float(box.get("size").split()[2]) <= 0.01  # the two thin top plates, not the body
-    ]
-    assert len(sizes) == 2 and sizes[0] == sizes[1], sizes
-    return sizes[0][0]
+    """The x length (m) of the two-tone top's two boxes in the URDF (both halves alike)."""
+    boxes = area_model.top_boxes(assets.mobile_robot_top_urdf("two_tone"))
+    lengths = [x_hi - x_lo for x_lo, x_hi, *_ in boxes]
+    assert len(boxes) == 2 and math.isclose(*lengths), boxes
+    return lengths[0]
 
 
 def _first_avf_travel(speed_m_s: float) -> tuple[float, float]:

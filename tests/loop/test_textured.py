@@ -16,7 +16,6 @@ import dataclasses
 import importlib.util
 import math
 import sys
-import xml.etree.ElementTree as ET
 
 import area_model as area_model_lib
 import numpy as np
@@ -37,26 +36,7 @@ pytestmark = pytest.mark.slow  # closed-loop runs of simulated seconds
 SPEED_M_S = 0.2
 ACCEL_M_S2 = 5.0  # the built-in sudden start's
 TABLE_LEVEL = 0.5
-LUMA = np.array([0.299, 0.587, 0.114])
-
-
-def _top_boxes() -> list[tuple[float, float, float, float, float]]:
-    """(x_lo, x_hi, y_lo, y_hi, luma) of the boxes forming the robot's top surface (robot frame, m)."""
-    root = ET.parse(assets.urdf_path(assets.MOBILE_ROBOT_TEXTURED_URDF)).getroot()
-    boxes = []
-    for visual in root.find("link").iter("visual"):
-        box = visual.find("geometry/box")
-        if box is None:
-            continue
-        x, y, z = (float(v) for v in visual.find("origin").get("xyz").split())
-        sx, sy, sz = (float(v) for v in box.get("size").split())
-        rgba = np.array([float(v) for v in visual.find("material/color").get("rgba").split()])
-        boxes.append((x - sx / 2, x + sx / 2, y - sy / 2, y + sy / 2, z + sz / 2, float(LUMA @ rgba[:3])))
-    top_z = max(b[4] for b in boxes)
-    return [(b[0], b[1], b[2], b[3], b[5]) for b in boxes if math.isclose(b[4], top_z)]
-
-
-TOP = _top_boxes()
+TOP = area_model_lib.top_boxes(assets.urdf_path(assets.MOBILE_ROBOT_TEXTURED_URDF))
 FRONT_M = max(b[1] for b in TOP)
 LINE_M = next(b[1] - b[0] for b in TOP if math.isclose(b[1], FRONT_M))  # the white line at the front edge
 BLACK = [b for b in TOP if b[4] < 0.1]
@@ -95,7 +75,7 @@ def test_top_tiles_the_rectangle_with_two_thin_lines_and_a_bright_front():
 @pytest.fixture(scope="module")
 def area_model():
     """The model's band transitions over the lateral offsets of a pixel on the top: (length m, dp, x m)."""
-    boxes = area_model_lib.top_boxes(assets.urdf_path(assets.MOBILE_ROBOT_TEXTURED_URDF))
+    boxes = TOP
     out = []
     for y in np.linspace(-0.055, 0.055, 45):
         out += [
