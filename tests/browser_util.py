@@ -14,19 +14,11 @@ import pytest
 
 from evservo.events import EVENT_DTYPE
 from evservo.pipeline.config import PipelineConfig
+from evservo_app.measure import (
+    CHROMIUM_ARGS as CHROMIUM_ARGS,
+)  # the flags the app's own measurements launch chromium with
 
 CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-gl=angle",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
 
 
