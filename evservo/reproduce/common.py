@@ -33,6 +33,17 @@ def save_figure(fig, path: Path) -> Path:
     return _save_figure(fig, path, dpi=100)
 
 
+def save_run_record(key: str, run: dict, out_dir: Path, trace_dir: Path) -> dict:
+    """A run's JSON record (``run`` without its ``trace``, plus ``key`` and ``trace_file``); the trace
+    goes to ``out_dir / trace_dir / <key>.npz``, beside the report."""
+    path = trace_dir / f"{key}.npz"
+    (out_dir / trace_dir).mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out_dir / path, **run["trace"])
+    rec = {k: v for k, v in run.items() if k != "trace"}
+    rec["key"], rec["trace_file"] = key, str(path)
+    return rec
+
+
 def robot_top_z_m(loop) -> np.ndarray:
     """World z (m) of each mobile robot's top face (the plane its transitions come from), as the loop takes it."""
     w = loop.world

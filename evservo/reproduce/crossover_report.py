@@ -14,7 +14,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .common import cell, md_table, save_figure
+from .common import cell, md_table, save_figure, save_run_record
 from .crossover import EVENT_SOURCES, configs, run_key
 from .params import CrossoverParams
 
@@ -22,15 +22,6 @@ TRACE_DIR = Path("traces") / "crossover"
 SOURCE_LABELS = {"avf": "AVF (paper)", "tracker": "event tracker", "frames": "frame camera"}
 WINNER_CODE = {"avf": 0, "tracker": 1, "frames": 2, None: 3}
 WINNER_COLOURS = ("#2b7bba", "#3aa655", "#e08a1e", "#bbbbbb")
-
-
-def _record(key: str, run: dict, out_dir: Path) -> dict:
-    path = TRACE_DIR / f"{key}.npz"
-    (out_dir / TRACE_DIR).mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out_dir / path, **run["trace"])
-    rec = {k: v for k, v in run.items() if k != "trace"}
-    rec["key"], rec["trace_file"] = key, str(path)
-    return rec
 
 
 def _spread(values) -> dict:
@@ -57,7 +48,7 @@ def _source_cell(runs: list[dict]) -> dict:
 
 def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
     """Results of the section (JSON-ready): gains, sweep, every run and the map's cells."""
-    records = {k: _record(k, r, out_dir) for k, r in value["runs"].items()}
+    records = {k: save_run_record(k, r, out_dir, TRACE_DIR) for k, r in value["runs"].items()}
     gains = value["gains"]
     cfgs = {c["name"]: c for c in configs(p)}
     cells = []

@@ -12,21 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import cell, cells, md_table
+from .common import cell, cells, md_table, save_run_record
 from .figs45 import TOP_HALF_M
 from .params import SuddenStartParams
 from .sudden_start import SERIES, TRACE_DIR, gain_configs, run_key, stable
 from .sudden_start_plots import example_speed, plot_envelope, plot_error_latency, plot_example
-
-
-def _record(key: str, run: dict, out_dir: Path) -> dict:
-    """The run's JSON record; its trace goes to an .npz beside the report."""
-    path = TRACE_DIR / f"{key}.npz"
-    (out_dir / TRACE_DIR).mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out_dir / path, **run["trace"])
-    rec = {k: v for k, v in run.items() if k != "trace"}
-    rec["key"], rec["trace_file"] = key, str(path)
-    return rec
 
 
 def envelope(runs_by_speed: list[dict]) -> tuple[float | None, float | None]:
@@ -49,11 +39,11 @@ def analyse(p: SuddenStartParams, value: dict, out_dir: Path) -> dict:
     """Results of the section (JSON-ready): gains, sweep, every run, envelopes and ratios."""
     gains = value["gains"]
     configs = gain_configs(gains)
-    records = {k: _record(k, r, out_dir) for k, r in value["runs"].items()}
+    records = {k: save_run_record(k, r, out_dir, TRACE_DIR) for k, r in value["runs"].items()}
 
     def sweep_record(r):
         key = run_key(r["mode"], r["speed_m_s"], r["accel_m_s2"], r["lambda_per_s"], r["lambda_classical_per_s"], False)
-        return _record(key + "_sweep", r, out_dir) | {"stable": stable(r, p.max_reversals)}
+        return save_run_record(key + "_sweep", r, out_dir, TRACE_DIR) | {"stable": stable(r, p.max_reversals)}
 
     sweep = {m: [sweep_record(r) for r in rows] for m, rows in value["sweep"].items()}
     top = max(p.sweep_lambdas_per_s)
