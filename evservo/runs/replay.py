@@ -22,7 +22,7 @@ The images, tracks and Δt histogram for the PNGs (:mod:`evservo.runs.replay_plo
 bounded memory: event images only of the ``image_windows`` windows with the most band
 transitions, cluster tracks sampled every ``track_sample_us``; the tracker's track (time µs, centre
 x, y px, velocity px/s, id) at every packet end with a supported cluster, and the kept events of the
-whole recording counted per pixel and polarity (the tracker plot's background).
+whole recording counted per pixel and polarity, window by window (the tracker plot's background).
 The command line part is :mod:`evservo.cli.replay` (``evservo replay``).
 """
 
@@ -92,7 +92,8 @@ class ReplayResult:
     tracker_track: np.ndarray | None = None
     """(n, 6): t_us, x, y (px), vx, vy (px/s), tracked id; None when the tracker was not run."""
     event_counts: np.ndarray | None = None
-    """(2, height, width) kept events of the whole recording per polarity (0 OFF, 1 ON)."""
+    """(2, height, width) kept events of the whole recording per polarity (0 OFF, 1 ON); None when the
+    tracker was not run (only its plot draws them)."""
     dt_counts: np.ndarray = field(default_factory=lambda: np.zeros(DT_EDGES_US.size + 1, np.int64))
     dt_edges_us: np.ndarray = field(default_factory=lambda: DT_EDGES_US.copy())
     wall_time_s: float = 0.0
@@ -160,12 +161,14 @@ def replay(
     sample_every = max(1, rc.track_sample_us // rc.packet_us)
     heap: list = []  # (band transitions, -index, WindowImage): the image_windows busiest windows
     tracks, avf_track, tracker_track = [], [], []
-    h, w = cfg.sensor_size.height, cfg.sensor_size.width
-    event_counts = np.zeros(2 * h * w, np.int64)
+    if cfg.tracker is not None:
+        result.event_counts = np.zeros((2, cfg.sensor_size.height, cfg.sensor_size.width), np.int64)
     acc = None
 
     def close(a: WindowAccumulator) -> None:
         result.windows.append(a.stats())
+        if result.event_counts is not None:  # the tracker plot's background
+            result.event_counts += a.counts(cfg.sensor_size)
         for dts in a.dt_parts:
             result.dt_counts += np.bincount(
                 np.searchsorted(DT_EDGES_US, dts, side="right"), minlength=DT_EDGES_US.size + 1
@@ -203,11 +206,6 @@ def replay(
                 acc = WindowAccumulator(k // ppw, t_end - (k % ppw + 1) * rc.packet_us, rc.window_us)
             res = pipe.process(packet, t_end)
             acc.add(res)
-            kept = res.filtered
-            if kept.shape[0]:
-                event_counts += np.bincount(
-                    (kept["p"].astype(np.int64) * h + kept["y"]) * w + kept["x"], minlength=2 * h * w
-                )
             tr = res.tracker
             if tr is not None and tr.centre_px is not None:
                 tracker_track.append((t_end, *tr.centre_px, *tr.velocity_px_s, tr.tracked_id))
@@ -226,7 +224,6 @@ def replay(
     result.avf_track = np.array(avf_track, dtype=np.float64).reshape(-1, 4)
     if cfg.tracker is not None:
         result.tracker_track = np.array(tracker_track, dtype=np.float64).reshape(-1, 6)
-    result.event_counts = event_counts.reshape(2, h, w)
     return result
 
 

@@ -131,10 +131,14 @@ class WindowAccumulator:
             "tracked": tracked_dict(self.tracked),
         }
 
-    def image(self, sensor_size) -> WindowImage:
+    def counts(self, sensor_size) -> np.ndarray:
+        """The window's kept events counted per pixel, ``(2, height, width)`` int64 (0 OFF, 1 ON)."""
         ev = np.concatenate(self.kept_parts) if self.kept_parts else empty_events()
         h, w = sensor_size.height, sensor_size.width
         flat = (ev["p"].astype(np.int64) * h + ev["y"]) * w + ev["x"]
-        counts = np.bincount(flat, minlength=2 * h * w).reshape(2, h, w).astype(np.int32)
+        return np.bincount(flat, minlength=2 * h * w).reshape(2, h, w)
+
+    def image(self, sensor_size) -> WindowImage:
+        counts = self.counts(sensor_size).astype(np.int32)
         cl = [] if self.last_clusters is None else clusters_list(self.last_clusters)
         return WindowImage(self.index, self.t_start_us, counts, cl, avf_dict(self.avf), int(self.classes[BAND]))
