@@ -23,6 +23,7 @@ import numpy as np
 
 from evservo.runs.run import COMMAND_SPEED_M_S
 
+from .text import md_text
 from .view import DisplayWindow
 
 CURVE_PERIOD_S = 0.005
@@ -71,7 +72,7 @@ def verdict(labels: tuple[str, str], first_s: tuple[float | None, float | None],
 
     ``first_s``: each arm's time from the onset to its first command (None: not yet);
     ``since_onset_s``: sim time since the onset now (None: the robot has not started)."""
-    (la, lb), (fa, fb) = labels, first_s
+    (la, lb), (fa, fb) = (md_text(label) for label in labels), first_s
     if since_onset_s is None or since_onset_s < 0:
         return "Race: waiting for the robot's sudden start"
     if fa is None and fb is None:

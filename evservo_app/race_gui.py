@@ -30,6 +30,7 @@ from .panels import EVENT_SCALE, render_events, render_rgb
 from .presets import PRESET_BY_NAME, PRESETS
 from .race import ARM_RGB, RACE_PAIRS, RaceState
 from .scene import Scene3D
+from .text import md_text
 from .view import View, view_of
 
 log = logging.getLogger("evservo.app")
@@ -84,9 +85,9 @@ def arm_markdown(view: View, first_s: float | None, arm: str, side, max_error_px
         err += f" (max {max_error_px:.1f} px)"
     first = f"{first_s * 1e3:.0f} ms after the start" if first_s is not None else "not yet"
     return (
-        f"<span style='color:{_rgb_hex(ARM_RGB[arm])}'>**Arm {arm}: {side.label}**</span> (mode {side.mode}, "
-        f"source {side.source})  \nstage {view.stage} · error {err} · first command {first}"
-        + ("  \n**TARGET LOST**" if view.lost else "")
+        f"<span style='color:{_rgb_hex(ARM_RGB[arm])}'>**Arm {arm}: {md_text(side.label)}**</span> "
+        f"(mode {md_text(side.mode)}, source {md_text(side.source)})  \n"
+        f"stage {view.stage} · error {err} · first command {first}" + ("  \n**TARGET LOST**" if view.lost else "")
     )
 
 

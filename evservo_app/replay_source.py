@@ -33,6 +33,8 @@ from evservo.io.isolated import AEDAT4_TIMEOUT_S, read_aedat4_isolated
 from evservo.pipeline import EventPipeline
 from evservo.runs.packets import DEFAULT_MAX_QUIET_US, plan_for_times
 
+from .text import md_text
+
 UPLOAD_LIMIT_BYTES = 64 * 2**20
 """Largest recording the app replays (an upload or a path on the server): 64 MiB."""
 REPLAY_PACKET_US = 5000
@@ -224,7 +226,8 @@ def replay_status_markdown(snap: ReplaySnapshot, playing: bool) -> str:
     state = "" if playing else " (paused)"
     return "  \n".join(
         [
-            f"**Replaying {snap.replay_name}**: t = {snap.sim_time_s:.2f} s of {snap.replay_duration_s:.2f} s, "
+            f"**Replaying {md_text(snap.replay_name)}**: "
+            f"t = {snap.sim_time_s:.2f} s of {snap.replay_duration_s:.2f} s, "
             f"{snap.replay_n_events:,} events{state}",
             f"{snap.replay_events_done:,} events replayed so far · the arm is idle · 'Back to simulation' returns",
         ]

@@ -6,6 +6,7 @@ from evservo.control.stages import STAGE_NAMES
 
 from .runner import Published
 from .settings_map import format_us
+from .text import md_text
 from .view import View
 
 
@@ -38,12 +39,12 @@ def status_markdown(view: View, pub: Published, gui_hz: float | None) -> str:
     stage = f"{view.stage} · {STAGE_NAMES[view.stage]}" if view.stage in STAGE_NAMES else "–"
     error = f"{view.error_px:.1f} px" if view.error_px is not None else "–"
     lines = [
-        f"**Stage {stage}** · mode {view.mode or '–'} · scenario `{pub.scenario}`",
-        f"Last switch: {view.stage_reason or '–'}",
+        f"**Stage {stage}** · mode {md_text(view.mode or '–')} · scenario {md_text(pub.scenario)}",
+        f"Last switch: {md_text(view.stage_reason or '–')}",
         f"t = {view.sim_time_s:.2f} s · error {error} · events {_rate(view.event_rate_hz)}",
         f"τ1 {format_us(view.tau1_us)} · τ2 {format_us(view.tau2_us)} · τ_b {format_us(view.tau_b_us)}",
         f"Real-time factor: {rtf_text(pub)} · GUI {gui_hz:.0f} Hz" if gui_hz else f"Real-time factor: {rtf_text(pub)}",
     ]
     if pub.error:
-        lines.append(f"Last error: {pub.error}")
+        lines.append(f"Last error: {md_text(pub.error)}")
     return "  \n".join(lines)

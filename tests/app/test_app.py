@@ -25,6 +25,7 @@ from evservo_app import drawing, plots
 from evservo_app import settings_map as sm
 from evservo_app.main import App, default_app
 from evservo_app.runner import SimRunner
+from evservo_app.text import md_text
 from evservo_app.view import view_of
 
 pytestmark = pytest.mark.slow  # closed-loop runs of simulated seconds
@@ -400,7 +401,7 @@ def test_replay_of_an_npz_shows_its_events_with_the_arm_idle(app, tmp_path):
     k = 3  # panels.EVENT_SCALE
     colours = {tuple(img[y * k + 1, x * k + 1]) for x, y in zip(last["x"], last["y"])}
     assert colours <= {drawing.ON_RGB, drawing.OFF_RGB} and len(colours) >= 1
-    assert f"Replaying {path}" in app.status.content
+    assert f"Replaying {md_text(path)}" in app.status.content  # the name, escaped for markdown
     assert (
         f"t = {30 * REPLAY_PACKET_US / 1e6:.2f} s of {(int(ev['t'][-1]) - int(ev['t'][0])) / 1e6:.2f} s"
         in app.status.content

@@ -9,6 +9,7 @@ Select with ``-m browser``; without /usr/bin/chromium it skips (fails in CI), as
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -98,7 +99,8 @@ def test_race_mode_in_the_browser(tmp_path):
                 wait_for(lambda arm=arm: race_image_hash(page, arm) not in (None, first[arm]), 20, f"arm {arm} anew")
             text = page.locator("p", has_text="responded first").first.inner_text()
             assert "ms after the start" in text and "sooner" in text, text
-            assert text == app.runner.published.race.verdict.replace("**", "")  # the verdict the race computed
+            rendered = re.sub(r"\\(.)", r"\1", app.runner.published.race.verdict.replace("**", ""))  # as shown
+            assert text == rendered  # the verdict the race computed
 
             app.runner.pause()
             wait_for(lambda: not app.runner.published.playing, 10, "the pause")
