@@ -16,9 +16,6 @@ from pathlib import Path
 import numpy as np
 
 HEAD2 = b"#!AER-DAT2.0\r\n# AEChip: ch.unizh.ini.jaer.chip.retina.DVS128\r\n"
-AEDAT4_HANG = (127888, 0x01)
-"""Byte and mask that make dv-processing 2.0.4 spin forever on the recording of :func:`aedat4_bytes`
-(found by flipping bits; the reader's child process is killed after its timeout)."""
 
 
 def aedat2(records) -> bytes:
@@ -126,13 +123,51 @@ def make_files(d: Path) -> None:
     }
     for name, data in files.items():
         (d / name).write_bytes(data)
-    good4 = aedat4_bytes(d)
-    (d / "cut.aedat4").write_bytes(good4[: len(good4) // 2])
-    hang = bytearray(good4)
-    hang[AEDAT4_HANG[0]] ^= AEDAT4_HANG[1]
-    (d / "hang.aedat4").write_bytes(bytes(hang))
+    for name, data in aedat4_damaged(aedat4_bytes(d)).items():
+        (d / name).write_bytes(data)
     (d / "bad_header.aedat4").write_bytes(b"#!AER-DAT4.0\r\n" + bytes(100))
     (d / "_good.aedat4").unlink()
+
+
+def aedat4_damaged(good: bytes) -> dict[str, bytes]:
+    """Damaged copies of the AEDAT4 file ``good``, each wrong in a field located by walking the file's
+    structure (:func:`evservo.io.aedat4.read_aedat4_layout`), never at a fixed byte offset: whatever bytes the
+    writer produced, each points past the file or off a packet boundary, so each is refused by construction.
+
+    Dropped: ``hang.aedat4``, one flipped bit at a fixed offset that made dv-processing 2.0.4 spin forever.
+    Whether a flipped bit inside compressed data hangs, is refused or goes unnoticed depends on the bytes
+    the writer produced and on dv's decoder (with dv-processing 2.1.1 the file read back as valid), so no
+    construction gives that outcome on every machine. The timeout that stops a hanging reader is tested with
+    a child that hangs by construction (tests/io/test_io.py); ``table_in_packet.aedat4`` made dv-processing
+    2.1.1 spin before the layout check, which now refuses it without dv."""
+    import struct
+    import tempfile
+
+    from evservo.io.aedat4 import HEADER_START, read_aedat4_layout
+
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "good.aedat4").write_bytes(good)
+        layout = read_aedat4_layout(Path(tmp) / "good.aedat4")
+    assert layout.packets and layout.table_position > 0, "the writer gave a file with packets and a data table"
+    last, _, last_bytes = layout.packets[-1]
+
+    def edit(fmt: str, at: int, value: int) -> bytes:
+        data = bytearray(good)
+        struct.pack_into(fmt, data, at, value)
+        return bytes(data)
+
+    return {
+        # the file cut inside its last packet: the data table (at the end) and that packet's tail are gone
+        "cut.aedat4": good[: last + 8 + last_bytes // 2],
+        # the last packet's size field counts the whole file: its end lies past the end of the file
+        "packet_past_end.aedat4": edit("<i", last + 4, len(good)),
+        # the header's data table position, one byte past the end of the file
+        "table_past_end.aedat4": edit("<q", layout.table_position_at, len(good) + 1),
+        # the data table position inside the last packet's body, off every packet boundary
+        "table_in_packet.aedat4": edit("<q", layout.table_position_at, last + 8),
+        # the header's size field counts the whole file: the header would run past its end
+        "header_past_end.aedat4": edit("<i", HEADER_START, len(good)),
+    }
 
 
 RUN = ["run", "sudden-start", "--out", "{d}/r"]
@@ -217,7 +252,10 @@ CLI_ERRORS = {
             "zip_garbage.npz",
             ".ev.npz.4242.abcd1234.partial.npz",
             "cut.aedat4",
-            "hang.aedat4",
+            "packet_past_end.aedat4",
+            "table_past_end.aedat4",
+            "table_in_packet.aedat4",
+            "header_past_end.aedat4",
             "bad_header.aedat4",
             "huge.toml",
         ]
@@ -248,7 +286,12 @@ CLI_ERRORS = {
     "app: --scenario broken.toml": ["app", "--port", "0", "--data-dir", "off", "--scenario", "{d}/broken.toml"],
 }
 CLI_ACCEPTED = {
-    "run: --lambda 1e9 (valid: the joint limits scale the command)": [*RUN, "--lambda", "1e9", "--no-plots"],
+    # 1 s: the robot starts at 0.5 s, so the command is scaled for half a second; the whole 3 s run took more
+    # than the corpus's hang bound (90 s) on a loaded 2-core machine
+    "run: --lambda 1e9 (valid: the joint limits scale the command)": [
+        *RUN,
+        *("--lambda", "1e9", "--duration", "1", "--no-plots"),
+    ],
     "replay: 200 fake 32-bit wraps": ["replay", "{d}/wraps.aedat", "--no-progress", "--no-plots", "--out", "{d}/r"],
     "replay: a 4000 s gap": ["replay", "{d}/gap.npz", "--no-progress", "--no-plots", "--out", "{d}/r"],
     "replay: a timestamp of 2^62 µs": ["replay", "{d}/t2_62.npz", "--no-progress", "--no-plots", "--out", "{d}/r"],

@@ -158,6 +158,18 @@ def counts(results: list[dict]) -> dict:
     return out
 
 
+def differences(results: list[dict]) -> list[str]:
+    """One line per case whose outcome is not the expected one or that left files behind (none: no lines)."""
+    wrong = set(counts(results)["wrong"])
+    bad = [r for r in results if r["name"] in wrong or r["leftovers"]]
+    lines = [f"{len(bad)} of {len(results)} cases differ from the expected outcome:"] if bad else []
+    for r in bad:
+        expected = {"error": "clear"}.get(r["expected"], "accepted")
+        left = f", left {', '.join(r['leftovers'][:5])}" if r["leftovers"] else ""
+        lines.append(f"  {r['name']}: expected {expected}, got {r['outcome']}{left} — {r['message']}")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--json", type=Path, help="write every case's result here")
@@ -170,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['outcome']:9} {r['name'][:60]:60} {r['message'][:110]}{flag}")
     c = counts(results)
     print(json.dumps(c, indent=1))
+    for line in differences(results):
+        print(line)
     if args.json:
         args.json.write_text(json.dumps({"counts": c, "results": results}, indent=1) + "\n")
     return 0 if not c["wrong"] and not c["leftovers"] else 1

@@ -20,15 +20,28 @@ Quirks of dv-processing 2.0.4 that this module works around or reports:
 - AEDAT4 packets carry no checksum: a flipped byte inside compressed data can go unnoticed
   or make dv's reader spin forever. Read untrusted files in a separate process with a
   timeout.
+- dv reads the packets through the file's data table and does not check the packet headers
+  against it; a data table position that points into a packet's body made dv-processing 2.1.1
+  spin forever. So before dv sees a file, :func:`read_aedat4_layout` walks its structure (the
+  header's size, the ``IOHeader`` flatbuffer's data table position, every packet header) and
+  refuses any size or offset that points past the file or off a packet boundary.
+
+The layout (the format's specification, as dv-processing 2.1.1 writes it with every compression):
+``#!AER-DAT4.0\r\n``, an int32 header size, the ``IOHeader`` flatbuffer (compression, int64
+data table position, -1 when there is none, the XML info), then packets, each an int32 stream id,
+an int32 byte size and that many bytes, back to back, and the (compressed) data table from its
+position to the end of the file.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import struct
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -148,11 +161,107 @@ def _dv_readable_path(path: Path) -> Iterator[Path]:
         yield alias
 
 
-def _check_magic(path: Path) -> None:
+HEADER_START = len(MAGIC) + 2
+"""Where the int32 header size lies: after the magic and its ``\\r\\n`` (bytes)."""
+COMPRESSIONS = range(5)
+"""The ``IOHeader`` compression codes: none, LZ4, LZ4 high, Zstd, Zstd high."""
+
+
+@dataclass(frozen=True)
+class Aedat4Layout:
+    """Where the parts of an AEDAT4 file lie (byte offsets into the file)."""
+
+    file_bytes: int
+    header_bytes: int
+    """The ``IOHeader`` flatbuffer's size, the int32 at :data:`HEADER_START`."""
+    compression: int
+    table_position: int
+    """The data table's offset, -1 when the file has none (its writer did not close it)."""
+    table_position_at: int
+    """Where the int64 data table position itself lies in the file."""
+    packets: tuple[tuple[int, int, int], ...]
+    """``(offset, stream id, size)`` of every packet header, in file order."""
+
+    @property
+    def data_start(self) -> int:
+        return HEADER_START + 4 + self.header_bytes
+
+
+def _corrupt(path: Path, detail: str) -> ValueError:
+    return ValueError(
+        f"{path} is not a readable AEDAT4 file (truncated or corrupt): {detail}; "
+        "export it again from its source (iniVation's DV) or copy it again whole"
+    )
+
+
+def read_aedat4_layout(path: str | os.PathLike) -> Aedat4Layout:
+    """Walk the structure of the AEDAT4 file at ``path`` (no events decoded) and return its layout;
+    ``ValueError`` naming the file and the field when a size or offset points past the file or off a
+    packet boundary, or a field is out of its range."""
+    path = Path(path)
+    size = path.stat().st_size
     with open(path, "rb") as f:
-        head = f.read(len(MAGIC))
-    if head != MAGIC:
-        raise ValueError(f"{path} is not an AEDAT4 file: it must start with {MAGIC.decode()!r}, found {head!r}")
+        head = f.read(HEADER_START + 4)
+        if head[: len(MAGIC)] != MAGIC:
+            raise ValueError(f"{path} is not an AEDAT4 file: it must start with {MAGIC.decode()!r}, found {head!r}")
+        if len(head) < HEADER_START + 4:
+            raise _corrupt(path, f"the file ends ({size} bytes) before its header size")
+        (header_bytes,) = struct.unpack_from("<i", head, HEADER_START)
+        start = HEADER_START + 4
+        if not 0 < header_bytes <= size - start:
+            raise _corrupt(
+                path, f"the header size {header_bytes} at byte {HEADER_START} is not within the file ({size} bytes)"
+            )
+        header = f.read(header_bytes)
+        compression, table_position, table_at = _io_header(path, header, start)
+        end = table_position if table_position >= 0 else size
+        if table_position >= 0 and not start + header_bytes <= table_position < size:
+            raise _corrupt(
+                path,
+                f"the data table position {table_position} (at byte {table_at}) is not between the end of the "
+                f"header ({start + header_bytes}) and the end of the file ({size})",
+            )
+        packets, pos = [], start + header_bytes
+        limit = "its data table" if end < size else "the end of the file"
+        while pos < end:
+            f.seek(pos)
+            raw = f.read(8)
+            if len(raw) < 8 or pos + 8 > end:
+                raise _corrupt(
+                    path,
+                    f"the packet header at byte {pos} runs past {limit} at byte {end}",
+                )
+            stream, nbytes = struct.unpack("<ii", raw)
+            if stream < 0 or nbytes < 1 or pos + 8 + nbytes > end:
+                raise _corrupt(
+                    path,
+                    f"the packet at byte {pos} declares stream {stream} and {nbytes} bytes, which do not fit before "
+                    f"{limit} at byte {end}",
+                )
+            packets.append((pos, stream, nbytes))
+            pos += 8 + nbytes
+    return Aedat4Layout(size, header_bytes, compression, table_position, table_at, tuple(packets))
+
+
+def _io_header(path: Path, buf: bytes, start: int) -> tuple[int, int, int]:
+    """``(compression, data table position, where that position lies in the file)`` of the ``IOHeader``
+    flatbuffer ``buf`` (which begins at byte ``start`` of the file); every offset bounds-checked."""
+
+    def read(fmt: str, at: int, what: str):
+        if not 0 <= at <= len(buf) - struct.calcsize(fmt):
+            raise _corrupt(path, f"the header's {what} offset {at} is outside the header ({len(buf)} bytes)")
+        return struct.unpack_from(fmt, buf, at)[0]
+
+    root = read("<I", 0, "root table")
+    vtable = root - read("<i", root, "root table")
+    vtable_bytes = read("<H", vtable, "field table")
+    fields = [read("<H", vtable + 4 + 2 * i, "field table") for i in range(max(0, (vtable_bytes - 4) // 2))]
+    compression = read("<i", root + fields[0], "compression") if fields and fields[0] else 0
+    if compression not in COMPRESSIONS:
+        raise _corrupt(path, f"the header's compression code {compression} is not one of {list(COMPRESSIONS)}")
+    if len(fields) < 2 or not fields[1]:
+        return compression, -1, -1
+    return compression, read("<q", root + fields[1], "data table position"), start + root + fields[1]
 
 
 def _open_recording(dv, path: Path, real_path: Path):
@@ -177,7 +286,7 @@ def read_aedat4_sensor_size(path: str | os.PathLike, max_bytes: int | None = Non
     """The event stream's resolution as a :class:`SensorSize`, without reading events."""
     path = Path(path)
     check_file(path, max_bytes, what="AEDAT4 file")
-    _check_magic(path)
+    read_aedat4_layout(path)
     dv = import_dv()
     with _dv_readable_path(path) as dv_path:
         return _open_recording(dv, dv_path, path)[1]
@@ -201,7 +310,7 @@ def iter_aedat4(
         raise ValueError(f"iter_aedat4 chunk_events must be an integer >= 1 or None, got {chunk_events!r}")
     path = Path(path)
     check_file(path, max_bytes, what="AEDAT4 file")
-    _check_magic(path)
+    read_aedat4_layout(path)
     dv = import_dv()
     with _dv_readable_path(path) as dv_path:
         recording, sensor_size = _open_recording(dv, dv_path, path)

@@ -40,12 +40,12 @@ def _convert(src: str, dst: str, sensor: tuple[int, int] | None, max_bytes: int 
     write_npz(dst, events, sensor_size)
 
 
-def _child_main(err_pipe, src: str, dst: str, sensor, max_bytes) -> None:
+def _child_main(err_pipe, fn, path: str, args) -> None:
     try:
-        _convert(src, dst, sensor, max_bytes)
+        fn(*args)
         err_pipe.send(None)
     except Exception as exc:  # a ValueError naming the file, or whatever dv-processing raised
-        err_pipe.send(str(exc) if isinstance(exc, ValueError) else f"{src}: cannot read AEDAT4: {exc}")
+        err_pipe.send(str(exc) if isinstance(exc, ValueError) else f"{path}: cannot read AEDAT4: {exc}")
 
 
 def _message(pipe) -> str | None:
@@ -56,6 +56,39 @@ def _message(pipe) -> str | None:
         return None
 
 
+def call_in_child(fn, args: tuple, path: str | os.PathLike, timeout_s: float) -> None:
+    """Run ``fn(*args)`` (a module-level function) in a fresh child process and wait at most ``timeout_s``:
+    a ``ValueError`` naming ``path`` when the child is still running then (it is killed), crashed, or raised
+    (its message). The machinery of :func:`read_aedat4_isolated`, apart so that a test can make it hang."""
+    if not (isinstance(timeout_s, (int, float)) and 0 < timeout_s < float("inf")):
+        raise ValueError(f"timeout_s must be a number of seconds > 0, got {timeout_s!r}")
+    ctx = multiprocessing.get_context("spawn")
+    err_r, err_w = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child_main, args=(err_w, fn, str(path), args), daemon=True)
+    proc.start()
+    err_w.close()
+    try:
+        proc.join(timeout_s)
+        if proc.is_alive():
+            raise ValueError(
+                f"{path}: reading the AEDAT4 file took more than {timeout_s:g} s and was stopped (a corrupt "
+                "AEDAT4 file can make dv-processing hang); check the file in iniVation's DV or export it again"
+            )
+        message = _message(err_r)
+    finally:  # also on KeyboardInterrupt: never leave the child behind
+        if proc.is_alive():
+            proc.kill()
+            proc.join(KILL_GRACE_S)
+        err_r.close()
+    if message:
+        raise ValueError(message)
+    if proc.exitcode != 0:
+        raise ValueError(
+            f"{path}: the AEDAT4 reader crashed (exit code {proc.exitcode}); the file is corrupt — "
+            "check it in iniVation's DV or export it again"
+        )
+
+
 def read_aedat4_isolated(
     path: str | os.PathLike,
     expected_sensor_size: SensorSize | None = None,
@@ -64,35 +97,14 @@ def read_aedat4_isolated(
 ) -> tuple[np.ndarray, SensorSize]:
     """Read a whole AEDAT4 file in a child process: ``(events, sensor_size)``; the checks of
     :func:`evservo.io.read_aedat4`, plus a ``ValueError`` when it takes longer than ``timeout_s``."""
-    if not (isinstance(timeout_s, (int, float)) and 0 < timeout_s < float("inf")):
-        raise ValueError(f"timeout_s must be a number of seconds > 0, got {timeout_s!r}")
     path = Path(path)
-    ctx = multiprocessing.get_context("spawn")
     sensor = None if expected_sensor_size is None else (expected_sensor_size.width, expected_sensor_size.height)
     with tempfile.TemporaryDirectory(prefix="evservo-aedat4-") as tmp:
         dst = Path(tmp) / "events.npz"
-        err_r, err_w = ctx.Pipe(duplex=False)
-        proc = ctx.Process(target=_child_main, args=(err_w, str(path), str(dst), sensor, max_bytes), daemon=True)
-        proc.start()
-        err_w.close()
-        try:
-            proc.join(timeout_s)
-            if proc.is_alive():
-                raise ValueError(
-                    f"{path}: reading the AEDAT4 file took more than {timeout_s:g} s and was stopped (a corrupt "
-                    "AEDAT4 file can make dv-processing hang); check the file in iniVation's DV or export it again"
-                )
-            message = _message(err_r)
-        finally:  # also on KeyboardInterrupt: never leave the child behind
-            if proc.is_alive():
-                proc.kill()
-                proc.join(KILL_GRACE_S)
-            err_r.close()
-        if message:
-            raise ValueError(message)
-        if proc.exitcode != 0 or not dst.is_file():
+        call_in_child(_convert, (str(path), str(dst), sensor, max_bytes), path, timeout_s)
+        if not dst.is_file():
             raise ValueError(
-                f"{path}: the AEDAT4 reader crashed (exit code {proc.exitcode}); the file is corrupt — "
+                f"{path}: the AEDAT4 reader ended without its events; the file is corrupt — "
                 "check it in iniVation's DV or export it again"
             )
         return read_npz(dst)

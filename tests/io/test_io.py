@@ -330,6 +330,76 @@ def test_a_wrong_aedat4_header_is_refused(tmp_path):
         open_events(path)
 
 
+@pytest.mark.parametrize("compression", ["NONE", "LZ4", "LZ4_HIGH", "ZSTD", "ZSTD_HIGH"])
+def test_the_aedat4_layout_walk_accepts_what_dv_writes_with_every_compression(tmp_path, compression):
+    dv = pytest.importorskip("dv_processing")
+    events = synthetic_events(9, 40_000, DVS128)
+    config = dv.io.MonoCameraWriter.EventOnlyConfig("x", (128, 128))
+    config.compression = getattr(dv.CompressionType, compression)
+    path = tmp_path / "dv.aedat4"
+    writer = dv.io.MonoCameraWriter(str(path), config)
+    writer.writeEvents(aedat4_module.to_event_store(events))
+    del writer
+    layout = aedat4_module.read_aedat4_layout(path)
+    assert layout.compression == config.compression.value and len(layout.packets) >= 4
+    ends = [offset + 8 + size for offset, _, size in layout.packets]
+    assert [offset for offset, _, _ in layout.packets] == [layout.data_start, *ends[:-1]]  # back to back
+    assert ends[-1] == layout.table_position < layout.file_bytes
+    assert np.array_equal(read_aedat4(path)[0], events)
+
+
+@pytest.mark.parametrize(
+    "name, field",
+    [
+        ("cut.aedat4", "data table position"),
+        ("packet_past_end.aedat4", "declares stream 0 and"),
+        ("table_past_end.aedat4", "data table position"),
+        ("table_in_packet.aedat4", "do not fit before its data table"),
+        ("header_past_end.aedat4", "header size"),
+    ],
+)
+def test_an_aedat4_size_or_offset_off_the_file_is_refused_before_dv_reads_it(tmp_path, monkeypatch, name, field):
+    """dv-processing 2.1.1 reads through the data table: it accepted packet_past_end.aedat4 and spun forever
+    on table_in_packet.aedat4. The layout walk refuses each, naming the field, without calling dv."""
+    pytest.importorskip("dv_processing")
+    from bad_input_cases import aedat4_damaged
+
+    good = write_aedat4(tmp_path / "good.aedat4", synthetic_events(3, 30_000, DVS128), DVS128).read_bytes()
+    path = tmp_path / name
+    path.write_bytes(aedat4_damaged(good)[name])
+
+    def no_dv():
+        raise AssertionError("dv-processing was reached")
+
+    monkeypatch.setattr(aedat4_module, "import_dv", no_dv)
+    with pytest.raises(ValueError, match=rf"{name} is not a readable AEDAT4 file .*{field}"):
+        read_aedat4(path)
+
+
+def test_an_aedat4_reader_that_hangs_is_killed_at_its_timeout():
+    """The isolated reader's timeout, with a child that hangs by construction (it sleeps) rather than a
+    file that happens to make one version of dv-processing spin."""
+    import multiprocessing
+    import time
+
+    from evservo.io.isolated import call_in_child
+
+    start = time.monotonic()
+    with pytest.raises(ValueError, match=r"hang\.aedat4: reading the AEDAT4 file took more than 1 s and was stopped"):
+        call_in_child(time.sleep, (600,), "hang.aedat4", timeout_s=1.0)
+    assert time.monotonic() - start < 60  # killed, not waited for (600 s)
+    assert not multiprocessing.active_children()
+
+
+def test_an_aedat4_reader_that_fails_in_its_child_says_why():
+    from evservo.io.isolated import call_in_child
+
+    with pytest.raises(ValueError, match="not a number"):
+        call_in_child(float, ("not a number",), "x.aedat4", timeout_s=60.0)
+    with pytest.raises(ValueError, match="timeout_s must be a number of seconds > 0, got inf"):
+        call_in_child(float, ("1",), "x.aedat4", timeout_s=float("inf"))
+
+
 def test_a_truncated_npz_is_refused_by_name(tmp_path):
     whole = write_npz(tmp_path / "whole.npz", synthetic_events(8, 5000, DVS128), DVS128).read_bytes()
     for cut in (4, 100, len(whole) // 2, len(whole) - 10):
