@@ -20,6 +20,7 @@ command is ``evservo_app.cli:main``, which adds the ``app`` subcommand through `
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -27,7 +28,16 @@ from ..control.stages import EVENT_SOURCES, MODES
 from ..world.renderers import RENDERERS
 from .replay import add_replay_parser, main_replay
 from .reproduce import add_reproduce_parser, main_reproduce
-from .safety import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, check_outputs, terminate_cleanly
+from .safety import (
+    EXIT_INTERRUPTED,
+    EXIT_SAVED_ELSEWHERE,
+    EXIT_TERMINATED,
+    SavedElsewhere,
+    Terminated,
+    check_outputs,
+    save_or_fallback,
+    terminate_cleanly,
+)
 from .sweep import add_sweep_parsers, main_sweep, main_sweep_plot
 
 
@@ -152,14 +162,23 @@ def _scenario(args, mode=None, speed=None):
     )
 
 
+def _inside(path: Path, directory: Path) -> bool:
+    """Whether the file ``path`` lies directly in ``directory`` (links resolved)."""
+    return os.path.realpath(path.parent) == os.path.realpath(directory)
+
+
 def cmd_run(args) -> int:
     from tqdm import tqdm
 
-    from ..runs.run import run_scenario, write_outputs
+    from ..io.atomic import earlier_outputs
+    from ..runs.run import RUN_OUTPUTS, expected_output_bytes, run_scenario, write_outputs
 
     sc = _scenario(args, args.mode, args.speed)
     out = args.out or Path("runs") / f"{sc.name}-{sc.settings.mode}"
-    check_outputs(out, args.record)  # say it before a long run, not after
+    record_in_set = args.record is not None and _inside(args.record, out)  # then part of the set it replaces
+    names = RUN_OUTPUTS | ({args.record.name} if record_in_set else set())
+    need = expected_output_bytes(sc.duration_s, 1.0 / sc.dvs_rate_hz, not args.no_plots, args.record is not None)
+    check_outputs(out, args.record, need, earlier_outputs(names))  # say it before a long run, not after
     bar = tqdm(
         total=round(sc.duration_s, 3),
         unit="sim s",
@@ -171,12 +190,6 @@ def cmd_run(args) -> int:
 
     result = run_scenario(sc, progress=progress, speed_m_s=args.speed, record=args.record is not None)
     bar.close()
-    written = write_outputs(result, out, plots=not args.no_plots)
-    if args.record is not None:
-        from ..events import DVS128
-        from ..io.open import write_events
-
-        written.append(write_events(args.record, result.events, DVS128))
     s = result.summary
     lat = "none" if s["response_latency_s"] is None else f"{1000 * s['response_latency_s']:.0f} ms"
     print(
@@ -184,6 +197,22 @@ def cmd_run(args) -> int:
         f"latency={lat} switches={[round(t, 3) for t in s['stage_switch_times_s']]} "
         f"sim={s['sim_time_s']:.2f} s wall={s['wall_time_s']:.2f} s rtf={s['rtf']:.2f}"
     )
+
+    def write(dest: Path) -> list[Path]:
+        from ..events import DVS128
+        from ..io.open import write_events
+
+        def record(stage: Path) -> list[Path]:
+            return [write_events(stage / args.record.name, result.events, DVS128)]
+
+        elsewhere = dest != out  # the fallback folder takes the recording too
+        in_set = args.record is not None and (record_in_set or elsewhere)
+        written = write_outputs(result, dest, plots=not args.no_plots, extra=record if in_set else None)
+        if args.record is not None and not in_set:
+            written.append(write_events(args.record, result.events, DVS128))
+        return written
+
+    written = save_or_fallback(write, out)
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
@@ -237,6 +266,9 @@ def main(argv: list[str] | None = None, extra_commands=()) -> int:
     except ValueError as exc:
         print(f"evservo {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except SavedElsewhere as exc:
+        print(f"evservo {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_SAVED_ELSEWHERE
     except (KeyboardInterrupt, Terminated) as exc:
         why = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted (Ctrl-C)"
         print(f"evservo {args.command}: {why}; no output was left half-written", file=sys.stderr)

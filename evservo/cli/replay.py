@@ -123,8 +123,9 @@ def pipeline_config_from_args(args):
 
 
 def _run(args) -> int:
-    from ..io.atomic import check_writable_dir
-    from ..runs.replay import ReplayConfig, replay, summary_dict, write_replay
+    from ..io.atomic import check_writable_dir, earlier_outputs
+    from ..runs.replay import REPLAY_OUTPUT_BYTES, REPLAY_OUTPUTS, ReplayConfig, replay, summary_dict, write_replay
+    from .safety import save_or_fallback
 
     cfg = pipeline_config_from_args(args)
     rc = ReplayConfig(packet_us=args.packet_us, window_us=args.window_us, image_windows=args.images)
@@ -133,9 +134,10 @@ def _run(args) -> int:
             f"event file {args.file} does not exist" if not args.file.exists() else f"{args.file} is not a file"
         )
     out = args.out or Path("runs") / f"replay-{args.file.stem}"
-    check_writable_dir(out, "--out")  # before the replay, not after
+    need = REPLAY_OUTPUT_BYTES if not args.no_plots else 100_000
+    check_writable_dir(out, "--out", need, earlier_outputs(REPLAY_OUTPUTS))  # before the replay, not after
     result = replay(args.file, cfg, rc, progress=not args.no_progress)
-    written = write_replay(result, out, plots=not args.no_plots)
+    written = save_or_fallback(lambda dest: write_replay(result, dest, plots=not args.no_plots), out)
     s = summary_dict(result)
     t = s["transitions"]
     print(
@@ -152,8 +154,13 @@ def _run(args) -> int:
 
 def main_replay(args) -> int:
     """Run ``evservo replay`` from parsed ``args``; 0 on success, 2 (one line on stderr) on bad input."""
+    from .safety import EXIT_SAVED_ELSEWHERE, SavedElsewhere
+
     try:
         return _run(args)
+    except SavedElsewhere as exc:
+        print(f"evservo replay: error: {exc}", file=sys.stderr)
+        return EXIT_SAVED_ELSEWHERE
     except (ValueError, OSError) as exc:
         print(f"evservo replay: error: {exc}".replace("\n", " "), file=sys.stderr)
         return 2

@@ -4,6 +4,9 @@
   created or written, and a recording (``--record``) of an unknown suffix, into a missing or
   read-only directory, or onto a directory or the name of an unfinished temporary file. Each refusal
   is a ``ValueError`` naming the flag, the path and the fix.
+- :func:`save_or_fallback` writes a finished run's outputs; when that still fails (the disk filled during
+  the run, the folder was removed), it writes them to a new folder under the temporary directory and
+  raises :class:`SavedElsewhere`, whose one line names both places (exit code :data:`EXIT_SAVED_ELSEWHERE`).
 - Python's default for SIGTERM ends the process at once, skipping every ``finally`` — so a write in
   progress (:func:`evservo.io.atomic_write`) left its temporary file behind. Inside
   :func:`terminate_cleanly`, SIGTERM raises :class:`Terminated` instead (a ``BaseException``, so no
@@ -14,7 +17,9 @@
 
 from __future__ import annotations
 
+import os
 import signal
+import tempfile
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -26,6 +31,12 @@ EXIT_TERMINATED = 128 + signal.SIGTERM
 """Exit code after SIGTERM (143)."""
 EXIT_INTERRUPTED = 128 + signal.SIGINT
 """Exit code after Ctrl-C (130)."""
+EXIT_SAVED_ELSEWHERE = 3
+"""Exit code when the outputs could not be written to ``--out`` and went to a fallback folder instead."""
+
+
+class SavedElsewhere(Exception):
+    """The outputs are safe, but not where asked: the message names both places and why."""
 
 
 class Terminated(BaseException):
@@ -49,9 +60,10 @@ def terminate_cleanly() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def check_outputs(out_dir: Path, record: Path | None = None) -> None:
-    """Refuse now what would fail only after the run: ``--out DIR`` and ``--record FILE``."""
-    check_writable_dir(out_dir, "--out")
+def check_outputs(out_dir: Path, record: Path | None = None, need_bytes: int = 0, replaceable=None) -> None:
+    """Refuse now what would fail only after the run: ``--out DIR`` (links followed, writable, ``need_bytes``
+    free, and with ``replaceable`` new, empty or an earlier run's outputs) and ``--record FILE``."""
+    check_writable_dir(out_dir, "--out", need_bytes, replaceable)
     if record is None:
         return
     from ..io.open import WRITERS
@@ -61,3 +73,25 @@ def check_outputs(out_dir: Path, record: Path | None = None) -> None:
     if is_partial_name(record):
         raise ValueError(f"--record {record}: that name is reserved for unfinished temporary files; pick another")
     check_writable_file(record, "--record")
+
+
+def save_or_fallback(write, out_dir: Path) -> list[Path]:
+    """``write(out_dir)`` (returns the paths written); if it fails with ``OSError``, ``write`` into a new
+    folder under the temporary directory and raise :class:`SavedElsewhere` naming it. If that fails too,
+    an ``OSError`` saying both reasons."""
+    try:
+        return write(out_dir)
+    except OSError as exc:
+        first = f"{exc.strerror or exc}" + (f" ({exc.filename})" if exc.filename else "")
+    try:
+        fallback = Path(tempfile.mkdtemp(prefix=f"evservo-unsaved-{os.getpid()}-")) / Path(out_dir).name
+        written = write(fallback)
+    except OSError as exc:
+        raise OSError(
+            f"could not write the outputs to {out_dir} ({first}) nor to the temporary directory "
+            f"({exc.strerror or exc}); the run's results are lost: free some space and run again"
+        ) from None
+    raise SavedElsewhere(
+        f"could not write the outputs to {out_dir} ({first}); they were saved to {fallback} instead "
+        f"({len(written)} files): move them where you want them"
+    )

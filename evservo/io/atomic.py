@@ -18,8 +18,11 @@ outputs can be written, so that a run's results are never lost to a bad ``--out`
 
 from __future__ import annotations
 
+import errno
+import json
 import os
 import re
+import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -58,8 +61,12 @@ def remove_stale_partials(path: str | os.PathLike) -> list[Path]:
         m = _PARTIAL_RE.match(name)
         if m and m["name"] == path.name and m["pid"] is not None and not _alive(int(m["pid"])):
             try:
-                (directory / name).unlink()
-                removed.append(directory / name)
+                leftover = directory / name
+                if leftover.is_dir() and not leftover.is_symlink():  # a staged output set (output_set)
+                    shutil.rmtree(leftover)
+                else:
+                    leftover.unlink()
+                removed.append(leftover)
             except OSError:
                 pass
     return removed
@@ -87,24 +94,147 @@ def _fsync_dir(directory: Path) -> None:
         pass
 
 
-def check_writable_dir(directory: str | os.PathLike, what: str = "output directory") -> Path:
-    """Refuse, before any work, a ``directory`` that is a file or that cannot be created or written.
+def _broken_link(path: Path, what: str, directory: Path) -> ValueError | None:
+    """A ``ValueError`` when ``path`` is a symlink that leads nowhere (dangling) or round in a loop, else None."""
+    if not os.path.islink(path):
+        return None
+    try:
+        os.stat(path)
+    except FileNotFoundError:
+        return ValueError(
+            f"{what} {directory}: {path} is a symbolic link to {os.readlink(path)!r}, which does not exist "
+            "(a dangling link); fix or remove the link, or pick another place"
+        )
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return ValueError(
+                f"{what} {directory}: {path} is a symbolic link that loops (too many levels of links); "
+                "fix or remove the link, or pick another place"
+            )
+        return ValueError(f"{what} {directory}: {path} cannot be followed ({exc.strerror}); pick another place")
+    return None
 
-    A missing directory is fine when its nearest existing parent is a writable directory (it is
-    created when the outputs are written). Raises ``ValueError`` naming the path and the fix.
+
+def check_writable_dir(
+    directory: str | os.PathLike, what: str = "output directory", need_bytes: int = 0, replaceable=None
+) -> Path:
+    """Refuse, before any work, a ``directory`` that cannot be created and written through; return it resolved.
+
+    Every link on the way is followed (a dangling or looping link, or a path component that is a file, is
+    refused); the nearest existing directory must take a new file (a created and removed probe: the only sure
+    test of permissions and read-only mounts) and have ``need_bytes`` free. With ``replaceable`` (a function
+    of the existing directory's entry names → the names that are not an earlier run's outputs), an existing
+    directory is refused unless it is empty or holds only an earlier run's outputs, and the directory beside
+    it must take a new file too: :func:`output_set` writes the new set there and swaps it in.
+    Raises ``ValueError`` naming the path and the fix.
     """
     directory = Path(directory)
-    if directory.exists() and not directory.is_dir():
-        raise ValueError(f"{what} {directory} is a file, not a directory; give a directory (it is created if missing)")
     probe = directory
-    while not probe.exists():
-        if probe.parent == probe:
-            break
+    while not os.path.lexists(probe) and probe.parent != probe:
         probe = probe.parent
+    if (broken := _broken_link(probe, what, directory)) is not None:
+        raise broken
     if probe.exists() and not probe.is_dir():
+        if probe == directory:
+            raise ValueError(
+                f"{what} {directory} is a file, not a directory; give a directory (it is created if missing)"
+            )
         raise ValueError(f"{what} {directory} cannot be created: {probe} is a file")
-    _probe_write(probe, f"{what} {directory}")
-    return directory
+    resolved = Path(os.path.realpath(directory))
+    _probe_write(Path(os.path.realpath(probe)), f"{what} {directory}")
+    if replaceable is not None and resolved.is_dir():
+        foreign = sorted(replaceable(os.listdir(resolved), resolved))
+        if foreign:
+            shown = ", ".join(foreign[:3]) + (" …" if len(foreign) > 3 else "")
+            raise ValueError(
+                f"{what} {directory} holds {shown}, not the outputs of an earlier run, and a run replaces the "
+                "folder's whole contents; give a new or empty directory, or one that holds an earlier run"
+            )
+        _probe_write(resolved.parent, f"{what} {directory} (the folder beside it, where the new set is staged)")
+    if need_bytes > 0:
+        free = shutil.disk_usage(os.path.realpath(probe)).free
+        if free < need_bytes:
+            raise ValueError(
+                f"{what} {directory}: the outputs need about {need_bytes / 1e6:.1f} MB and only "
+                f"{free / 1e6:.1f} MB are free there; free some space or pick another place"
+            )
+    return resolved
+
+
+MANIFEST = ".evservo-outputs.json"
+"""The file in every output set that lists its files (written last into the staged set)."""
+RENAME_EXCHANGE = 2
+"""``renameat2`` flag: swap two paths atomically (Linux >= 3.15)."""
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap ``a`` and ``b`` in one atomic step where the system allows it; False where it does not."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd = -100
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.EPERM, errno.ENOTSUP):  # a file system without the swap
+        return False
+    raise OSError(err, os.strerror(err), str(a))
+
+
+def earlier_outputs(known: frozenset[str]):
+    """A ``replaceable`` test for :func:`check_writable_dir`: the entries that are not an earlier run's outputs —
+    those not listed in its manifest, or (a set written before manifests) not among ``known`` names."""
+
+    def foreign(names: list[str], directory: Path) -> list[str]:
+        listed = set(known)
+        try:
+            listed |= set(json.loads((directory / MANIFEST).read_text())["files"]) | {MANIFEST}
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+        return [n for n in names if n not in listed or not (directory / n).is_file() or (directory / n).is_symlink()]
+
+    return foreign
+
+
+@contextmanager
+def output_set(out_dir: str | os.PathLike) -> Iterator[Path]:
+    """Yield a new staging directory beside ``out_dir``; when the block ends normally, its files (listed in a
+    manifest) become ``out_dir``'s whole contents in one atomic swap, and the earlier set is removed.
+
+    A kill at any point leaves ``out_dir`` holding either the earlier set or the new one, never a mix: the
+    staging directory (``.NAME.<pid>.<random>.partial``) is removed on any exception and, after SIGKILL, by
+    the next run's :func:`remove_stale_partials`. Links in ``out_dir`` are resolved: the set goes where they
+    lead. The caller checks first (:func:`check_writable_dir` with ``replaceable``) that ``out_dir`` holds
+    nothing but an earlier run's outputs.
+    """
+    out = Path(os.path.realpath(out_dir))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():  # became a file since the check: swap nothing with it
+        raise NotADirectoryError(errno.ENOTDIR, "it is not a directory (any more)", str(out))
+    remove_stale_partials(out)
+    stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.{os.getpid()}.", suffix=PARTIAL_MARK))
+    try:
+        yield stage
+        names = sorted(os.listdir(stage))
+        (stage / MANIFEST).write_text(json.dumps({"files": names}, indent=1) + "\n")
+        for name in [*names, MANIFEST]:
+            _fsync_path(stage / name)
+        os.chmod(stage, 0o777 & ~_umask())
+        if not out.exists():
+            os.rename(stage, out)
+        elif not _exchange(stage, out):
+            old = stage.with_name(stage.name.replace(PARTIAL_MARK, "old" + PARTIAL_MARK))
+            os.rename(out, old)  # only where the system cannot swap: a kill here leaves both sets whole, hidden
+            os.rename(stage, out)
+            stage = old
+        _fsync_dir(out.parent)
+    finally:
+        if stage.exists():
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 def _probe_write(directory: Path, what: str) -> None:

@@ -262,18 +262,25 @@ def summary_dict(result: ReplayResult) -> dict:
     }
 
 
+REPLAY_OUTPUTS = frozenset(
+    {"summary.json", "event_windows.png", "dt_histogram.png", "cluster_tracks.png", "tracker_track.png"}
+)
+"""The files :func:`write_replay` writes: an ``--out`` holding only these is an earlier replay, replaced whole."""
+REPLAY_OUTPUT_BYTES = 5_000_000
+"""Free space a replay's outputs need (bytes; the short real recording's summary and three PNGs took 510 kB)."""
+
+
 def write_replay(result: ReplayResult, out_dir, plots: bool = True) -> list[Path]:
-    """Write ``out_dir/summary.json`` (atomically) and, with ``plots``, the PNGs; returns the paths."""
+    """Write ``out_dir/summary.json`` and, with ``plots``, the PNGs as one set (all replace the earlier set
+    at once, or none does: :func:`evservo.io.atomic.output_set`); returns the paths."""
     import json
 
-    from ..io import atomic_write
+    from ..io.atomic import output_set
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    target = out / "summary.json"
-    with atomic_write(target) as tmp:
-        tmp.write_text(json.dumps(summary_dict(result), indent=1) + "\n")
-    written = [target]
-    if plots:
-        written += plot_replay(result, out)
-    return written
+    with output_set(out) as stage:
+        (stage / "summary.json").write_text(json.dumps(summary_dict(result), indent=1) + "\n")
+        names = ["summary.json"]
+        if plots:
+            names += [p.name for p in plot_replay(result, stage)]
+    return [out / name for name in names]

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..events import concatenate
-from ..io.atomic import atomic_write
+from ..io.atomic import output_set
 from ..loop import DVS, TIMING_PARTS, ClosedLoop, LoopSettings
 
 MOTION_THRESHOLD_M = 0.002
@@ -270,18 +270,39 @@ def run_scenario(
     return RunResult(trace, summary, concatenate(packets) if record else None)
 
 
-def write_outputs(result: RunResult, out_dir: Path | str, plots: bool = True) -> list[Path]:
-    """Write ``trace.npz``, ``summary.json`` and (``plots``) the PNG plots into ``out_dir``, each atomically."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with atomic_write(out / "trace.npz") as tmp:  # a kill mid-write leaves no truncated trace.npz
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **result.trace.arrays)
-    with atomic_write(out / "summary.json") as tmp:
-        tmp.write_text(json.dumps(result.summary, indent=2) + "\n")
-    written = [out / "trace.npz", out / "summary.json"]
-    if plots:
-        from .plots import plot_run
+RUN_OUTPUTS = frozenset({"trace.npz", "summary.json", "error.png", "features.png", "dt_histograms.png"})
+"""The files :func:`write_outputs` writes: an ``--out`` holding only these is an earlier run, replaced whole."""
+TRACE_BYTES_PER_STEP = 400
+"""Room for one control step in ``trace.npz`` (bytes; a 3 s sudden-start run of 3,000 steps wrote 305 kB)."""
+PLOT_BYTES = 2_000_000
+"""Room for the PNG plots of one run (bytes; the sudden-start run's three took 110 kB)."""
 
-        written += plot_run(result, out)
-    return written
+
+RECORD_BYTES_PER_S = 2_000_000
+"""Room for one simulated second of a ``--record`` event file (bytes; the 3 s sudden-start wrote 383 kB as .npz)."""
+
+
+def expected_output_bytes(duration_s: float, dt_s: float, plots: bool = True, record: bool = False) -> int:
+    """Free space a run's outputs need (bytes), with a wide margin: what the pre-run check asks for."""
+    steps = max(1.0, duration_s / dt_s)
+    extra = (PLOT_BYTES if plots else 0) + (RECORD_BYTES_PER_S * duration_s if record else 0)
+    return int(TRACE_BYTES_PER_STEP * steps + extra) + 100_000
+
+
+def write_outputs(result: RunResult, out_dir: Path | str, plots: bool = True, extra=None) -> list[Path]:
+    """Write ``trace.npz``, ``summary.json`` and (``plots``) the PNG plots into ``out_dir`` as one set
+    (:func:`evservo.io.atomic.output_set`: all of them replace the earlier set at once, or none does).
+    ``extra(stage)`` may write more files into the set (a recording named inside ``out_dir``)."""
+    out = Path(out_dir)
+    with output_set(out) as stage:
+        with open(stage / "trace.npz", "wb") as f:
+            np.savez_compressed(f, **result.trace.arrays)
+        (stage / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
+        names = ["trace.npz", "summary.json"]
+        if plots:
+            from .plots import plot_run
+
+            names += [p.name for p in plot_run(result, stage)]
+        if extra is not None:
+            names += [p.name for p in extra(stage)]
+    return [out / name for name in names]

@@ -82,7 +82,154 @@ def test_write_outputs_is_atomic(tmp_path, monkeypatch):
     monkeypatch.setattr(run_module.np, "savez_compressed", fail)
     with pytest.raises(OSError, match="No space left"):
         run_module.write_outputs(result, tmp_path / "out", plots=False)
-    assert everything_under(tmp_path) == ["out"]  # no trace.npz, empty or not, and no temporary file
+    assert everything_under(tmp_path) == []  # no trace.npz, empty or not, no folder and no temporary file
+
+
+def small_result(**summary):
+    from evservo.runs import run as run_module
+
+    base = {"lost": False, "mode": "avf", "rms_error_px": 1.0, "max_error_px": 2.0, "response_latency_s": None}
+    base |= {"stage_switch_times_s": [], "sim_time_s": 1.0, "wall_time_s": 1.0, "rtf": 1.0}
+    events = np.zeros(2, EVENT_DTYPE)
+    return run_module.RunResult(run_module.Trace({"time_s": np.arange(3.0)}), base | summary, events)
+
+
+def earlier_run(out: Path) -> dict[str, bytes]:
+    """An earlier run's whole set in ``out`` (as the code before output sets wrote it: no manifest)."""
+    out.mkdir(parents=True)
+    for name in ("trace.npz", "summary.json", "error.png", "features.png", "dt_histograms.png"):
+        (out / name).write_bytes(b"old " + name.encode())
+    return {p.name: p.read_bytes() for p in out.iterdir()}
+
+
+def test_outputs_replace_an_earlier_set_whole(tmp_path):
+    from evservo.io.atomic import MANIFEST
+    from evservo.runs.run import write_outputs
+
+    out = tmp_path / "out"
+    earlier_run(out)
+    written = write_outputs(small_result(), out, plots=False)
+    assert sorted(p.name for p in written) == ["summary.json", "trace.npz"]
+    assert sorted(os.listdir(out)) == [MANIFEST, "summary.json", "trace.npz"]  # no PNG of the earlier run left
+    assert everything_under(tmp_path) == ["out", f"out/{MANIFEST}", "out/summary.json", "out/trace.npz"]
+
+
+def test_a_failure_while_writing_leaves_the_earlier_set_as_it_was(tmp_path, monkeypatch):
+    from evservo.runs import plots
+    from evservo.runs.run import write_outputs
+
+    out = tmp_path / "out"
+    before = earlier_run(out)
+
+    def fail(result, out_dir):
+        (Path(out_dir) / "error.png").write_bytes(b"new, half")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(plots, "plot_run", fail)
+    with pytest.raises(OSError, match="No space left"):
+        write_outputs(small_result(), out)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # not a mix of two runs
+    assert everything_under(tmp_path) == ["out", *sorted(f"out/{n}" for n in before)]
+
+
+def test_a_link_to_the_out_folder_is_followed_not_replaced(tmp_path):
+    from evservo.runs.run import write_outputs
+
+    real = tmp_path / "real"
+    earlier_run(real)
+    (tmp_path / "link").symlink_to(real)
+    write_outputs(small_result(), tmp_path / "link", plots=False)
+    assert (tmp_path / "link").is_symlink() and (real / "trace.npz").read_bytes().startswith(b"PK")
+
+
+KILLED_WRITER = textwrap.dedent(
+    """
+    import sys, time
+    from pathlib import Path
+    from evservo.io.atomic import output_set
+    with output_set(sys.argv[1]) as stage:
+        (Path(stage) / "trace.npz").write_bytes(b"new")
+        (Path(stage) / "summary.json").write_bytes(b"new")
+        print("writing", flush=True)
+        time.sleep(60)
+    """
+)
+
+
+def test_a_kill_while_writing_leaves_the_earlier_set_and_the_next_run_cleans_up(tmp_path):
+    from evservo.io.atomic import output_set
+
+    out = tmp_path / "out"
+    before = earlier_run(out)
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(out)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "writing"
+    proc.kill()
+    proc.wait(30)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    (staged,) = [p for p in tmp_path.iterdir() if p != out]
+    assert is_partial_name(staged) and staged.is_dir()
+    with output_set(out) as stage:
+        (stage / "summary.json").write_text("{}")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # the dead run's staged set is gone
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda t: (t / "o").symlink_to(t / "nowhere"), r"o is a symbolic link to .*nowhere.*dangling link"),
+        (lambda t: (t / "o").symlink_to(t / "o"), r"o is a symbolic link that loops"),
+        (lambda t: (t / "up").symlink_to(t / "gone"), r"up is a symbolic link to .*gone.*dangling"),
+        (lambda t: (t / "o").mkdir() or (t / "o" / "notes.txt").write_text("mine"), r"holds notes.txt, not the"),
+        (lambda t: (t / "o").mkdir() or (t / "o" / "sub").mkdir(), r"holds sub, not the outputs of an earlier"),
+    ],
+    ids=["dangling link", "link loop", "dangling link above", "foreign file", "foreign folder"],
+)
+def test_run_refuses_an_out_it_could_not_write_through_before_the_run(tmp_path, capsys, no_run, make, message):
+    make(tmp_path)
+    out = tmp_path / ("up/o" if (tmp_path / "up").is_symlink() else "o")
+    before = everything_under(tmp_path)
+    assert main(["run", "sudden-start", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("evservo run: error: --out ") and "Traceback" not in err
+    assert __import__("re").search(message, err), err
+    assert everything_under(tmp_path) == before
+
+
+def test_run_and_replay_refuse_an_out_without_room_for_their_outputs(tmp_path, capsys, no_run, monkeypatch):
+    import shutil
+    from collections import namedtuple
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: usage(10**9, 10**9 - 1000, 1000))
+    assert main(["run", "sudden-start", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "need about" in err and "0.0 MB are free" in err, err
+    (tmp_path / "e.npz").write_bytes(b"x")
+    assert main(["replay", str(tmp_path / "e.npz"), "--no-progress", "--out", str(tmp_path / "o")]) == 2
+    assert "need about 5.0 MB and only 0.0 MB are free" in capsys.readouterr().err
+    assert everything_under(tmp_path) == ["e.npz"]
+
+
+def test_a_run_whose_out_fails_at_the_end_keeps_its_outputs_in_a_named_fallback(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "o"
+
+    def run_then_break_out(*args, **kwargs):
+        out.write_text("a file where the folder was")  # the folder became unwritable during the run
+        return small_result()
+
+    monkeypatch.setattr("evservo.runs.run.run_scenario", run_then_break_out)
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    code = main(["run", "sudden-start", "--no-plots", "--out", str(out), "--record", str(tmp_path / "ev.npz")])
+    err = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress bar
+    assert code == 3, err
+    pattern = r"evservo run: error: could not write the outputs to .*o \(.*\); they were saved to (\S+) instead"
+    m = __import__("re").fullmatch(pattern + r" \(3 files\): move them where you want them", err)
+    assert m, err
+    saved = Path(m[1])
+    assert saved.parent.parent == tmp_path / "tmp"
+    assert sorted(os.listdir(saved)) == [".evservo-outputs.json", "ev.npz", "summary.json", "trace.npz"]
+    assert out.read_text() == "a file where the folder was"
 
 
 CHILD = textwrap.dedent(
