@@ -38,7 +38,7 @@ from .safety import (
     save_or_fallback,
     terminate_cleanly,
 )
-from .sweep import add_sweep_parsers, main_sweep, main_sweep_plot
+from .sweep import add_dashboard_argument, add_sweep_parsers, main_sweep, main_sweep_plot
 
 
 def _speeds(text: str) -> list[float]:
@@ -128,6 +128,7 @@ def build_parser(extra_commands=()) -> argparse.ArgumentParser:
     cmp_.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
     cmp_.add_argument("--scheduler", help="run on a running Dask scheduler instead (tcp://HOST:PORT)")
     cmp_.add_argument("--force", action="store_true", help="run again the runs already finished in --out")
+    add_dashboard_argument(cmp_)
     _scenario_options(cmp_)
     add_sweep_parsers(sub)  # cheap: Dask is imported only when a sweep runs
     add_replay_parser(sub)  # cheap: the pipeline is imported only when replay runs
@@ -219,6 +220,7 @@ def cmd_run(args) -> int:
 
 def cmd_compare(args) -> int:
     from ..runs.compare import compare_grid, compare_row, format_table, write_compare
+    from ..runs.engine import check_dashboard_address
     from ..runs.store import SweepStore
     from ..runs.sweep import run_sweep
 
@@ -228,7 +230,9 @@ def cmd_compare(args) -> int:
     out = args.out or Path("runs") / f"compare-{Path(args.scenario).stem}"
     check_outputs(out)  # before the runs, not after
     workers = None if args.scheduler else args.jobs
-    result = run_sweep(grid, out, workers=workers, scheduler=args.scheduler, force=args.force)
+    check_dashboard_address(args.dashboard_address)
+    where = {"workers": workers, "scheduler": args.scheduler, "dashboard_address": args.dashboard_address}
+    result = run_sweep(grid, out, **where, force=args.force)
     store = SweepStore(out)
     rows = [compare_row(store.record(r["key"])["summary"]) for r in result.rows if r["status"] == "ok"]
     print(format_table(rows))

@@ -1,7 +1,7 @@
 """``evservo sweep`` and ``evservo sweep-plot``: a grid of runs on Dask, and plots of its table.
 
     evservo sweep GRID.toml [--out DIR] [--workers N | --scheduler tcp://HOST:PORT] [--traces] [--force]
-                  [--connect-timeout S] [--no-progress]
+                  [--connect-timeout S] [--dashboard-address HOST:PORT] [--no-progress]
     evservo sweep-plot DIR [--view lines|heatmap] [--x KEY] [--y KEY] [--color KEY] [--value FIGURE] [--out PNG]
 
 ``sweep`` runs every run of the grid not finished before in DIR (default ``runs/sweep-<grid name>``)
@@ -18,6 +18,16 @@ import sys
 from pathlib import Path
 
 
+def add_dashboard_argument(p) -> None:
+    p.add_argument(
+        "--dashboard-address",
+        default="127.0.0.1:0",
+        metavar="HOST:PORT",
+        help="where the local cluster's Dask dashboard listens (default 127.0.0.1:0: loopback, a free port; "
+        "0.0.0.0:PORT shows it to every machine that can reach this one)",
+    )
+
+
 def add_sweep_parsers(subparsers) -> None:
     """Register ``sweep`` and ``sweep-plot`` on an ``add_subparsers()`` object."""
     p = subparsers.add_parser("sweep", help="a grid of runs on Dask (laptop or cluster): one table of results")
@@ -31,6 +41,7 @@ def add_sweep_parsers(subparsers) -> None:
     p.add_argument("--traces", action="store_true", help="also keep each run's trace as DIR/traces/<key>.npz")
     p.add_argument("--force", action="store_true", help="run every run again, even those finished before")
     p.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to wait for --scheduler (default 10)")
+    add_dashboard_argument(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     q = subparsers.add_parser("sweep-plot", help="plots of a sweep's table (PNG)")
     q.add_argument("dir", type=Path, help="the sweep's output directory")
@@ -44,6 +55,7 @@ def add_sweep_parsers(subparsers) -> None:
 
 def main_sweep(args) -> int:
     """Run ``evservo sweep`` from parsed ``args``."""
+    from ..runs.engine import check_dashboard_address, check_timeout
     from ..runs.grid import load_grid
     from ..runs.sweep import run_sweep
 
@@ -51,6 +63,8 @@ def main_sweep(args) -> int:
     try:
         if args.workers is not None and args.workers < 1:
             raise ValueError(f"--workers must be >= 1 (worker processes on this machine), got {args.workers}")
+        check_timeout(args.connect_timeout)
+        check_dashboard_address(args.dashboard_address)
         grid = load_grid(args.grid)
         result = run_sweep(
             grid,
@@ -61,6 +75,7 @@ def main_sweep(args) -> int:
             force=args.force,
             progress=not args.no_progress,
             connect_timeout_s=args.connect_timeout,
+            dashboard_address=args.dashboard_address,
         )
     except ValueError as exc:
         print(f"evservo sweep: error: {exc}", file=sys.stderr)

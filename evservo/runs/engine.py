@@ -8,14 +8,21 @@ scheduler, e.g. one started by ``dask scheduler`` / ``dask worker`` or by dask-j
 ``SLURMCluster`` (docs/sweeps.md). Scheduling, retries of a dead worker's tasks, futures and
 ``as_completed`` are Dask's own; nothing here schedules.
 
-An unreachable scheduler is a ``ValueError`` naming the address, raised before any task is sent;
-so is a worker whose evservo version differs from this one (it would compute other results).
+An unreachable scheduler is a ``ValueError`` naming the address, raised before any task is sent:
+also one that accepts the connection and never answers (Dask's ``Client`` would wait for it forever,
+whatever its timeout; :func:`_probe` asks it for its identity within the timeout first), and a
+scheduler file that is not one. So is a worker whose evservo version differs from this one (it would
+compute other results). The LocalCluster and its dashboard listen on 127.0.0.1 only, unless
+``dashboard_address`` asks for another address.
 """
 
 from __future__ import annotations
 
+import asyncio
 import importlib.util
+import json
 import logging
+import math
 import os
 import re
 from collections.abc import Iterator
@@ -28,6 +35,11 @@ CONNECT_TIMEOUT_S = 10.0
 """How long to wait for a scheduler to answer (s) before saying it cannot be reached."""
 ADDRESS = re.compile(r"^(tcp|tls|ucx|inproc|ws|wss)://\S+$|^[\w.\-\[\]:]+:\d+$")
 """What a scheduler address looks like: ``tcp://host:port`` (or another Dask protocol), or ``host:port``."""
+DASHBOARD_ADDRESS = "127.0.0.1:0"
+"""Where the LocalCluster's dashboard listens: loopback, on a free port (never 8787, which another user's
+cluster may hold). ``:PORT`` or ``0.0.0.0:PORT`` serves it on every interface: worker lists, logs and
+call stacks to anyone who can reach the machine."""
+HOST_PORT = re.compile(r"^(?P<host>[\w.\-]*|\[[0-9A-Fa-f:.]+\]):(?P<port>\d{1,5})$")
 
 
 def local_worker_count() -> int:
@@ -70,6 +82,77 @@ def check_workers(client) -> dict[str, str]:
     return versions
 
 
+def check_timeout(timeout_s, what: str = "--connect-timeout") -> float:
+    """A finite number of seconds > 0, or a ``ValueError`` saying so (an infinite wait hangs on a mute scheduler)."""
+    if isinstance(timeout_s, bool) or not isinstance(timeout_s, (int, float)) or not timeout_s > 0:
+        raise ValueError(f"{what} must be a number of seconds > 0, got {timeout_s!r}")
+    if not math.isfinite(timeout_s):
+        raise ValueError(
+            f"{what} must be finite, got {timeout_s!r}: a scheduler that never answers would hang the command; "
+            "give the seconds to wait, e.g. 10"
+        )
+    return float(timeout_s)
+
+
+def check_dashboard_address(address: str) -> str:
+    """``HOST:PORT`` (``HOST`` may be empty: every interface; ``PORT`` 0: a free one), or a ``ValueError``."""
+    m = HOST_PORT.match(str(address))
+    if m is None or int(m["port"]) > 65535:
+        raise ValueError(
+            f"--dashboard-address {address!r} is not HOST:PORT; give e.g. 127.0.0.1:0 (loopback, a free port, the "
+            "default) or 0.0.0.0:8787 (every interface: anyone who reaches this machine sees the dashboard)"
+        )
+    return str(address)
+
+
+def read_scheduler_file(path: Path) -> str:
+    """The scheduler address in a Dask scheduler file (``dask scheduler --scheduler-file``), or a ``ValueError``."""
+    try:
+        info = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(
+            f"--scheduler {path} is not a Dask scheduler file ({why}); give the JSON file that "
+            "`dask scheduler --scheduler-file FILE` writes, or tcp://HOST:PORT"
+        ) from None
+    address = info.get("address") if isinstance(info, dict) else None
+    if not isinstance(address, str) or not ADDRESS.match(address):
+        raise ValueError(
+            f"--scheduler {path} is not a Dask scheduler file (no scheduler address in it: a JSON object with "
+            'an "address" such as "tcp://HOST:PORT"); give the file `dask scheduler --scheduler-file FILE` '
+            "writes, or tcp://HOST:PORT"
+        )
+    return address
+
+
+async def _identity(address: str, timeout_s: float) -> dict:
+    from distributed.comm import connect
+
+    comm = await connect(address, timeout=timeout_s)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
+def _probe(address: str, timeout_s: float) -> None:
+    """Ask the scheduler at ``address`` for its identity, all of it within ``timeout_s``; ``ValueError`` when it
+    cannot be reached, does not answer in time, or answers as something other than a Dask scheduler."""
+    try:
+        reply = asyncio.run(asyncio.wait_for(_identity(address, timeout_s), timeout_s))
+    except (OSError, TimeoutError, asyncio.TimeoutError) as exc:
+        why = str(exc).splitlines()[0] if str(exc) else "no answer"
+        raise ValueError(
+            f"cannot reach the Dask scheduler at {address} within {timeout_s:g} s ({why}); start one "
+            "(dask scheduler, docs/sweeps.md) or leave out --scheduler to run on this machine"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 (whatever the far end sent that is not Dask's protocol)
+        reply = exc
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise ValueError(f"{address} answered, but not as a Dask scheduler; give the address `dask scheduler` prints")
+
+
 def _connect(scheduler: str, timeout_s: float):
     from distributed import Client
 
@@ -79,10 +162,11 @@ def _connect(scheduler: str, timeout_s: float):
         raise ValueError(
             f"--scheduler {target!r} is not a Dask scheduler address: give tcp://HOST:PORT or a scheduler JSON file"
         )
+    address = read_scheduler_file(Path(target)) if as_file else target
+    if "://" not in address or address.startswith("tcp://"):  # TLS and the others need the security settings
+        _probe(address, timeout_s)
     try:
-        if as_file:
-            return Client(scheduler_file=target, timeout=timeout_s)
-        return Client(target, timeout=timeout_s)
+        return Client(address, timeout=timeout_s)
     except (OSError, TimeoutError) as exc:
         why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ValueError(
@@ -93,20 +177,20 @@ def _connect(scheduler: str, timeout_s: float):
 
 @contextmanager
 def dask_client(
-    workers: int | None = None, scheduler: str | None = None, connect_timeout_s: float = CONNECT_TIMEOUT_S
+    workers: int | None = None,
+    scheduler: str | None = None,
+    connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    dashboard_address: str = DASHBOARD_ADDRESS,
 ) -> Iterator:
     """A :class:`distributed.Client`: on a fresh LocalCluster of ``workers`` processes (one thread
-    each; None: :func:`local_worker_count`), or connected to ``scheduler``. Closed on exit (a
-    LocalCluster with it; a remote cluster is left running). Every worker's evservo version is
+    each; None: :func:`local_worker_count`) on 127.0.0.1 with its dashboard at ``dashboard_address``,
+    or connected to ``scheduler`` (which must answer within ``connect_timeout_s``, finite). Closed on
+    exit (a LocalCluster with it; a remote cluster is left running). Every worker's evservo version is
     checked (:func:`check_workers`)."""
     if workers is not None and scheduler is not None:
         raise ValueError("give --workers (a cluster on this machine) or --scheduler (a running one), not both")
     if scheduler is not None:
-        if isinstance(connect_timeout_s, bool) or not (
-            isinstance(connect_timeout_s, (int, float)) and connect_timeout_s > 0
-        ):
-            raise ValueError(f"the connect timeout must be > 0 (s), got {connect_timeout_s!r}")
-        client = _connect(scheduler, float(connect_timeout_s))
+        client = _connect(scheduler, check_timeout(connect_timeout_s))
         try:
             check_workers(client)
             yield client
@@ -116,6 +200,7 @@ def dask_client(
     n = local_worker_count() if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"--workers must be an integer >= 1 (worker processes on this machine), got {n!r}")
+    check_dashboard_address(dashboard_address)
     from distributed import Client, LocalCluster
 
     with (
@@ -124,7 +209,7 @@ def dask_client(
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=":0",  # a free port: never 8787, which another user's cluster may hold
+            dashboard_address=dashboard_address,  # loopback unless asked (":0" served every interface)
             silence_logs=logging.ERROR,
         ) as cluster,
         Client(cluster) as client,

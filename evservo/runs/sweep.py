@@ -18,7 +18,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .engine import CONNECT_TIMEOUT_S, check_workers, dashboard_link, dask_client
+from .engine import CONNECT_TIMEOUT_S, DASHBOARD_ADDRESS, check_workers, dashboard_link, dask_client
 from .fingerprint import package_version, run_key
 from .grid import Grid
 from .resolve import ScenarioSource
@@ -163,6 +163,7 @@ def run_sweep(
     force: bool = False,
     progress: bool = True,
     connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    dashboard_address: str = DASHBOARD_ADDRESS,
     table_every_s: float = TABLE_EVERY_S,
     echo=print,
 ) -> SweepResult:
@@ -197,7 +198,8 @@ def run_sweep(
     t0, failed = time.perf_counter(), 0
     try:
         if todo:
-            where = nullcontext(client) if client is not None else dask_client(workers, scheduler, connect_timeout_s)
+            engine = dask_client(workers, scheduler, connect_timeout_s, dashboard_address)
+            where = nullcontext(client) if client is not None else engine
             with where as c:
                 if client is not None:
                     check_workers(c)
