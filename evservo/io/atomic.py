@@ -72,6 +72,18 @@ def remove_stale_partials(path: str | os.PathLike) -> list[Path]:
     return removed
 
 
+def remove_stale_partials_in(directory: str | os.PathLike) -> list[Path]:
+    """Remove every temporary file in ``directory`` left by a write whose process no longer runs (after
+    SIGKILL: a file whose own name is never written again would keep it for good); returns them."""
+    directory = Path(directory)
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return []
+    targets = {m["name"] for n in names if (m := _PARTIAL_RE.match(n)) and m["pid"] is not None}
+    return [p for name in sorted(targets) for p in remove_stale_partials(directory / name)]
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

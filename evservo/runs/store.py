@@ -17,11 +17,15 @@ keeps every run it finished, and the next one rebuilds the table from them.
 from __future__ import annotations
 
 import json
+import logging
+import os
 from pathlib import Path
 
 import numpy as np
 
-from ..io.atomic import atomic_write
+from ..io.atomic import atomic_write, remove_stale_partials_in
+
+log = logging.getLogger(__name__)
 
 TABLE_NAMES = ("results.parquet", "results.csv")
 LEAD_COLUMNS = ("key", "status")
@@ -59,6 +63,23 @@ def make_row(params: dict, record: dict) -> dict:
     return row
 
 
+def record_problem(rec, key: str) -> str | None:
+    """What makes ``rec`` not a record of run ``key`` as :meth:`SweepStore.save` writes it, or None."""
+    if isinstance(rec, Exception):
+        return f"unreadable: {str(rec).splitlines()[0] if str(rec) else type(rec).__name__}"
+    if not isinstance(rec, dict):
+        return f"a JSON {type(rec).__name__}, not an object"
+    if rec.get("key") != key:
+        return f"its key is {rec.get('key')!r}"
+    if rec.get("status") not in ("ok", "failed"):
+        return f"its status is {rec.get('status')!r}, not 'ok' or 'failed'"
+    if rec["status"] == "ok" and not isinstance(rec.get("summary"), dict):
+        return f"its summary is a {type(rec.get('summary')).__name__}, not an object"
+    if not isinstance(rec.get("params", {}), dict):
+        return "its params are not an object"
+    return None
+
+
 class SweepStore:
     """The folder ``out_dir`` of a sweep (created if needed)."""
 
@@ -68,15 +89,31 @@ class SweepStore:
             raise ValueError(f"--out {self.dir} exists and is not a directory; give a directory")
         self.records = self.dir / "records"
         self.traces = self.dir / "traces"
+        for sub in (self.records, self.traces):
+            if os.path.lexists(sub) and not sub.is_dir():
+                raise ValueError(
+                    f"--out {self.dir}: {sub} is not a directory (the sweep keeps its {sub.name} there); "
+                    "move it away or give another --out"
+                )
         self.records.mkdir(parents=True, exist_ok=True)
+        for sub in (self.records, self.traces):  # what a killed sweep was writing: never finished
+            remove_stale_partials_in(sub)
 
     def record(self, key: str) -> dict | None:
-        """The stored record of run ``key``, or None (absent or unreadable: it runs again)."""
+        """The stored record of run ``key``, or None when it must run again: absent, unreadable, or not of
+        the shape :meth:`save` writes (a warning names the file and what is wrong)."""
         path = self.records / f"{key}.json"
         try:
-            return json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+            rec = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
             return None
+        except (OSError, ValueError) as exc:
+            rec = exc
+        why = record_problem(rec, key)
+        if why is not None:
+            log.warning("sweep: %s is not a record of run %s (%s); the run goes again", path, key, why)
+            return None
+        return rec
 
     def finished(self, key: str, traces: bool) -> dict | None:
         """The record of run ``key`` when it finished without error (and, with ``traces``, its
