@@ -31,11 +31,13 @@ from .reproduce import add_reproduce_parser, main_reproduce
 from .safety import (
     EXIT_INTERRUPTED,
     EXIT_SAVED_ELSEWHERE,
+    EXIT_SYSTEM,
     EXIT_TERMINATED,
     SavedElsewhere,
     Terminated,
     check_outputs,
     save_or_fallback,
+    system_fault,
     terminate_cleanly,
 )
 from .sweep import add_dashboard_argument, add_sweep_parsers, main_sweep, main_sweep_plot
@@ -273,6 +275,9 @@ def main(argv: list[str] | None = None, extra_commands=()) -> int:
     except SavedElsewhere as exc:
         print(f"evservo {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_SAVED_ELSEWHERE
+    except OSError as exc:
+        print(system_fault(args.command, exc), file=sys.stderr)
+        return EXIT_SYSTEM
     except (KeyboardInterrupt, Terminated) as exc:
         why = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted (Ctrl-C)"
         print(f"evservo {args.command}: {why}; no output was left half-written", file=sys.stderr)

@@ -154,14 +154,17 @@ def _run(args) -> int:
 
 def main_replay(args) -> int:
     """Run ``evservo replay`` from parsed ``args``; 0 on success, 2 (one line on stderr) on bad input."""
-    from .safety import EXIT_SAVED_ELSEWHERE, SavedElsewhere
+    from .safety import EXIT_SAVED_ELSEWHERE, EXIT_SYSTEM, SavedElsewhere, system_fault
 
     try:
         return _run(args)
     except SavedElsewhere as exc:
         print(f"evservo replay: error: {exc}", file=sys.stderr)
         return EXIT_SAVED_ELSEWHERE
-    except (ValueError, OSError) as exc:
+    except OSError as exc:
+        print(system_fault("replay", exc), file=sys.stderr)
+        return EXIT_SYSTEM
+    except ValueError as exc:
         print(f"evservo replay: error: {exc}".replace("\n", " "), file=sys.stderr)
         return 2
 

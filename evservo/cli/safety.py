@@ -33,6 +33,19 @@ EXIT_INTERRUPTED = 128 + signal.SIGINT
 """Exit code after Ctrl-C (130)."""
 EXIT_SAVED_ELSEWHERE = 3
 """Exit code when the outputs could not be written to ``--out`` and went to a fallback folder instead."""
+EXIT_SYSTEM = 4
+"""Exit code of a fault of the system at the edges (an ``OSError``: no space, read-only, a link or a folder
+that went away during the run), reported as one line by :func:`system_fault`."""
+
+
+def system_fault(command: str, exc: OSError) -> str:
+    """The one line for an ``OSError`` that ended ``command``: what failed, on which path, and the fix."""
+    what = exc.strerror or (str(exc).splitlines() or [type(exc).__name__])[0]
+    where = f": {exc.filename}" if exc.filename else ""
+    return (
+        f"evservo {command}: error: {what}{where} (a fault of the file system or the machine, not of the input); "
+        "free some space, fix the folder's permissions or links, and run again"
+    )
 
 
 class SavedElsewhere(Exception):

@@ -7,7 +7,8 @@
 ``sweep`` runs every run of the grid not finished before in DIR (default ``runs/sweep-<grid name>``)
 and writes DIR/results.parquet and DIR/results.csv (docs/sweeps.md). It returns 0 when every run
 finished, 1 when some raised (their rows hold the error), 2 on bad input (one line on stderr, before
-any run starts) and 130 when interrupted (finished runs are kept; the same command resumes).
+any run starts), 4 on a fault of the file system (one line: no space, read-only, a folder gone) and 130
+when interrupted (finished runs are kept; the same command resumes).
 ``sweep-plot`` without ``--view``/``--x`` writes the built-in views to DIR/plots/. Importing this
 module is cheap: Dask and the loop load only when a command runs.
 """
@@ -55,9 +56,11 @@ def add_sweep_parsers(subparsers) -> None:
 
 def main_sweep(args) -> int:
     """Run ``evservo sweep`` from parsed ``args``."""
+    from ..io.atomic import check_writable_dir
     from ..runs.engine import check_dashboard_address, check_timeout
     from ..runs.grid import load_grid
     from ..runs.sweep import run_sweep
+    from .safety import EXIT_SYSTEM, system_fault
 
     out = args.out or Path("runs") / f"sweep-{args.grid.stem}"
     try:
@@ -65,6 +68,7 @@ def main_sweep(args) -> int:
             raise ValueError(f"--workers must be >= 1 (worker processes on this machine), got {args.workers}")
         check_timeout(args.connect_timeout)
         check_dashboard_address(args.dashboard_address)
+        check_writable_dir(out, "--out")  # a dangling or looping link, a file, read-only: before any run
         grid = load_grid(args.grid)
         result = run_sweep(
             grid,
@@ -80,6 +84,9 @@ def main_sweep(args) -> int:
     except ValueError as exc:
         print(f"evservo sweep: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(system_fault("sweep", exc) + f"; finished runs are kept in {out}/records", file=sys.stderr)
+        return EXIT_SYSTEM
     except KeyboardInterrupt:
         print(
             f"evservo sweep: interrupted; finished runs are kept in {out}; run the same command to resume",

@@ -300,3 +300,35 @@ def test_a_valid_recording_is_still_read_after_all_this(tmp_path):
     ev["t"] = [1, 2, 3]
     path = write_events(tmp_path / ".hidden.npz", ev, DVS128)  # a hidden name alone is not a partial one
     assert open_events(path).read().size == 3
+
+
+def test_a_run_whose_outputs_cannot_be_saved_anywhere_says_so_in_one_line_with_its_own_code(
+    tmp_path, capsys, monkeypatch
+):
+    out = tmp_path / "o"
+
+    def run_then_break_out(*args, **kwargs):
+        out.write_text("a file where the folder was")
+        return small_result()
+
+    def no_tmp(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("evservo.runs.run.run_scenario", run_then_break_out)
+    monkeypatch.setattr("tempfile.mkdtemp", no_tmp)
+    assert main(["run", "sudden-start", "--no-plots", "--out", str(out)]) == 4
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("evservo run: error: could not write the outputs to ") and "Traceback" not in err
+    assert "nor to the temporary directory (No space left on device); the run's results are lost" in err
+
+
+@pytest.mark.parametrize("link", ["dangling", "loop"])
+def test_sweep_refuses_a_dangling_or_looping_out_before_any_run(tmp_path, capsys, link):
+    out = tmp_path / "o"
+    out.symlink_to(tmp_path / "nowhere" if link == "dangling" else out)
+    grid = tmp_path / "g.toml"
+    grid.write_text('scenario = "sudden-start"\n[grid]\nmode = ["auto"]\n')
+    assert main(["sweep", str(grid), "--out", str(out), "--workers", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"evservo sweep: error: --out {out}: {out} is a symbolic")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.toml", "o"]
