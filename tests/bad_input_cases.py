@@ -123,6 +123,14 @@ def make_files(d: Path) -> None:
     }
     for name, data in files.items():
         (d / name).write_bytes(data)
+    (d / "dangling").symlink_to(d / "no-such-folder")  # --out through links that lead nowhere
+    (d / "loop").symlink_to(d / "loop")
+    (d / "foreign").mkdir()  # a folder of the user's own, not an earlier run's outputs
+    (d / "foreign" / "notes.txt").write_text("mine")
+    (d / "grid.toml").write_text('scenario = "sudden-start"\nduration_s = 0.1\n[grid]\nmode = ["auto"]\n')
+    (d / "garbage.json").write_bytes(b"\x00\xff not json")
+    (d / "list.json").write_text("[]")
+    (d / "no_address.json").write_text('{"type": "Scheduler"}')
     for name, data in aedat4_damaged(aedat4_bytes(d)).items():
         (d / name).write_bytes(data)
     (d / "bad_header.aedat4").write_bytes(b"#!AER-DAT4.0\r\n" + bytes(100))
@@ -172,6 +180,8 @@ def aedat4_damaged(good: bytes) -> dict[str, bytes]:
 
 RUN = ["run", "sudden-start", "--out", "{d}/r"]
 REPLAY = ["replay", "{d}/one_wrap.aedat", "--no-progress", "--out", "{d}/r"]
+SWEEP = ["sweep", "{d}/grid.toml", "--no-progress", "--out", "{d}/sw"]
+SCHEDULER_FILES = ("garbage.json", "list.json", "no_address.json")
 CLI_ERRORS = {
     "run: unknown scenario": ["run", "no-such-scenario"],
     "run: missing .toml": ["run", "{d}/absent.toml"],
@@ -214,6 +224,24 @@ CLI_ERRORS = {
     "run: --out is a file": ["run", "sudden-start", "--out", "{d}/a_file"],
     "run: --out unwritable": ["run", "sudden-start", "--out", "/proc/evservo-out"],
     "run: --out below a file": ["run", "sudden-start", "--out", "{d}/a_file/below"],
+    "run: --out a dangling link": ["run", "sudden-start", "--out", "{d}/dangling"],
+    "run: --out a link loop": ["run", "sudden-start", "--out", "{d}/loop"],
+    "run: --out below a dangling link": ["run", "sudden-start", "--out", "{d}/dangling/below"],
+    "run: --out a folder of other files": ["run", "sudden-start", "--out", "{d}/foreign"],
+    "replay: --out a dangling link": [*REPLAY[:-1], "{d}/dangling"],
+    "replay: --out a link loop": [*REPLAY[:-1], "{d}/loop"],
+    "replay: --out a folder of other files": [*REPLAY[:-1], "{d}/foreign"],
+    "sweep: --out a dangling link": ["sweep", "{d}/grid.toml", "--workers", "1", "--out", "{d}/dangling"],
+    "sweep: --out a link loop": ["sweep", "{d}/grid.toml", "--workers", "1", "--out", "{d}/loop"],
+    **{
+        f"sweep: --connect-timeout {t}": [*SWEEP, "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", t]
+        for t in ("inf", "nan", "0", "-1")
+    },
+    **{f"sweep: --scheduler {n}": [*SWEEP, "--scheduler", "{d}/" + n] for n in SCHEDULER_FILES},
+    "sweep: --scheduler not an address": [*SWEEP, "--scheduler", "not an address"],
+    "sweep: --dashboard-address nonsense": [*SWEEP, "--workers", "1", "--dashboard-address", "nonsense"],
+    "sweep: --dashboard-address port 99999": [*SWEEP, "--workers", "1", "--dashboard-address", "127.0.0.1:99999"],
+    "compare: --dashboard-address nonsense": ["compare", "sudden-start", "--speeds", "0.3", "--dashboard-address", "x"],
     "run: --record into a missing folder": [*RUN, "--record", "{d}/missing/ev.npz"],
     "run: --record .txt": [*RUN, "--record", "{d}/ev.txt"],
     "run: --record a folder": [*RUN, "--record", "{d}/dir.npz"],

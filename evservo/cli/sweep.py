@@ -57,7 +57,7 @@ def add_sweep_parsers(subparsers) -> None:
 def main_sweep(args) -> int:
     """Run ``evservo sweep`` from parsed ``args``."""
     from ..io.atomic import check_writable_dir
-    from ..runs.engine import check_dashboard_address, check_timeout
+    from ..runs.engine import check_dashboard_address, check_timeout, scheduler_address
     from ..runs.grid import load_grid
     from ..runs.sweep import run_sweep
     from .safety import EXIT_SYSTEM, system_fault
@@ -68,6 +68,8 @@ def main_sweep(args) -> int:
             raise ValueError(f"--workers must be >= 1 (worker processes on this machine), got {args.workers}")
         check_timeout(args.connect_timeout)
         check_dashboard_address(args.dashboard_address)
+        if args.scheduler is not None:
+            scheduler_address(args.scheduler)  # a bad address or scheduler file: before the folder is touched
         check_writable_dir(out, "--out")  # a dangling or looping link, a file, read-only: before any run
         grid = load_grid(args.grid)
         result = run_sweep(

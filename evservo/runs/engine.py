@@ -153,16 +153,24 @@ def _probe(address: str, timeout_s: float) -> None:
         raise ValueError(f"{address} answered, but not as a Dask scheduler; give the address `dask scheduler` prints")
 
 
+def scheduler_address(scheduler: str) -> str:
+    """The address ``--scheduler`` names (itself, or the one in its scheduler JSON file), without connecting;
+    a ``ValueError`` when it is neither."""
+    target = str(scheduler)
+    if target.endswith(".json") and Path(target).is_file():
+        return read_scheduler_file(Path(target))
+    if not ADDRESS.match(target):
+        raise ValueError(
+            f"--scheduler {target!r} is not a Dask scheduler address: give tcp://HOST:PORT or a scheduler JSON file"
+        )
+    return target
+
+
 def _connect(scheduler: str, timeout_s: float):
     from distributed import Client
 
     target = str(scheduler)
-    as_file = target.endswith(".json") and Path(target).is_file()
-    if not as_file and not ADDRESS.match(target):
-        raise ValueError(
-            f"--scheduler {target!r} is not a Dask scheduler address: give tcp://HOST:PORT or a scheduler JSON file"
-        )
-    address = read_scheduler_file(Path(target)) if as_file else target
+    address = scheduler_address(target)
     if "://" not in address or address.startswith("tcp://"):  # TLS and the others need the security settings
         _probe(address, timeout_s)
     try:
