@@ -59,6 +59,7 @@ def main_sweep(args) -> int:
     from ..io.atomic import check_writable_dir
     from ..runs.engine import check_dashboard_address, check_timeout, scheduler_address
     from ..runs.grid import load_grid
+    from ..runs.store import sweep_lock
     from ..runs.sweep import run_sweep
     from .safety import EXIT_SYSTEM, system_fault
 
@@ -72,17 +73,18 @@ def main_sweep(args) -> int:
             scheduler_address(args.scheduler)  # a bad address or scheduler file: before the folder is touched
         check_writable_dir(out, "--out")  # a dangling or looping link, a file, read-only: before any run
         grid = load_grid(args.grid)
-        result = run_sweep(
-            grid,
-            out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            traces=args.traces,
-            force=args.force,
-            progress=not args.no_progress,
-            connect_timeout_s=args.connect_timeout,
-            dashboard_address=args.dashboard_address,
-        )
+        with sweep_lock(out):
+            result = run_sweep(
+                grid,
+                out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                traces=args.traces,
+                force=args.force,
+                progress=not args.no_progress,
+                connect_timeout_s=args.connect_timeout,
+                dashboard_address=args.dashboard_address,
+            )
     except ValueError as exc:
         print(f"evservo sweep: error: {exc}", file=sys.stderr)
         return 2

@@ -19,6 +19,8 @@ from __future__ import annotations
 import json
 import logging
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +30,8 @@ from ..io.atomic import atomic_write, remove_stale_partials_in
 log = logging.getLogger(__name__)
 
 TABLE_NAMES = ("results.parquet", "results.csv")
+LOCK_NAME = ".sweep.lock"
+"""The file a running sweep holds locked (``flock``) in its folder: a second sweep on the same folder is refused."""
 LEAD_COLUMNS = ("key", "status")
 TAIL_COLUMNS = ("error", "worker")
 
@@ -61,6 +65,37 @@ def make_row(params: dict, record: dict) -> dict:
     row["error"] = record.get("error")
     row["worker"] = record.get("worker")
     return row
+
+
+@contextmanager
+def sweep_lock(out_dir: Path | str) -> Iterator[Path]:
+    """Hold ``DIR/.sweep.lock`` locked while inside; a ``ValueError`` naming the other sweep's process when it
+    is held already (two sweeps on one folder would compute every run twice). The kernel drops the lock when
+    the holder ends, however it ends: no stale lock after a kill."""
+    import fcntl
+
+    out = Path(out_dir)
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / LOCK_NAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            raise ValueError(
+                f"--out {out}: another sweep (process {holder}) is running on this folder; wait for it to "
+                "finish (then this one reuses its runs) or give another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield path
+    finally:
+        os.close(fd)  # releases the lock
+        if created and os.listdir(out) == [LOCK_NAME]:  # refused before writing anything: leave no folder
+            path.unlink(missing_ok=True)
+            out.rmdir()
 
 
 def record_problem(rec, key: str) -> str | None:

@@ -66,3 +66,20 @@ def test_the_temporary_files_of_a_killed_sweep_are_removed_and_a_live_ones_kept(
     live.write_text("{")
     SweepStore(tmp_path)
     assert sorted(p.name for p in (tmp_path / "records").iterdir()) == [live.name]
+
+
+def test_a_second_sweep_on_the_same_folder_is_refused_naming_the_first(tmp_path, capsys):
+    from evservo.cli import main
+    from evservo.runs.store import sweep_lock
+
+    grid = tmp_path / "g.toml"
+    grid.write_text('scenario = "sudden-start"\nduration_s = 0.1\n[grid]\nmode = ["auto"]\n')
+    out = tmp_path / "sw"
+    with sweep_lock(out):  # the first sweep, still running
+        assert main(["sweep", str(grid), "--out", str(out), "--workers", "1", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"evservo sweep: error: --out {out}: another sweep (process {__import__('os').getpid()}) is running on "
+        "this folder; wait for it to finish (then this one reuses its runs) or give another --out"
+    )
+    assert not out.exists()  # the first one wrote nothing, and left nothing
