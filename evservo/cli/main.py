@@ -223,7 +223,7 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     from ..runs.compare import compare_grid, compare_row, format_table, write_compare
     from ..runs.engine import check_dashboard_address
-    from ..runs.store import SweepStore
+    from ..runs.store import SweepStore, sweep_lock
     from ..runs.sweep import run_sweep
 
     if args.jobs < 1:
@@ -234,7 +234,8 @@ def cmd_compare(args) -> int:
     workers = None if args.scheduler else args.jobs
     check_dashboard_address(args.dashboard_address)
     where = {"workers": workers, "scheduler": args.scheduler, "dashboard_address": args.dashboard_address}
-    result = run_sweep(grid, out, **where, force=args.force)
+    with sweep_lock(out):  # a second compare or sweep on this folder would compute every run twice
+        result = run_sweep(grid, out, **where, force=args.force)
     store = SweepStore(out)
     rows = [compare_row(store.record(r["key"])["summary"]) for r in result.rows if r["status"] == "ok"]
     print(format_table(rows))
