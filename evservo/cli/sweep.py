@@ -1,13 +1,14 @@
 """``evservo sweep`` and ``evservo sweep-plot``: a grid of runs on Dask, and plots of its table.
 
     evservo sweep GRID.toml [--out DIR] [--workers N | --scheduler tcp://HOST:PORT] [--traces] [--force]
-                  [--connect-timeout S] [--no-progress]
+                  [--connect-timeout S] [--dashboard-address HOST:PORT] [--no-progress]
     evservo sweep-plot DIR [--view lines|heatmap] [--x KEY] [--y KEY] [--color KEY] [--value FIGURE] [--out PNG]
 
 ``sweep`` runs every run of the grid not finished before in DIR (default ``runs/sweep-<grid name>``)
 and writes DIR/results.parquet and DIR/results.csv (docs/sweeps.md). It returns 0 when every run
 finished, 1 when some raised (their rows hold the error), 2 on bad input (one line on stderr, before
-any run starts) and 130 when interrupted (finished runs are kept; the same command resumes).
+any run starts), 4 on a fault of the file system (one line: no space, read-only, a folder gone) and 130
+when interrupted (finished runs are kept; the same command resumes).
 ``sweep-plot`` without ``--view``/``--x`` writes the built-in views to DIR/plots/. Importing this
 module is cheap: Dask and the loop load only when a command runs.
 """
@@ -16,6 +17,16 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+
+
+def add_dashboard_argument(p) -> None:
+    p.add_argument(
+        "--dashboard-address",
+        default="127.0.0.1:0",
+        metavar="HOST:PORT",
+        help="where the local cluster's Dask dashboard listens (default 127.0.0.1:0: loopback, a free port; "
+        "0.0.0.0:PORT shows it to every machine that can reach this one)",
+    )
 
 
 def add_sweep_parsers(subparsers) -> None:
@@ -31,6 +42,7 @@ def add_sweep_parsers(subparsers) -> None:
     p.add_argument("--traces", action="store_true", help="also keep each run's trace as DIR/traces/<key>.npz")
     p.add_argument("--force", action="store_true", help="run every run again, even those finished before")
     p.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to wait for --scheduler (default 10)")
+    add_dashboard_argument(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     q = subparsers.add_parser("sweep-plot", help="plots of a sweep's table (PNG)")
     q.add_argument("dir", type=Path, help="the sweep's output directory")
@@ -44,27 +56,41 @@ def add_sweep_parsers(subparsers) -> None:
 
 def main_sweep(args) -> int:
     """Run ``evservo sweep`` from parsed ``args``."""
+    from ..io.atomic import check_writable_dir
+    from ..runs.engine import check_dashboard_address, check_timeout, scheduler_address
     from ..runs.grid import load_grid
+    from ..runs.store import sweep_lock
     from ..runs.sweep import run_sweep
+    from .safety import EXIT_SYSTEM, system_fault
 
     out = args.out or Path("runs") / f"sweep-{args.grid.stem}"
     try:
         if args.workers is not None and args.workers < 1:
             raise ValueError(f"--workers must be >= 1 (worker processes on this machine), got {args.workers}")
+        check_timeout(args.connect_timeout)
+        check_dashboard_address(args.dashboard_address)
+        if args.scheduler is not None:
+            scheduler_address(args.scheduler)  # a bad address or scheduler file: before the folder is touched
+        check_writable_dir(out, "--out")  # a dangling or looping link, a file, read-only: before any run
         grid = load_grid(args.grid)
-        result = run_sweep(
-            grid,
-            out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            traces=args.traces,
-            force=args.force,
-            progress=not args.no_progress,
-            connect_timeout_s=args.connect_timeout,
-        )
+        with sweep_lock(out):
+            result = run_sweep(
+                grid,
+                out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                traces=args.traces,
+                force=args.force,
+                progress=not args.no_progress,
+                connect_timeout_s=args.connect_timeout,
+                dashboard_address=args.dashboard_address,
+            )
     except ValueError as exc:
         print(f"evservo sweep: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(system_fault("sweep", exc) + f"; finished runs are kept in {out}/records", file=sys.stderr)
+        return EXIT_SYSTEM
     except KeyboardInterrupt:
         print(
             f"evservo sweep: interrupted; finished runs are kept in {out}; run the same command to resume",
