@@ -5,7 +5,7 @@ wholly in front of the camera is the convex hull of its projected vertices (a ce
 keeps convexity on one side of the camera's plane). So a primitive of one colour is drawn as a
 single polygon, its outline, instead of one polygon per front face: exact, and one pass for a
 56-sided cylinder instead of 29. The outlines also tell what is hidden: a primitive behind another
-(by the order of :mod:`evservo.world.raster_order`) whose projected vertices all lie in that one's
+(by the order of :mod:`evservo.world.raster.kernels.order`) whose projected vertices all lie in that one's
 outline cannot show (the wheels and the chassis under the robot's top, seen from above).
 """
 

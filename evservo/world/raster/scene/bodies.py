@@ -1,18 +1,19 @@
 """What the fast renderer knows of a pybullet client: every visual primitive as a convex polyhedron,
 grouped by rigid part, and how to ask pybullet where the parts are now.
 
-Frames, as measured against pybullet and its TinyRenderer (tests/test_raster.py): the local
-visual frame ``getVisualShapeData`` reports is relative to the link frame (the URDF's link
-frame, or for ``createMultiBody`` the frame ``basePosition`` places), for the base as for child
-links. ``getBasePositionAndOrientation`` gives the base's inertial frame, so the base link frame
-is that pose times the inverse of ``getDynamicsInfo``'s local inertial frame; ``getLinkStates``
-gives child link frames directly (``worldLinkFrame``, fields 4 and 5).
+Frames, as measured against pybullet and its TinyRenderer (``tests/world/test_raster.py``,
+``test_link_frames_agree_with_tinyrenderer_for_offset_turned_inertial_frames``): the local visual
+frame ``getVisualShapeData`` reports is relative to the link frame (the URDF's link frame, or for
+``createMultiBody`` the frame ``basePosition`` places), for the base as for child links.
+``getBasePositionAndOrientation`` gives the base's inertial frame, so the base link frame is that
+pose times the inverse of ``getDynamicsInfo``'s local inertial frame; ``getLinkStates`` gives
+child link frames directly (``worldLinkFrame``, fields 4 and 5).
 
 A *group* is a set of links that move together: the base with every link joined to it by fixed
 joints only, and each link behind a moving joint with its own fixed descendants. Primitives are
 stored in their group's frame, so that one pose query per group places them all; boxes that tile
-a larger box are merged (:mod:`evservo.world.raster_merge`) and shapes nested in another are
-carved down to what sticks out (:mod:`evservo.world.raster_carve`).
+a larger box are merged (:mod:`evservo.world.raster.scene.merge`) and shapes nested in another are
+carved down to what sticks out (:mod:`evservo.world.raster.scene.carve`).
 """
 
 from __future__ import annotations
@@ -22,10 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from .raster_carve import carve
-from .raster_merge import Primitive, box_frame, merge_boxes, plain
-from .raster_pack import SceneArrays, concat, pack, separable
-from .raster_shapes import polyhedron_for
+from .carve import carve
+from .merge import Primitive, box_frame, merge_boxes, plain
+from .pack import SceneArrays, concat, pack, separable
+from .shapes import polyhedron_for
 
 
 def _matrix(position, quaternion_xyzw) -> np.ndarray:

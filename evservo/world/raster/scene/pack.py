@@ -1,7 +1,7 @@
 """The scene as flat arrays for the numba kernels, and the planes that settle the order within a group.
 
 Every array is indexed from 0 for one body; :func:`concat` joins bodies, shifting each index past
-the bodies before it. All coordinates are in group frames (:mod:`evservo.world.raster_scene`), metres.
+the bodies before it. All coordinates are in group frames (:mod:`evservo.world.raster.scene.bodies`), metres.
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .raster_edges import face_segments
-from .raster_merge import Primitive
+from .edges import face_segments
+from .merge import Primitive
 
 
 @dataclass(frozen=True)
@@ -28,7 +28,7 @@ class SceneArrays:
     ``part_loop`` (Q, 2): first index into ``loops`` and count; ``part_rgb`` (Q, 3): its colour 0..1.
     ``loops`` (L,): vertex indices, counter-clockwise from outside. ``face_segs`` (F, 2): first segment
     and count of a face of several parts (0 for one part): ``seg_ends`` (S, 2) vertex indices,
-    ``seg_cover`` (S,) and ``seg_rgb`` (S, 3) their weights (:mod:`evservo.world.raster_edges`).
+    ``seg_cover`` (S,) and ``seg_rgb`` (S, 3) their weights (:mod:`evservo.world.raster.scene.edges`).
     ``sep`` (P, P, 4): for primitives i, j of one
     group, a plane (n, d) with i inside (n·x ≤ d) and j outside, where ``sep_kind`` is 1; kind 2:
     the pair has no separating face plane (they interpenetrate); kind 0: different groups.

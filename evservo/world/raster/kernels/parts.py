@@ -1,11 +1,11 @@
 """Faces made of several coloured parts, occlusion tests and the work arrays (numba kernels).
 
-A face of a merged primitive (:mod:`evservo.world.raster_merge`) is covered by convex parts of
+A face of a merged primitive (:mod:`evservo.world.raster.scene.merge`) is covered by convex parts of
 different colours that abut one another. All parts go into one accumulation buffer with
 C + 1 planes (coverage, and coverage × each colour channel), so that their shared edges cancel
 exactly and a single pass over the rows composites the face: in each pixel the parts cover
 ``a_face`` of it with mean colour ``Σ colourᵢ·aᵢ / a_face``, taken with the same saturating rule
-as one polygon (:mod:`evservo.world.raster_coverage`).
+as one polygon (:mod:`evservo.world.raster.kernels.coverage`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .raster_coverage import SATURATED, accumulate_edge, signed_area2
+from .coverage import SATURATED, accumulate_edge, signed_area2
 
 
 @njit(cache=True)
@@ -35,7 +35,7 @@ def accumulate_part(xs, ys, n, weights, mbuf, spans, rows):  # pragma: no cover 
 
 @njit(cache=True)
 def accumulate_segment(x0, y0, x1, y1, sign, weights, mbuf, spans, rows, width, height):  # pragma: no cover (jitted)
-    """Add one weighted segment of a face (:mod:`evservo.world.raster_edges`; pixel coordinates, any
+    """Add one weighted segment of a face (:mod:`evservo.world.raster.scene.edges`; pixel coordinates, any
     extent) to ``mbuf``. Rows outside [−1, H] are dropped; a stretch left of x = −1 (right of x = W)
     moves onto that line, which gives the image's pixels the same coverage."""
     if y0 == y1:

@@ -1,12 +1,12 @@
 """One frame of the fast renderer (numba): pose the primitives, cull them, order them front to
-back (:mod:`evservo.world.raster_order`) and composite them with exact area coverage
-(:mod:`evservo.world.raster_coverage`, :mod:`evservo.world.raster_parts`).
+back (:mod:`evservo.world.raster.kernels.order`) and composite them with exact area coverage
+(:mod:`evservo.world.raster.kernels.coverage`, :mod:`evservo.world.raster.kernels.parts`).
 
 Camera frame as OpenCV (z forward, x right, y down); ``T_camera_world`` maps world to camera.
 Pixel (k, r) is the unit square centred on ``u = fx·X/Z + cx = k``, ``v = fy·Y/Z + cy = r``.
 
 A primitive of one colour wholly in front of the near plane is drawn as its outline
-(:mod:`evservo.world.raster_outline`); one whose outline covers the whole image ends the frame:
+(:mod:`evservo.world.raster.kernels.outline`); one whose outline covers the whole image ends the frame:
 everything after it in the order is behind it (or was not related to it by any separating plane
 or ray, and is then taken to be), so its colour becomes the background (the table top, seen
 from above). Other primitives are drawn face by face (back faces culled, faces clipped
@@ -20,10 +20,10 @@ import math
 import numpy as np
 from numba import njit
 
-from .raster_coverage import clip_rect, fill_polygon
-from .raster_order import front_to_back
-from .raster_outline import all_inside, covers_image, outline, project
-from .raster_parts import accumulate_part, accumulate_segment, composite_parts, region_saturated
+from .coverage import clip_rect, fill_polygon
+from .order import front_to_back
+from .outline import all_inside, covers_image, outline, project
+from .parts import accumulate_part, accumulate_segment, composite_parts, region_saturated
 
 NOT_FINITE = -2
 """What :func:`render_frame` returns for a camera pose with a NaN or infinity in it."""
@@ -138,13 +138,13 @@ def render_frame(
     spans,
     rows,
 ):  # pragma: no cover (jitted)
-    """Composite the scene into the work arrays of :func:`~evservo.world.raster_parts.new_buffers`
+    """Composite the scene into the work arrays of :func:`~evservo.world.raster.kernels.parts.new_buffers`
     (ready for a frame): ``acc`` (C, H, W) the colour gathered per pixel, ``taken`` (H, W) the area
     covered (0..1); ``colours`` (Q, C): each part's colour; ``seg_weights`` (S, C + 1): each segment's
     (coverage, colour) weights; ``intr`` = (fx, fy, cx, cy, near_m).
     Returns the part whose colour fills the rest of the image, −1 for the background, or
     :data:`NOT_FINITE` (nothing drawn) when ``T_world_camera`` holds a NaN or infinity;
-    :mod:`evservo.world.raster_finish` then writes the image."""
+    :mod:`evservo.world.raster.kernels.finish` then writes the image."""
     height, width = taken.shape
     T_camera_world = np.empty((3, 4))  # the rigid inverse: Rᵀ, −Rᵀ·t
     for r in range(3):

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .raster_shapes import Polyhedron, box
+from .shapes import Polyhedron, box
 
 _SAME_M = 1e-9
 """Two coordinates (m) or rotation entries this close are the same (the URDFs round to 1e-9)."""

@@ -16,7 +16,7 @@ colour (OpenGL's ``GL_SRC_ALPHA_SATURATE`` polygon antialiasing). That is exact 
 abut (the tiles of a robot's top, the faces of one box) and where an edge lies over something
 that covers the rest of the pixel; where a hidden edge and a visible edge share one pixel, the
 hidden surface's share is assumed disjoint from the visible one (an approximation, within that
-pixel only). Faces made of several coloured parts go through :mod:`evservo.world.raster_parts`.
+pixel only). Faces made of several coloured parts go through :mod:`evservo.world.raster.kernels.parts`.
 """
 
 from __future__ import annotations
@@ -157,7 +157,7 @@ def fill_polygon(xs, ys, n, colour, acc, taken, row_open, touch, buf, spans):  #
 
     ``row_open`` (H,) counts each row's pixels not yet saturated; ``touch`` (H, 2) widens to the
     columns composited into; ``buf`` (1, H + 2, W + 3) must be
-    zero and ``spans`` (H + 2, 4) empty (see :func:`evservo.world.raster_parts.new_buffers`); both
+    zero and ``spans`` (H + 2, 4) empty (see :func:`evservo.world.raster.kernels.parts.new_buffers`); both
     are left so on return.
     """
     height, width = taken.shape

@@ -1,29 +1,9 @@
-"""The fast renderer of the hand cameras: the scene's own primitives, exact area coverage.
+"""The fast renderer's entry point: :class:`FastRenderer` and its :class:`RasterConfig`.
 
-:class:`FastRenderer` draws what a pinhole camera (:class:`~evservo.world.cameras.CameraSpec`, pose
-``T_world_camera`` with OpenCV axes) sees of every visual primitive in a pybullet client, under the
-flat lighting :func:`evservo.world.cameras.render` uses (each surface exactly its material colour),
-so that it stands in for the TinyRenderer (kept as the reference, ``renderer="pybullet"``).
-
-- Geometry: boxes exactly, cylinders, spheres and capsules as convex polyhedra within
-  ``facet_tolerance_m`` of the true surface (:mod:`evservo.world.raster_shapes`), posed per render
-  by pybullet's own link states (:mod:`evservo.world.raster_scene`); boxes that tile a box merge
-  into one (:mod:`evservo.world.raster_merge`), shapes nested in another are carved down to what
-  sticks out (:mod:`evservo.world.raster_carve`).
-- Order: primitives front to back by separating planes (:mod:`evservo.world.raster_order`); one
-  inside the outline of another drawn in front of it is skipped, and one of one colour whose
-  outline covers the image ends the frame (:mod:`evservo.world.raster_frame`).
-- Pixels: each pixel is the mean of the scene over its unit square (exact polygon coverage), so
-  that sub-pixel motion changes pixel values smoothly, as on a real sensor; composited front to
-  back with saturation (:mod:`evservo.world.raster_coverage` states the one approximation; faces
-  of several colours by their seams, :mod:`evservo.world.raster_parts`, :mod:`evservo.world.raster_edges`).
-- Output: :meth:`FastRenderer.render_rgb` 8-bit like the TinyRenderer (it truncates), and
-  :meth:`FastRenderer.render_float` linear float64, RGB or Rec. 601 grey, not quantised.
-- Bodies added or removed since the last render are picked up at the next one; a body whose
-  visual shapes change in place (``changeVisualShape``, or a new body reusing a removed body's
-  id) needs :meth:`FastRenderer.refresh`.
-- No far plane (everything beyond ``near_m`` is drawn); the TinyRenderer's is 5 m away, beyond
-  the 4 m surround.
+A :class:`FastRenderer` reads the pybullet client's scene once (:mod:`evservo.world.raster.scene`,
+again when bodies are added or removed), keeps work arrays per camera, and per frame asks pybullet
+where the rigid groups are, runs the frame kernels (:mod:`evservo.world.raster.kernels`) and writes
+the image. What it draws and how: the package docstring, :mod:`evservo.world.raster`.
 """
 
 from __future__ import annotations
@@ -32,13 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..images import RGB_LUMA_WEIGHTS
-from .cameras import CameraSpec
-from .raster_finish import finish_float, finish_uint8
-from .raster_frame import NOT_FINITE, render_frame
-from .raster_parts import new_buffers
-from .raster_scene import SceneDescription
-from .renderers import RENDERERS, check_renderer  # noqa: F401 (the renderer's names, re-exported)
+from ...images import RGB_LUMA_WEIGHTS
+from ..cameras import CameraSpec
+from .kernels.finish import finish_float, finish_uint8
+from .kernels.frame import NOT_FINITE, render_frame
+from .kernels.parts import new_buffers
+from .scene.bodies import SceneDescription
 
 REC601_LUMA = tuple(float(w) for w in RGB_LUMA_WEIGHTS)
 """Rec. 601 luma weights (R, G, B) as a tuple: :data:`evservo.images.RGB_LUMA_WEIGHTS`."""
@@ -171,4 +150,4 @@ class FastRenderer:
         finish(acc, taken, row_open, touch, colours[rest] if rest >= 0 else background, out)
 
 
-__all__ = ["RENDERERS", "REC601_LUMA", "RasterConfig", "FastRenderer", "check_renderer"]
+__all__ = ["REC601_LUMA", "TINY_RENDERER_BACKGROUND_RGB", "RasterConfig", "FastRenderer"]

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .raster_merge import Primitive, plain
-from .raster_shapes import Polyhedron, _oriented, newell
+from .merge import Primitive, plain
+from .shapes import Polyhedron, _oriented, newell
 
 MIN_VOLUME_M3 = 1e-12
 """A piece smaller than this (a 0.1 mm cube) is dropped."""

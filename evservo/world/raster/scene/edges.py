@@ -1,6 +1,6 @@
 """The boundaries of a face's coloured parts as weighted segments, found once per scene.
 
-The signed-area accumulation of :mod:`evservo.world.raster_coverage` is linear in the edges:
+The signed-area accumulation of :mod:`evservo.world.raster.kernels.coverage` is linear in the edges:
 a face of parts P₁ … Pₙ of colours c₁ … cₙ gives each pixel Σ cᵢ·coverage(Pᵢ) by summing every
 part's edges weighted (1, cᵢ) (coverage, colour). An edge two abutting parts share appears
 twice, once each way, and so contributes (1, cᵢ) − (1, cⱼ) = (0, cᵢ − cⱼ): nothing to the

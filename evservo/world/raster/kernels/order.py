@@ -4,7 +4,7 @@ Each primitive is a convex polyhedron, so its own front faces never overlap one 
 needs an order is the set of pairs of primitives whose images may overlap (bounding boxes).
 For disjoint convex bodies a separating plane exists, and along every ray from the camera the
 body on the camera's side of that plane comes first. For two primitives of one rigid group the
-plane is found once (:mod:`evservo.world.raster_scene`); across groups a face plane of either is
+plane is found once (:mod:`evservo.world.raster.scene.bodies`); across groups a face plane of either is
 searched here, in the camera frame. The primitives are then taken in a topological order of
 those relations, the nearest (smallest depth of any hull vertex) first among the free ones.
 A pair with no separating face plane (the two interpenetrate, like a wheel's hub poking out of
