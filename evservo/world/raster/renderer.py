@@ -14,9 +14,8 @@ import numpy as np
 
 from ...images import RGB_LUMA_WEIGHTS
 from ..cameras import CameraSpec
-from .kernels.finish import finish_float, finish_uint8
-from .kernels.frame import NOT_FINITE, render_frame
-from .kernels.parts import new_buffers
+from .kernels.frame import NOT_FINITE, render_float, render_uint8
+from .layout import Intrinsics, Paint, new_buffers
 from .scene.bodies import SceneDescription
 
 REC601_LUMA = tuple(float(w) for w in RGB_LUMA_WEIGHTS)
@@ -61,7 +60,8 @@ class FastRenderer:
         self.client = client
         self.config = config if config is not None else RasterConfig()
         self._scene: SceneDescription | None = None
-        self._per_spec: dict = {}
+        self._per_spec: dict = {}  # (spec, channels) → (WorkBuffers, Intrinsics)
+        self._paint: dict = {}  # channels → Paint of the current scene
 
     def refresh(self) -> None:
         """Read every body's visual shapes again at the next render."""
@@ -73,13 +73,18 @@ class FastRenderer:
             self._scene = SceneDescription(self.client, self.config.facet_tolerance_m, self.config.contact_m)
             arrays = self._scene.arrays
             luma = np.array(REC601_LUMA)
-            self._colours = {
-                3: np.ascontiguousarray(arrays.part_rgb),
-                1: np.ascontiguousarray((arrays.part_rgb @ luma)[:, None]),
-            }
-            self._seg_weights = {
-                3: np.column_stack((arrays.seg_cover, arrays.seg_rgb)),
-                1: np.column_stack((arrays.seg_cover, arrays.seg_rgb @ luma)),
+            background = np.array(self.config.background_rgb, dtype=np.float64)
+            self._paint = {  # by channel count: RGB, and grey as Rec. 601 luma
+                3: Paint(
+                    np.ascontiguousarray(arrays.part_rgb),
+                    np.column_stack((arrays.seg_cover, arrays.seg_rgb)),
+                    background,
+                ),
+                1: Paint(
+                    np.ascontiguousarray((arrays.part_rgb @ luma)[:, None]),
+                    np.column_stack((arrays.seg_cover, arrays.seg_rgb @ luma)),
+                    np.array([background @ luma]),
+                ),
             }
         return self._scene
 
@@ -88,66 +93,30 @@ class FastRenderer:
         colours when ``grey``, else ``(H, W, 3)`` float64 RGB; each pixel the mean over its square."""
         channels = 1 if grey else 3
         image = np.empty((spec.height, spec.width, channels))
-        self._render(spec, T_world_camera, finish_float, image)
+        self._render(spec, T_world_camera, render_float, image)
         return image[:, :, 0] if grey else image
 
     def render_rgb(self, spec: CameraSpec, T_world_camera: np.ndarray) -> np.ndarray:
         """RGB uint8 ``(H, W, 3)`` like :func:`evservo.world.cameras.render`: floor(255 · the float image)."""
         image = np.empty((spec.height, spec.width, 3), dtype=np.uint8)
-        self._render(spec, T_world_camera, finish_uint8, image)
+        self._render(spec, T_world_camera, render_uint8, image)
         return image
 
-    def _render(self, spec: CameraSpec, T_world_camera: np.ndarray, finish, out: np.ndarray) -> None:
+    def _render(self, spec: CameraSpec, T_world_camera: np.ndarray, kernel, out: np.ndarray) -> None:
         T = np.asarray(T_world_camera, dtype=np.float64)
         if T.shape != (4, 4):
             raise ValueError(f"T_world_camera must be a finite 4×4 homogeneous matrix, got shape {T.shape}")
         scene = self.scene()
-        a = scene.arrays
         channels = out.shape[2]
-        if (spec, channels) not in self._per_spec:  # work arrays, intrinsics and background, kept per camera
+        if (spec, channels) not in self._per_spec:  # work arrays and intrinsics, kept per camera
             K = spec.intrinsics()
-            bg = np.array(self.config.background_rgb, dtype=np.float64)
-            intr = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], spec.near_m])
-            self._per_spec[(spec, channels)] = (
-                new_buffers(spec.width, spec.height, channels),
-                intr,
-                bg if channels == 3 else np.array([bg @ np.array(REC601_LUMA)]),
-            )
-        (acc, taken, row_open, touch, buf, mbuf, spans, rows), intr, background = self._per_spec[(spec, channels)]
-        colours = self._colours[channels]
-        rest = render_frame(
-            scene.poses(),
-            a.group_offset,
-            T,
-            intr,
-            a.prim_int,
-            a.prim_sphere,
-            a.vertices,
-            a.face_plane,
-            a.face_loop,
-            a.face_parts,
-            a.part_loop,
-            colours,
-            a.loops,
-            a.face_segs,
-            a.seg_ends,
-            self._seg_weights[channels],
-            a.sep,
-            a.sep_kind,
-            float(self.config.contact_m),
-            a.max_loop,
-            acc,
-            taken,
-            row_open,
-            touch,
-            buf,
-            mbuf,
-            spans,
-            rows,
-        )
+            camera = Intrinsics(float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), float(spec.near_m))
+            self._per_spec[(spec, channels)] = (new_buffers(spec.width, spec.height, channels), camera)
+        work, camera = self._per_spec[(spec, channels)]
+        contact_m = float(self.config.contact_m)
+        rest = kernel(scene.poses(), T, scene.arrays, self._paint[channels], camera, contact_m, work, out)
         if rest == NOT_FINITE:
             raise ValueError(f"T_world_camera must be a finite 4×4 homogeneous matrix, got {T.tolist()}")
-        finish(acc, taken, row_open, touch, colours[rest] if rest >= 0 else background, out)
 
 
 __all__ = ["REC601_LUMA", "TINY_RENDERER_BACKGROUND_RGB", "RasterConfig", "FastRenderer"]

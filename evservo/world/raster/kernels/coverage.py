@@ -26,6 +26,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..layout import EMPTY_HI, EMPTY_LO, LEFT_HI, LEFT_LO, RIGHT_HI, RIGHT_LO
+
 SATURATED = 1.0 - 1e-9
 """A pixel whose taken area exceeds this is treated as fully covered (what is left is below 1e-9)."""
 ONE = np.ones(1)
@@ -66,12 +68,12 @@ def clip_rect(xs, ys, n, x_lo, x_hi, y_lo, y_hi, ox, oy):  # pragma: no cover (j
 def accumulate_edge(x0, y0, x1, y1, sign, weights, buf, spans):  # pragma: no cover (jitted)
     """Add one edge's signed-area pieces, times each of ``weights`` (nw,), to ``buf`` (nw, H + 2,
     W + 3; rows and columns offset by 1) and widen the row's column span of its chain
-    (``spans[r + 1]``: left chain lo, hi, right chain lo, hi)."""
+    (``spans[r + 1]``, columns :data:`~evservo.world.raster.layout.LEFT_LO` …)."""
     if y0 == y1:
         return
     nw = weights.shape[0]
     direction = sign if y1 > y0 else -sign
-    chain = 0 if direction > 0.0 else 2  # the left chain adds coverage, the right chain takes it away
+    chain = LEFT_LO if direction > 0.0 else RIGHT_LO  # the left chain adds coverage, the right takes it away
     ya_all, yb_all = min(y0, y1), max(y0, y1)
     slope = (x1 - x0) / (y1 - y0)
     for r in range(int(math.floor(ya_all + 0.5)), int(math.floor(yb_all + 0.5)) + 1):
@@ -151,15 +153,13 @@ def _run(acc, taken, r, k0, k1, cover, colour):  # pragma: no cover (jitted)
 
 
 @njit(cache=True)
-def fill_polygon(xs, ys, n, colour, acc, taken, row_open, touch, buf, spans):  # pragma: no cover (jitted)
+def fill_polygon(xs, ys, n, colour, work):  # pragma: no cover (jitted)
     """Composite the convex polygon (xs, ys)[:n] (pixel coordinates, inside [−1, W] × [−1, H]) of
-    flat ``colour`` (C,) front to back into ``acc`` (C, H, W) and ``taken`` (H, W).
-
-    ``row_open`` (H,) counts each row's pixels not yet saturated; ``touch`` (H, 2) widens to the
-    columns composited into; ``buf`` (1, H + 2, W + 3) must be
-    zero and ``spans`` (H + 2, 4) empty (see :func:`evservo.world.raster.kernels.parts.new_buffers`); both
-    are left so on return.
+    flat ``colour`` (C,) front to back into ``work`` (:class:`~evservo.world.raster.layout.WorkBuffers`):
+    its ``acc`` and ``taken``; ``row_open`` and ``touch`` follow; ``buf`` and ``spans`` are used and
+    left as they were (zero, empty).
     """
+    acc, taken, row_open, touch, buf, spans = work.acc, work.taken, work.row_open, work.touch, work.buf, work.spans
     height, width = taken.shape
     area2 = signed_area2(xs, ys, n)
     if abs(area2) < 1e-12:
@@ -171,8 +171,13 @@ def fill_polygon(xs, ys, n, colour, acc, taken, row_open, touch, buf, spans):  #
         accumulate_edge(xs[i], ys[i], xs[j], ys[j], sign, ONE, buf, spans)
     for r in range(int(math.floor(y_min + 0.5)), int(math.floor(y_max + 0.5)) + 1):
         ri = r + 1
-        l_lo, l_hi, r_lo, r_hi = spans[ri, 0], spans[ri, 1], spans[ri, 2], spans[ri, 3]
-        spans[ri, 0], spans[ri, 1], spans[ri, 2], spans[ri, 3] = 1 << 30, -(1 << 30), 1 << 30, -(1 << 30)
+        l_lo, l_hi, r_lo, r_hi = spans[ri, LEFT_LO], spans[ri, LEFT_HI], spans[ri, RIGHT_LO], spans[ri, RIGHT_HI]
+        spans[ri, LEFT_LO], spans[ri, LEFT_HI], spans[ri, RIGHT_LO], spans[ri, RIGHT_HI] = (
+            EMPTY_LO,
+            EMPTY_HI,
+            EMPTY_LO,
+            EMPTY_HI,
+        )
         lo, hi = min(l_lo, r_lo), max(l_hi, r_hi)
         if lo > hi:
             continue

@@ -11,10 +11,14 @@ import math
 
 from numba import njit
 
+from ..layout import EMPTY_HI, EMPTY_LO
+
 
 @njit(cache=True)
-def finish_float(acc, taken, row_open, touch, background, out):  # pragma: no cover (jitted)
-    """``out`` (H, W, C) float64 = gathered colour + (1 − taken) · ``background`` (C,)."""
+def finish_float(work, background, out):  # pragma: no cover (jitted)
+    """``out`` (H, W, C) float64 = gathered colour + (1 − taken) · ``background`` (C,), from ``work``
+    (:class:`~evservo.world.raster.layout.WorkBuffers`), left ready for the next frame."""
+    acc, taken, row_open, touch = work.acc, work.taken, work.row_open, work.touch
     channels, height, width = acc.shape
     for r in range(height):
         lo, hi = max(touch[r, 0], 0), min(touch[r, 1], width - 1)
@@ -31,15 +35,16 @@ def finish_float(acc, taken, row_open, touch, background, out):  # pragma: no co
                     a_row[k] = 0.0
         if lo <= hi:
             taken[r, lo : hi + 1] = 0.0
-        touch[r, 0], touch[r, 1] = 1 << 30, -(1 << 30)
+        touch[r, 0], touch[r, 1] = EMPTY_LO, EMPTY_HI
     row_open[:] = width
 
 
 @njit(cache=True)
-def finish_uint8(acc, taken, row_open, touch, background, out):  # pragma: no cover (jitted)
+def finish_uint8(work, background, out):  # pragma: no cover (jitted)
     """As :func:`finish_float` into uint8 ``out`` (H, W, C): floor(255 · value), as the TinyRenderer
     truncates its colours (measured: material 0.5 → 127, 0.05 → 12); 1e-6 of a level absorbs the
     rounding of coverage sums that should be whole."""
+    acc, taken, row_open, touch = work.acc, work.taken, work.row_open, work.touch
     channels, height, width = acc.shape
     for r in range(height):
         lo, hi = max(touch[r, 0], 0), min(touch[r, 1], width - 1)
@@ -58,5 +63,5 @@ def finish_uint8(acc, taken, row_open, touch, background, out):  # pragma: no co
                     a_row[k] = 0.0
         if lo <= hi:
             taken[r, lo : hi + 1] = 0.0
-        touch[r, 0], touch[r, 1] = 1 << 30, -(1 << 30)
+        touch[r, 0], touch[r, 1] = EMPTY_LO, EMPTY_HI
     row_open[:] = width

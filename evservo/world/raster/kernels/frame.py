@@ -11,6 +11,13 @@ everything after it in the order is behind it (or was not related to it by any s
 or ray, and is then taken to be), so its colour becomes the background (the table top, seen
 from above). Other primitives are drawn face by face (back faces culled, faces clipped
 to the near plane), a face of several parts in one pass.
+
+The arguments are the named tuples of :mod:`evservo.world.raster.layout`: the scene
+(:class:`~evservo.world.raster.layout.SceneArrays`, group frames), its colours
+(:class:`~evservo.world.raster.layout.Paint`), the camera
+(:class:`~evservo.world.raster.layout.Intrinsics`) and the work arrays
+(:class:`~evservo.world.raster.layout.WorkBuffers`). :func:`render_float` and :func:`render_uint8`
+draw and finish a frame in one call from Python.
 """
 
 from __future__ import annotations
@@ -20,7 +27,24 @@ import math
 import numpy as np
 from numba import njit
 
+from ..layout import (
+    BOX_U0,
+    BOX_U1,
+    BOX_V0,
+    BOX_V1,
+    COUNT,
+    FIRST,
+    PRIM_FACES,
+    PRIM_FIRST_FACE,
+    PRIM_FIRST_VERTEX,
+    PRIM_GROUP,
+    PRIM_HULL_VERTICES,
+    PRIM_UNIFORM_PART,
+    PRIM_VERTICES,
+    InView,
+)
 from .coverage import clip_rect, fill_polygon
+from .finish import finish_float, finish_uint8
 from .order import front_to_back
 from .outline import all_inside, covers_image, outline, project
 from .parts import accumulate_part, accumulate_segment, composite_parts, region_saturated
@@ -62,11 +86,12 @@ def _transform(M, vertices, vc, start, stop):  # pragma: no cover (jitted)
 
 
 @njit(cache=True)
-def visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc):  # pragma: no cover (jitted)
-    """The primitives that may show (bounding sphere in the view, not all behind the near plane):
-    their indices, nearest hull vertex depth (m) and pixel bounding box (u0, u1, v0, v1; a little
-    wide); their hull vertices are written to ``vc`` in camera coordinates."""
-    fx, fy, cx, cy, near = intr[0], intr[1], intr[2], intr[3], intr[4]
+def visible(M, camera, width, height, scene, vc):  # pragma: no cover (jitted)
+    """The primitives of ``scene`` that may show (bounding sphere in the view, not all behind the
+    near plane) as an :class:`~evservo.world.raster.layout.InView`; their hull vertices are written
+    to ``vc`` in camera coordinates (m). ``M`` (G, 3, 4): each group frame in the camera frame."""
+    fx, fy, cx, cy, near = camera.fx, camera.fy, camera.cx, camera.cy, camera.near_m
+    prim_int, prim_sphere, vertices = scene.prim_int, scene.prim_sphere, scene.vertices
     P = prim_int.shape[0]
     vis, key, box = np.empty(P, dtype=np.int64), np.empty(P), np.empty((P, 4), dtype=np.int64)
     sides = np.array(
@@ -76,7 +101,7 @@ def visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc):  # pra
         sides[k] /= math.sqrt(sides[k, 0] ** 2 + sides[k, 1] ** 2 + sides[k, 2] ** 2)
     n_vis = 0
     for i in range(P):
-        R, s = M[prim_int[i, 0]], prim_sphere[i]
+        R, s = M[prim_int[i, PRIM_GROUP]], prim_sphere[i]  # s: centre (group frame), radius (m)
         c0 = R[0, 0] * s[0] + R[0, 1] * s[1] + R[0, 2] * s[2] + R[0, 3]
         c1 = R[1, 0] * s[0] + R[1, 1] * s[1] + R[1, 2] * s[2] + R[1, 3]
         c2 = R[2, 0] * s[0] + R[2, 1] * s[1] + R[2, 2] * s[2] + R[2, 3]
@@ -87,10 +112,10 @@ def visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc):  # pra
             culled |= sides[k, 0] * c0 + sides[k, 1] * c1 + sides[k, 2] * c2 < -s[3]
         if culled:
             continue
-        v0 = prim_int[i, 1]
-        _transform(R, vertices, vc, v0, v0 + prim_int[i, 5])
+        v0, n_hull = prim_int[i, PRIM_FIRST_VERTEX], prim_int[i, PRIM_HULL_VERTICES]
+        _transform(R, vertices, vc, v0, v0 + n_hull)
         u0, u1, w0, w1, depth = 1e300, -1e300, 1e300, -1e300, 1e300
-        for v in range(v0, v0 + prim_int[i, 5]):
+        for v in range(v0, v0 + n_hull):
             z = vc[v, 2]
             depth = min(depth, z)
             if z > near:
@@ -100,52 +125,25 @@ def visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc):  # pra
             u0, u1, w0, w1 = -1.0, width + 0.0, -1.0, height + 0.0
         if u1 < -1.0 or u0 > width or w1 < -1.0 or w0 > height:
             continue
-        box[n_vis, 0], box[n_vis, 1] = int(math.floor(max(u0, -2.0))) - 1, int(math.ceil(min(u1, width + 1.0))) + 1
-        box[n_vis, 2], box[n_vis, 3] = int(math.floor(max(w0, -2.0))) - 1, int(math.ceil(min(w1, height + 1.0))) + 1
+        box[n_vis, BOX_U0] = int(math.floor(max(u0, -2.0))) - 1
+        box[n_vis, BOX_U1] = int(math.ceil(min(u1, width + 1.0))) + 1
+        box[n_vis, BOX_V0] = int(math.floor(max(w0, -2.0))) - 1
+        box[n_vis, BOX_V1] = int(math.ceil(min(w1, height + 1.0))) + 1
         key[n_vis], vis[n_vis] = depth, i
         n_vis += 1
-    return vis[:n_vis], key[:n_vis], box[:n_vis]
+    return InView(vis[:n_vis], key[:n_vis], box[:n_vis])
 
 
 @njit(cache=True)
-def render_frame(
-    poses,
-    group_offset,
-    T_world_camera,
-    intr,
-    prim_int,
-    prim_sphere,
-    vertices,
-    face_plane,
-    face_loop,
-    face_parts,
-    part_loop,
-    colours,
-    loops,
-    face_segs,
-    seg_ends,
-    seg_weights,
-    sep,
-    sep_kind,
-    contact_m,
-    max_loop,
-    acc,
-    taken,
-    row_open,
-    touch,
-    buf,
-    mbuf,
-    spans,
-    rows,
-):  # pragma: no cover (jitted)
-    """Composite the scene into the work arrays of :func:`~evservo.world.raster.kernels.parts.new_buffers`
-    (ready for a frame): ``acc`` (C, H, W) the colour gathered per pixel, ``taken`` (H, W) the area
-    covered (0..1); ``colours`` (Q, C): each part's colour; ``seg_weights`` (S, C + 1): each segment's
-    (coverage, colour) weights; ``intr`` = (fx, fy, cx, cy, near_m).
-    Returns the part whose colour fills the rest of the image, −1 for the background, or
+def render_frame(poses, T_world_camera, scene, paint, camera, contact_m, work):  # pragma: no cover (jitted)
+    """Composite the scene into ``work`` (:class:`~evservo.world.raster.layout.WorkBuffers`, ready
+    for a frame): ``poses`` (G, 7) each group's pybullet position (m) and quaternion (x, y, z, w) in
+    the world; ``T_world_camera`` (4, 4); ``scene``, ``paint``, ``camera``: the
+    :mod:`~evservo.world.raster.layout` tuples; primitives overlapping by less than ``contact_m``
+    (m) touch. Returns the part whose colour fills the rest of the image, −1 for the background, or
     :data:`NOT_FINITE` (nothing drawn) when ``T_world_camera`` holds a NaN or infinity;
     :mod:`evservo.world.raster.kernels.finish` then writes the image."""
-    height, width = taken.shape
+    height, width = work.taken.shape
     T_camera_world = np.empty((3, 4))  # the rigid inverse: Rᵀ, −Rᵀ·t
     for r in range(3):
         for c in range(4):
@@ -155,77 +153,45 @@ def render_frame(
             T_camera_world[r, c] = T_world_camera[c, r]
         T = T_world_camera
         T_camera_world[r, 3] = -(T[0, r] * T[0, 3] + T[1, r] * T[1, 3] + T[2, r] * T[2, 3])
-    M = _group_to_camera(poses, group_offset, T_camera_world)
-    vc = np.empty_like(vertices)
-    vis, key, box = visible(M, intr, width, height, prim_int, prim_sphere, vertices, vc)
-    order, behind = front_to_back(vis, key, box, intr, M, prim_int, face_plane, vc, sep, sep_kind, contact_m)
-    return draw(
-        order,
-        behind,
-        vis,
-        key,
-        box,
-        M,
-        intr,
-        prim_int,
-        vertices,
-        face_plane,
-        face_loop,
-        face_parts,
-        part_loop,
-        colours,
-        loops,
-        face_segs,
-        seg_ends,
-        seg_weights,
-        vc,
-        max_loop,
-        acc,
-        taken,
-        row_open,
-        touch,
-        buf,
-        mbuf,
-        spans,
-        rows,
-    )
+    M = _group_to_camera(poses, scene.group_offset, T_camera_world)
+    vc = np.empty_like(scene.vertices)
+    in_view = visible(M, camera, width, height, scene, vc)
+    order, behind = front_to_back(in_view, camera, M, vc, scene, contact_m)
+    return draw(order, behind, in_view, M, vc, camera, scene, paint, work)
 
 
 @njit(cache=True)
-def draw(
-    order,
-    behind,
-    vis,
-    key,
-    box,
-    M,
-    intr,
-    prim_int,
-    vertices,
-    face_plane,
-    face_loop,
-    face_parts,
-    part_loop,
-    colours,
-    loops,
-    face_segs,
-    seg_ends,
-    seg_weights,
-    vc,
-    max_loop,
-    acc,
-    taken,
-    row_open,
-    touch,
-    buf,
-    mbuf,
-    spans,
-    rows,
-):  # pragma: no cover (jitted)
-    """Composite the primitives ``vis[order]`` front to back (see the module docstring); returns as
-    :func:`render_frame` does."""
-    height, width = taken.shape
-    cap = max_loop + 8
+def render_float(poses, T_world_camera, scene, paint, camera, contact_m, work, out):  # pragma: no cover (jitted)
+    """:func:`render_frame` and :func:`~evservo.world.raster.kernels.finish.finish_float` into
+    ``out`` (H, W, C) float64, in one call; returns what :func:`render_frame` returns (``out`` is
+    not written when that is :data:`NOT_FINITE`)."""
+    rest = render_frame(poses, T_world_camera, scene, paint, camera, contact_m, work)
+    if rest != NOT_FINITE:
+        finish_float(work, paint.colours[rest] if rest >= 0 else paint.background, out)
+    return rest
+
+
+@njit(cache=True)
+def render_uint8(poses, T_world_camera, scene, paint, camera, contact_m, work, out):  # pragma: no cover (jitted)
+    """As :func:`render_float` into uint8 ``out`` (H, W, C) with
+    :func:`~evservo.world.raster.kernels.finish.finish_uint8`."""
+    rest = render_frame(poses, T_world_camera, scene, paint, camera, contact_m, work)
+    if rest != NOT_FINITE:
+        finish_uint8(work, paint.colours[rest] if rest >= 0 else paint.background, out)
+    return rest
+
+
+@njit(cache=True)
+def draw(order, behind, in_view, M, vc, camera, scene, paint, work):  # pragma: no cover (jitted)
+    """Composite the primitives ``in_view.prim[order]`` front to back (see the module docstring);
+    returns as :func:`render_frame` does. ``behind`` (n, n): ``behind[a, b]`` when b lies behind a."""
+    height, width = work.taken.shape
+    vis, key, box = in_view.prim, in_view.depth_m, in_view.box
+    prim_int, vertices, face_plane, loops = scene.prim_int, scene.vertices, scene.face_plane, scene.loops
+    face_loop, face_parts, part_loop, face_segs = scene.face_loop, scene.face_parts, scene.part_loop, scene.face_segs
+    colours, near = paint.colours, camera.near_m
+    acc, taken, row_open, mbuf, spans, rows = work.acc, work.taken, work.row_open, work.mbuf, work.spans, work.rows
+    cap = scene.max_loop + 8
     px, py, pz, qx, qy, qz = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap)
     us, vs = np.empty(cap), np.empty(cap)
     drawn = np.zeros(len(vis), dtype=np.int64)  # outline size of each primitive drawn so far (0: none)
@@ -234,12 +200,12 @@ def draw(
     weights = np.ones(channels + 1)
     for a in order:
         i = vis[a]
-        if region_saturated(taken, row_open, box[a, 0], box[a, 1], box[a, 2], box[a, 3]):
+        if region_saturated(taken, row_open, box[a, BOX_U0], box[a, BOX_U1], box[a, BOX_V0], box[a, BOX_V1]):
             continue  # hidden behind what is drawn already
-        R, v0, n_hull = M[prim_int[i, 0]], prim_int[i, 1], prim_int[i, 5]
-        uniform = prim_int[i, 6]
-        if key[a] > intr[4]:  # wholly in front of the near plane: it has an outline
-            project(vc, v0, n_hull, intr, us, vs)
+        R, v0, n_hull = M[prim_int[i, PRIM_GROUP]], prim_int[i, PRIM_FIRST_VERTEX], prim_int[i, PRIM_HULL_VERTICES]
+        uniform = prim_int[i, PRIM_UNIFORM_PART]
+        if key[a] > near:  # wholly in front of the near plane: it has an outline
+            project(vc, v0, n_hull, camera, us, vs)
             if _hidden(a, us, vs, n_hull, behind, drawn, drawn_x, drawn_y):
                 continue
             n = outline(us, vs, n_hull, px, py)
@@ -252,36 +218,35 @@ def draw(
                     return uniform
                 n = _clipped_to_view(px, py, n, width, height, qx, qy)
                 if n >= 3:
-                    fill_polygon(px, py, n, colours[uniform], acc, taken, row_open, touch, buf, spans)
+                    fill_polygon(px, py, n, colours[uniform], work)
                 continue
-        _transform(R, vertices, vc, v0 + n_hull, v0 + prim_int[i, 2])  # the parts' own vertices
-        for f in range(prim_int[i, 3], prim_int[i, 3] + prim_int[i, 4]):
+        _transform(R, vertices, vc, v0 + n_hull, v0 + prim_int[i, PRIM_VERTICES])  # the parts' own vertices
+        f0 = prim_int[i, PRIM_FIRST_FACE]
+        for f in range(f0, f0 + prim_int[i, PRIM_FACES]):
             nx = R[0, 0] * face_plane[f, 0] + R[0, 1] * face_plane[f, 1] + R[0, 2] * face_plane[f, 2]
             ny = R[1, 0] * face_plane[f, 0] + R[1, 1] * face_plane[f, 1] + R[1, 2] * face_plane[f, 2]
             nz = R[2, 0] * face_plane[f, 0] + R[2, 1] * face_plane[f, 1] + R[2, 2] * face_plane[f, 2]
-            first = loops[face_loop[f, 0]]
+            first = loops[face_loop[f, FIRST]]
             if nx * vc[first, 0] + ny * vc[first, 1] + nz * vc[first, 2] >= 0.0:
                 continue  # back face (or edge-on)
-            q0, nq = face_parts[f, 0], face_parts[f, 1]
-            if nq > 1 and face_segs[f, 1] > 0 and key[a] > intr[4]:  # in front of the near plane: by segments
-                _accumulate_segments(
-                    f, vc, loops, face_loop, face_segs, seg_ends, seg_weights, intr, width, height, mbuf, spans, rows
-                )
-                composite_parts(acc, taken, row_open, touch, mbuf, spans, rows)
+            q0, nq = face_parts[f, FIRST], face_parts[f, COUNT]
+            if nq > 1 and face_segs[f, COUNT] > 0 and key[a] > near:  # in front of the near plane: by segments
+                _accumulate_segments(f, vc, scene, paint.seg_weights, camera, width, height, mbuf, spans, rows)
+                composite_parts(work)
                 continue
             for q in range(q0, q0 + nq):
-                n = _near_clipped(vc, loops, part_loop[q, 0], part_loop[q, 1], intr, px, py, pz, qx, qy, qz)
+                n = _near_clipped(vc, loops, part_loop[q, FIRST], part_loop[q, COUNT], camera, px, py, pz, qx, qy, qz)
                 n = _clipped_to_view(px, py, n, width, height, qx, qy) if n >= 3 else 0
                 if n < 3:
                     continue
                 if nq == 1:
-                    fill_polygon(px, py, n, colours[q], acc, taken, row_open, touch, buf, spans)
+                    fill_polygon(px, py, n, colours[q], work)
                 else:
                     for c in range(channels):
                         weights[c + 1] = colours[q, c]
                     accumulate_part(px, py, n, weights, mbuf, spans, rows)
             if nq > 1:
-                composite_parts(acc, taken, row_open, touch, mbuf, spans, rows)
+                composite_parts(work)
     return -1
 
 
@@ -297,20 +262,22 @@ def _hidden(a, us, vs, nv, behind, drawn, drawn_x, drawn_y):  # pragma: no cover
 
 @njit(cache=True)
 def _accumulate_segments(
-    f, vc, loops, face_loop, face_segs, seg_ends, seg_weights, intr, width, height, mbuf, spans, rows
+    f, vc, scene, seg_weights, camera, width, height, mbuf, spans, rows
 ):  # pragma: no cover (jitted)
     """Face f's weighted segments into ``mbuf``, signed by the winding of the face's image."""
-    fx, fy, cx, cy = intr[0], intr[1], intr[2], intr[3]
+    fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
+    loops, seg_ends = scene.loops, scene.seg_ends
     area2 = 0.0
-    start, count = face_loop[f, 0], face_loop[f, 1]
+    start, count = scene.face_loop[f, FIRST], scene.face_loop[f, COUNT]
     for k in range(count):
         i, j = loops[start + k], loops[start + (k + 1) % count]
         ui, vi = fx * vc[i, 0] / vc[i, 2] + cx, fy * vc[i, 1] / vc[i, 2] + cy
         uj, vj = fx * vc[j, 0] / vc[j, 2] + cx, fy * vc[j, 1] / vc[j, 2] + cy
         area2 += ui * vj - uj * vi
     sign = 1.0 if area2 < 0.0 else -1.0
-    for s in range(face_segs[f, 0], face_segs[f, 0] + face_segs[f, 1]):
-        i, j = seg_ends[s, 0], seg_ends[s, 1]
+    s0 = scene.face_segs[f, FIRST]
+    for s in range(s0, s0 + scene.face_segs[f, COUNT]):
+        i, j = seg_ends[s, 0], seg_ends[s, 1]  # from, to
         accumulate_segment(
             fx * vc[i, 0] / vc[i, 2] + cx,
             fy * vc[i, 1] / vc[i, 2] + cy,
@@ -338,10 +305,10 @@ def _clipped_to_view(px, py, n, width, height, qx, qy):  # pragma: no cover (jit
 
 
 @njit(cache=True)
-def _near_clipped(vc, loops, start, count, intr, px, py, pz, qx, qy, qz):  # pragma: no cover (jitted)
+def _near_clipped(vc, loops, start, count, camera, px, py, pz, qx, qy, qz):  # pragma: no cover (jitted)
     """Polygon ``loops[start:start+count]`` (camera coordinates) clipped to z ≥ near and projected to
     pixels, into (px, py); returns its vertex count."""
-    fx, fy, cx, cy, near = intr[0], intr[1], intr[2], intr[3], intr[4]
+    fx, fy, cx, cy, near = camera.fx, camera.fy, camera.cx, camera.cy, camera.near_m
     all_in = True
     for k in range(count):
         v = loops[start + k]

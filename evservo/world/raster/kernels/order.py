@@ -19,15 +19,30 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..layout import (
+    BOX_U0,
+    BOX_U1,
+    BOX_V0,
+    BOX_V1,
+    PRIM_FACES,
+    PRIM_FIRST_FACE,
+    PRIM_FIRST_VERTEX,
+    PRIM_GROUP,
+    PRIM_HULL_VERTICES,
+    SEP_ACROSS_GROUPS,
+    SEP_PLANE,
+)
+
 
 @njit(cache=True)
 def _separated(planes_of, a, b, M, prim_int, face_plane, vc, contact_m):  # pragma: no cover (jitted)
     """Search the face planes of primitive ``planes_of`` (a or b) for one with the other primitive
     outside; returns +1 if b is in front of a, −1 if a is in front of b, 0 if none separates."""
     other = b if planes_of == a else a
-    R = M[prim_int[planes_of, 0]]
-    v0, nv = prim_int[other, 1], prim_int[other, 5]  # the other's hull vertices
-    for f in range(prim_int[planes_of, 3], prim_int[planes_of, 3] + prim_int[planes_of, 4]):
+    R = M[prim_int[planes_of, PRIM_GROUP]]
+    v0, nv = prim_int[other, PRIM_FIRST_VERTEX], prim_int[other, PRIM_HULL_VERTICES]  # the other's hull
+    f0 = prim_int[planes_of, PRIM_FIRST_FACE]
+    for f in range(f0, f0 + prim_int[planes_of, PRIM_FACES]):
         nx = R[0, 0] * face_plane[f, 0] + R[0, 1] * face_plane[f, 1] + R[0, 2] * face_plane[f, 2]
         ny = R[1, 0] * face_plane[f, 0] + R[1, 1] * face_plane[f, 1] + R[1, 2] * face_plane[f, 2]
         nz = R[2, 0] * face_plane[f, 0] + R[2, 1] * face_plane[f, 1] + R[2, 2] * face_plane[f, 2]
@@ -47,9 +62,10 @@ def _separated(planes_of, a, b, M, prim_int, face_plane, vc, contact_m):  # prag
 @njit(cache=True)
 def _entry_depth(i, d, M, prim_int, face_plane):  # pragma: no cover (jitted)
     """Where the ray t·d (camera frame, t = depth) enters primitive i; inf if it misses."""
-    R = M[prim_int[i, 0]]
+    R = M[prim_int[i, PRIM_GROUP]]
     t_in, t_out = 0.0, np.inf
-    for f in range(prim_int[i, 3], prim_int[i, 3] + prim_int[i, 4]):
+    f0 = prim_int[i, PRIM_FIRST_FACE]
+    for f in range(f0, f0 + prim_int[i, PRIM_FACES]):
         nx = R[0, 0] * face_plane[f, 0] + R[0, 1] * face_plane[f, 1] + R[0, 2] * face_plane[f, 2]
         ny = R[1, 0] * face_plane[f, 0] + R[1, 1] * face_plane[f, 1] + R[1, 2] * face_plane[f, 2]
         nz = R[2, 0] * face_plane[f, 0] + R[2, 1] * face_plane[f, 1] + R[2, 2] * face_plane[f, 2]
@@ -65,12 +81,12 @@ def _entry_depth(i, d, M, prim_int, face_plane):  # pragma: no cover (jitted)
 
 
 @njit(cache=True)
-def _ray_verdict(i, j, box_i, box_j, intr, M, prim_int, face_plane):  # pragma: no cover (jitted)
+def _ray_verdict(i, j, box_i, box_j, camera, M, prim_int, face_plane):  # pragma: no cover (jitted)
     """+1 if j is nearer than i along a ray through the middle of their boxes' overlap, −1 if i is, 0 if
     the ray misses either."""
-    u = 0.5 * (max(box_i[0], box_j[0]) + min(box_i[1], box_j[1]))
-    v = 0.5 * (max(box_i[2], box_j[2]) + min(box_i[3], box_j[3]))
-    d = np.array([(u - intr[2]) / intr[0], (v - intr[3]) / intr[1], 1.0])
+    u = 0.5 * (max(box_i[BOX_U0], box_j[BOX_U0]) + min(box_i[BOX_U1], box_j[BOX_U1]))
+    v = 0.5 * (max(box_i[BOX_V0], box_j[BOX_V0]) + min(box_i[BOX_V1], box_j[BOX_V1]))
+    d = np.array([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, 1.0])
     ti, tj = _entry_depth(i, d, M, prim_int, face_plane), _entry_depth(j, d, M, prim_int, face_plane)
     if ti == np.inf or tj == np.inf or ti == tj:
         return 0
@@ -80,37 +96,40 @@ def _ray_verdict(i, j, box_i, box_j, intr, M, prim_int, face_plane):  # pragma: 
 @njit(cache=True)
 def _verdict(i, j, M, prim_int, face_plane, vc, sep, sep_kind, contact_m):  # pragma: no cover (jitted)
     """+1 if primitive j is in front of i, −1 if i is in front of j, 0 if no face plane separates them."""
-    if sep_kind[i, j] == 1:
-        Mg = M[prim_int[i, 0]]
+    if sep_kind[i, j] == SEP_PLANE:
+        Mg = M[prim_int[i, PRIM_GROUP]]
         s = -sep[i, j, 3]  # the camera's signed distance to the plane, in the group frame
         for r in range(3):
             s -= sep[i, j, r] * (Mg[0, r] * Mg[0, 3] + Mg[1, r] * Mg[1, 3] + Mg[2, r] * Mg[2, 3])
         return 1 if s > 0.0 else -1
-    if sep_kind[i, j] == 0:
+    if sep_kind[i, j] == SEP_ACROSS_GROUPS:
         verdict = _separated(i, i, j, M, prim_int, face_plane, vc, contact_m)
         if verdict == 0:
             verdict = _separated(j, i, j, M, prim_int, face_plane, vc, contact_m)
         return verdict
-    return 0
+    return 0  # SEP_INTERPENETRATING
 
 
 @njit(cache=True)
-def front_to_back(
-    vis, key, box, intr, M, prim_int, face_plane, vc, sep, sep_kind, contact_m
-):  # pragma: no cover (jitted)
-    """Indices into ``vis`` (the primitives in view), front to back, and ``behind`` (n, n):
-    ``behind[a, b]`` when b was found to lie behind a; ``key``: nearest depth (m), ``box``: pixel
-    bounding boxes (u0, u1, v0, v1); ``intr`` = (fx, fy, cx, cy, near_m)."""
+def front_to_back(in_view, camera, M, vc, scene, contact_m):  # pragma: no cover (jitted)
+    """Indices into ``in_view`` (:class:`~evservo.world.raster.layout.InView`), front to back, and
+    ``behind`` (n, n): ``behind[a, b]`` when b was found to lie behind a. ``M`` (G, 3, 4): each group
+    frame in the camera frame; ``vc``: the hulls' vertices in the camera frame (m); primitives
+    overlapping by less than ``contact_m`` (m) touch."""
+    vis, key, box = in_view.prim, in_view.depth_m, in_view.box
+    prim_int, face_plane, sep, sep_kind = scene.prim_int, scene.face_plane, scene.sep, scene.sep_kind
     n = len(vis)
     behind = np.zeros((n, n), dtype=np.bool_)  # behind[a, b]: b is behind a (a must come first)
     indeg = np.zeros(n, dtype=np.int64)
     for a in range(n):
         for b in range(a + 1, n):
-            if box[a, 0] > box[b, 1] or box[b, 0] > box[a, 1] or box[a, 2] > box[b, 3] or box[b, 2] > box[a, 3]:
+            if box[a, BOX_U0] > box[b, BOX_U1] or box[b, BOX_U0] > box[a, BOX_U1]:
+                continue
+            if box[a, BOX_V0] > box[b, BOX_V1] or box[b, BOX_V0] > box[a, BOX_V1]:
                 continue
             verdict = _verdict(vis[a], vis[b], M, prim_int, face_plane, vc, sep, sep_kind, contact_m)
             if verdict == 0:
-                verdict = _ray_verdict(vis[a], vis[b], box[a], box[b], intr, M, prim_int, face_plane)
+                verdict = _ray_verdict(vis[a], vis[b], box[a], box[b], camera, M, prim_int, face_plane)
             if verdict == 1:
                 behind[b, a] = True
                 indeg[a] += 1

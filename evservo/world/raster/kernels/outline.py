@@ -21,9 +21,10 @@ def _cross(ox, oy, ax, ay, bx, by):  # pragma: no cover (jitted)
 
 
 @njit(cache=True)
-def project(vc, v0, nv, intr, us, vs):  # pragma: no cover (jitted)
-    """Pixel coordinates (us, vs)[:nv] of the camera-frame points ``vc[v0:v0+nv]`` (all with z > 0)."""
-    fx, fy, cx, cy = intr[0], intr[1], intr[2], intr[3]
+def project(vc, v0, nv, camera, us, vs):  # pragma: no cover (jitted)
+    """Pixel coordinates (us, vs)[:nv] of the camera-frame points ``vc[v0:v0+nv]`` (all with z > 0)
+    through ``camera`` (:class:`~evservo.world.raster.layout.Intrinsics`)."""
+    fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
     for k in range(nv):
         z = vc[v0 + k, 2]
         us[k], vs[k] = fx * vc[v0 + k, 0] / z + cx, fy * vc[v0 + k, 1] / z + cy

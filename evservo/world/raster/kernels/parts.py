@@ -1,4 +1,4 @@
-"""Faces made of several coloured parts, occlusion tests and the work arrays (numba kernels).
+"""Faces made of several coloured parts, and the test that a region is covered already (numba kernels).
 
 A face of a merged primitive (:mod:`evservo.world.raster.scene.merge`) is covered by convex parts of
 different colours that abut one another. All parts go into one accumulation buffer with
@@ -15,6 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..layout import EMPTY_HI, EMPTY_LO, LEFT_HI, LEFT_LO, RIGHT_HI, RIGHT_LO
 from .coverage import SATURATED, accumulate_edge, signed_area2
 
 
@@ -70,15 +71,23 @@ def accumulate_segment(x0, y0, x1, y1, sign, weights, mbuf, spans, rows, width, 
 
 
 @njit(cache=True)
-def composite_parts(acc, taken, row_open, touch, mbuf, spans, rows):  # pragma: no cover (jitted)
-    """Composite what :func:`accumulate_part` gathered over ``rows`` (first, last), front to back;
-    leaves ``mbuf`` zero, ``spans`` empty and ``rows`` reset."""
+def composite_parts(work):  # pragma: no cover (jitted)
+    """Composite what :func:`accumulate_part` and :func:`accumulate_segment` gathered in ``work.mbuf``
+    over ``work.rows`` (first, last), front to back, into ``work``
+    (:class:`~evservo.world.raster.layout.WorkBuffers`); leaves ``mbuf`` zero, ``spans`` and ``rows`` empty."""
+    acc, taken, row_open, touch = work.acc, work.taken, work.row_open, work.touch
+    mbuf, spans, rows = work.mbuf, work.spans, work.rows
     channels, height, width = acc.shape
     run = np.zeros(channels + 1)
     for r in range(rows[0], rows[1] + 1):
         ri = r + 1
-        lo, hi = min(spans[ri, 0], spans[ri, 2]), max(spans[ri, 1], spans[ri, 3])
-        spans[ri, 0], spans[ri, 1], spans[ri, 2], spans[ri, 3] = 1 << 30, -(1 << 30), 1 << 30, -(1 << 30)
+        lo, hi = min(spans[ri, LEFT_LO], spans[ri, RIGHT_LO]), max(spans[ri, LEFT_HI], spans[ri, RIGHT_HI])
+        spans[ri, LEFT_LO], spans[ri, LEFT_HI], spans[ri, RIGHT_LO], spans[ri, RIGHT_HI] = (
+            EMPTY_LO,
+            EMPTY_HI,
+            EMPTY_LO,
+            EMPTY_HI,
+        )
         if lo > hi:
             continue
         live = 0 <= r < height and row_open[r] > 0
@@ -102,7 +111,7 @@ def composite_parts(acc, taken, row_open, touch, mbuf, spans, rows):  # pragma: 
         if live:
             row_open[r] -= newly
             touch[r, 0], touch[r, 1] = min(touch[r, 0], max(lo, 0)), max(touch[r, 1], min(hi, width - 1))
-    rows[0], rows[1] = 1 << 30, -(1 << 30)
+    rows[0], rows[1] = EMPTY_LO, EMPTY_HI
 
 
 @njit(cache=True)
@@ -117,18 +126,3 @@ def region_saturated(taken, row_open, u0, u1, v0, v1):  # pragma: no cover (jitt
             if taken[r, k] < SATURATED:
                 return False
     return True
-
-
-def new_buffers(width: int, height: int, channels: int):
-    """Work arrays for a W × H image with C channels, ready for a frame: ``(acc (C, H, W) zero,
-    taken (H, W) zero, row_open (H,) = W, touch (H, 2) empty, buf (1, H + 2, W + 3) zero,
-    mbuf (C + 1, H + 2, W + 3) zero, spans (H + 2, 4) empty, rows (2,) empty)``."""
-    acc = np.zeros((channels, height, width))
-    taken = np.zeros((height, width))
-    row_open = np.full(height, width, dtype=np.int64)
-    touch = np.tile(np.array([1 << 30, -(1 << 30)], dtype=np.int64), (height, 1))
-    buf = np.zeros((1, height + 2, width + 3))
-    mbuf = np.zeros((channels + 1, height + 2, width + 3))
-    spans = np.tile(np.array([1 << 30, -(1 << 30), 1 << 30, -(1 << 30)], dtype=np.int64), (height + 2, 1))
-    rows = np.array([1 << 30, -(1 << 30)], dtype=np.int64)
-    return acc, taken, row_open, touch, buf, mbuf, spans, rows

@@ -23,9 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from ..layout import SceneArrays
 from .carve import carve
 from .merge import Primitive, box_frame, merge_boxes, plain
-from .pack import SceneArrays, concat, pack, separable
+from .pack import concat, pack, separable
 from .shapes import polyhedron_for
 
 

@@ -1,4 +1,5 @@
-"""The scene as flat arrays for the numba kernels, and the planes that settle the order within a group.
+"""The scene as the flat :class:`~evservo.world.raster.layout.SceneArrays` the kernels read, and the
+planes that settle the order within a group.
 
 Every array is indexed from 0 for one body; :func:`concat` joins bodies, shifting each index past
 the bodies before it. All coordinates are in group frames (:mod:`evservo.world.raster.scene.bodies`), metres.
@@ -6,51 +7,23 @@ the bodies before it. All coordinates are in group frames (:mod:`evservo.world.r
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from ..layout import (
+    COUNT,
+    FIRST,
+    PRIM_FACES,
+    PRIM_FIRST_FACE,
+    PRIM_FIRST_VERTEX,
+    PRIM_GROUP,
+    PRIM_HULL_VERTICES,
+    PRIM_UNIFORM_PART,
+    SEP_INTERPENETRATING,
+    SEP_PLANE,
+    SceneArrays,
+)
 from .edges import face_segments
 from .merge import Primitive
-
-
-@dataclass(frozen=True)
-class SceneArrays:
-    """The scene packed for the kernels (all in group frames, metres).
-
-    ``group_offset`` (G, 4, 4): the group frame in the frame pybullet reports for it (the base's
-    inertial frame or the link frame). ``prim_int`` (P, 7): group, first vertex, vertex count,
-    first face, face count, hull vertex count (the hull's vertices come first; the rest are the
-    parts'), and the part whose colour the whole primitive has (−1: several colours).
-    ``prim_sphere`` (P, 4): bounding sphere centre and radius. ``vertices`` (V, 3).
-    ``face_plane`` (F, 4): outward normal and offset. ``face_loop`` (F, 2): first index into
-    ``loops`` and count of the hull face; ``face_parts`` (F, 2): first part and count.
-    ``part_loop`` (Q, 2): first index into ``loops`` and count; ``part_rgb`` (Q, 3): its colour 0..1.
-    ``loops`` (L,): vertex indices, counter-clockwise from outside. ``face_segs`` (F, 2): first segment
-    and count of a face of several parts (0 for one part): ``seg_ends`` (S, 2) vertex indices,
-    ``seg_cover`` (S,) and ``seg_rgb`` (S, 3) their weights (:mod:`evservo.world.raster.scene.edges`).
-    ``sep`` (P, P, 4): for primitives i, j of one
-    group, a plane (n, d) with i inside (n·x ≤ d) and j outside, where ``sep_kind`` is 1; kind 2:
-    the pair has no separating face plane (they interpenetrate); kind 0: different groups.
-    """
-
-    group_offset: np.ndarray
-    prim_int: np.ndarray
-    prim_sphere: np.ndarray
-    vertices: np.ndarray
-    face_plane: np.ndarray
-    face_loop: np.ndarray
-    face_parts: np.ndarray
-    part_loop: np.ndarray
-    part_rgb: np.ndarray
-    loops: np.ndarray
-    face_segs: np.ndarray
-    seg_ends: np.ndarray
-    seg_cover: np.ndarray
-    seg_rgb: np.ndarray
-    sep: np.ndarray
-    sep_kind: np.ndarray
-    max_loop: int
 
 
 def pack(offsets: list, prims: list[Primitive], contact_m: float) -> SceneArrays:
@@ -90,7 +63,7 @@ def pack(offsets: list, prims: list[Primitive], contact_m: float) -> SceneArrays
         colours = [rgb for parts in prim.parts for _, rgb in parts]
         one = all(np.array_equal(c, colours[0]) for c in colours)
         first_part = len(part_rgb) - len(colours)
-        prim_int.append(
+        prim_int.append(  # the columns PRIM_GROUP … PRIM_UNIFORM_PART
             (prim.group, v0, len(local), f0, len(hull.faces), len(hull.vertices), first_part if one else -1)
         )
         centre = hull.vertices.mean(axis=0)
@@ -118,7 +91,7 @@ def pack(offsets: list, prims: list[Primitive], contact_m: float) -> SceneArrays
         np.array(seg_rgb).reshape(-1, 3),
         sep,
         kind,
-        max([n for _, n in part_loop + face_loop] + [int(n) for n in prim_int[:, 5]] + [3]),
+        max([n for _, n in part_loop + face_loop] + [int(n) for n in prim_int[:, PRIM_HULL_VERTICES]] + [3]),
     )
 
 
@@ -134,20 +107,21 @@ def concat(packs: list[SceneArrays]) -> SceneArrays:
     prim_int = []
     for b, k in enumerate(packs):
         block = k.prim_int.copy()
-        block[:, 0] += offs["group_offset"][b]
-        block[:, 1] += offs["vertices"][b]
-        block[:, 3] += offs["face_plane"][b]
-        block[:, 6] = np.where(block[:, 6] >= 0, block[:, 6] + offs["part_rgb"][b], -1)
+        block[:, PRIM_GROUP] += offs["group_offset"][b]
+        block[:, PRIM_FIRST_VERTEX] += offs["vertices"][b]
+        block[:, PRIM_FIRST_FACE] += offs["face_plane"][b]
+        uniform = block[:, PRIM_UNIFORM_PART]
+        block[:, PRIM_UNIFORM_PART] = np.where(uniform >= 0, uniform + offs["part_rgb"][b], -1)
         prim_int.append(block)
 
     def starts(field: str, name: str) -> list:  # (start, count) rows: shift the starts
         return [
-            np.column_stack((getattr(k, field)[:, 0] + offs[name][b], getattr(k, field)[:, 1]))
+            np.column_stack((getattr(k, field)[:, FIRST] + offs[name][b], getattr(k, field)[:, COUNT]))
             for b, k in enumerate(packs)
         ]
 
     P = sum(len(k.prim_int) for k in packs)
-    sep, kind = np.zeros((P, P, 4)), np.zeros((P, P), dtype=np.int8)
+    sep, kind = np.zeros((P, P, 4)), np.zeros((P, P), dtype=np.int8)  # SEP_ACROSS_GROUPS off the blocks
     for b, k in enumerate(packs):
         s = slice(offs["prim_int"][b], offs["prim_int"][b] + len(k.prim_int))
         sep[s, s], kind[s, s] = k.sep, k.sep_kind
@@ -188,17 +162,19 @@ def separable(a, b, contact_m: float) -> bool:
 def _separating_planes(prim_int: np.ndarray, vertices: np.ndarray, face_plane: np.ndarray, contact_m: float) -> tuple:
     """For each pair of primitives in one group, the face plane (of either) that separates them best."""
     P = len(prim_int)
-    sep, kind = np.zeros((P, P, 4)), np.zeros((P, P), dtype=np.int8)
-    for group in np.unique(prim_int[:, 0]) if P else ():
-        members = np.flatnonzero(prim_int[:, 0] == group)
+    sep, kind = np.zeros((P, P, 4)), np.zeros((P, P), dtype=np.int8)  # SEP_ACROSS_GROUPS but where set
+    for group in np.unique(prim_int[:, PRIM_GROUP]) if P else ():
+        members = np.flatnonzero(prim_int[:, PRIM_GROUP] == group)
         if len(members) < 2:
             continue
-        v_idx = np.concatenate([np.arange(prim_int[i, 1], prim_int[i, 1] + prim_int[i, 5]) for i in members])
-        f_idx = np.concatenate([np.arange(prim_int[i, 3], prim_int[i, 3] + prim_int[i, 4]) for i in members])
+        first_v, n_hull = prim_int[:, PRIM_FIRST_VERTEX], prim_int[:, PRIM_HULL_VERTICES]
+        first_f, n_faces = prim_int[:, PRIM_FIRST_FACE], prim_int[:, PRIM_FACES]
+        v_idx = np.concatenate([np.arange(first_v[i], first_v[i] + n_hull[i]) for i in members])  # hulls' vertices
+        f_idx = np.concatenate([np.arange(first_f[i], first_f[i] + n_faces[i]) for i in members])  # their faces
         gaps = vertices[v_idx] @ face_plane[f_idx, :3].T - face_plane[f_idx, 3]  # (Vg, Fg) signed distances
-        v_starts = np.concatenate(([0], np.cumsum(prim_int[members, 5])[:-1]))
+        v_starts = np.concatenate(([0], np.cumsum(prim_int[members, PRIM_HULL_VERTICES])[:-1]))
         clearance = np.minimum.reduceat(gaps, v_starts, axis=0)  # (Pg, Fg): nearest vertex of each member
-        f_starts = np.concatenate(([0], np.cumsum(prim_int[members, 4])))
+        f_starts = np.concatenate(([0], np.cumsum(prim_int[members, PRIM_FACES])))
         # best[b, a]: the largest clearance of member b outside a face of member a, and which face
         best = np.empty((len(members), len(members)))
         which = np.empty((len(members), len(members)), dtype=np.int64)
@@ -212,8 +188,8 @@ def _separating_planes(prim_int: np.ndarray, vertices: np.ndarray, face_plane: n
                     continue
                 mine, theirs = best[b, a], best[a, b]  # j outside a face of i; i outside a face of j
                 if max(mine, theirs) < -contact_m:
-                    kind[i, j] = 2
+                    kind[i, j] = SEP_INTERPENETRATING
                     continue
-                kind[i, j] = 1
+                kind[i, j] = SEP_PLANE
                 sep[i, j] = face_plane[f_idx[which[b, a]]] if mine >= theirs else -face_plane[f_idx[which[a, b]]]
     return sep, kind
