@@ -96,37 +96,42 @@ class ClusterTracker:
         self._member_class = int(member_class)
         self._member_window_us = int(member_window_us)
         self._allocate(window_capacity)
-        self._next_id[0] = int(first_id)
+        self._state.next_id[0] = int(first_id)
 
     # -- state -----------------------------------------------------------------
     def _allocate(self, window_capacity: int) -> None:
         window_capacity = 1 << max(int(window_capacity) - 1, 1).bit_length()  # a power of two
         k, (h, w) = self._cfg.max_clusters, self.sensor_size.shape
-        self._ids = np.full((N_CLASSES, k), -1, dtype=np.int32)
-        self._fstate = np.zeros((3, N_CLASSES, k), dtype=np.float64)  # t_mean, cx, cy
-        self._istate = np.zeros((4, N_CLASSES, k), dtype=np.int64)  # count, n_on_off, n_off_on, last_t
-        self._label_map = np.full((N_CLASSES, h, w), -1, dtype=np.int32)
-        self._slot_map = np.zeros((N_CLASSES, h, w), dtype=np.int32)
-        self._next_id = np.zeros(1, dtype=np.int64)
-        self._win_count = np.zeros(k, dtype=np.int64)
-        self._hist_x = np.zeros((k, 2, w), dtype=np.int32)
-        self._hist_y = np.zeros((k, 2, h), dtype=np.int32)
-        self._wb_t = np.zeros(window_capacity, dtype=np.int64)
-        self._wb_xyg = np.zeros((3, window_capacity), dtype=np.int32)  # x, y, group
-        self._wb_slot = np.zeros(window_capacity, dtype=np.int32)
-        self._wring = np.zeros(2, dtype=np.int64)  # head, size
+        self._state = K.ClusterState(
+            ids=np.full((N_CLASSES, k), -1, dtype=np.int32),
+            fs=np.zeros((3, N_CLASSES, k), dtype=np.float64),  # T_MEAN, CX, CY
+            ist=np.zeros((4, N_CLASSES, k), dtype=np.int64),  # COUNT, N_ON_OFF, N_OFF_ON, LAST_T
+            label_map=np.full((N_CLASSES, h, w), -1, dtype=np.int32),
+            slot_map=np.zeros((N_CLASSES, h, w), dtype=np.int32),
+            next_id=np.zeros(1, dtype=np.int64),
+        )
+        self._members = K.MemberWindow(
+            win_count=np.zeros(k, dtype=np.int64),
+            hist_x=np.zeros((k, 2, w), dtype=np.int32),  # [slot, ON_OFF | OFF_ON, x]
+            hist_y=np.zeros((k, 2, h), dtype=np.int32),
+            wb_t=np.zeros(window_capacity, dtype=np.int64),
+            wb_xyg=np.zeros((3, window_capacity), dtype=np.int32),  # X, Y, GROUP
+            wb_slot=np.zeros(window_capacity, dtype=np.int32),
+            wring=np.zeros(2, dtype=np.int64),  # HEAD, SIZE
+        )
 
     def reset(self) -> None:
         """Forget all clusters and the label map; ids keep increasing (never reused)."""
-        next_id = int(self._next_id[0])
-        self._allocate(self._wb_t.shape[0])
-        self._next_id[0] = next_id
+        next_id = int(self._state.next_id[0])
+        self._allocate(self._members.wb_t.shape[0])
+        self._state.next_id[0] = next_id
 
     def _reset_members(self) -> None:
-        self._win_count.fill(0)
-        self._hist_x.fill(0)
-        self._hist_y.fill(0)
-        self._wring[:] = 0
+        m = self._members
+        m.win_count.fill(0)
+        m.hist_x.fill(0)
+        m.hist_y.fill(0)
+        m.wring[:] = 0
 
     def reconfigure(
         self, cfg: ClusterConfig, member_class: int | None = None, member_window_us: int | None = None
@@ -154,26 +159,27 @@ class ClusterTracker:
     @property
     def label_map(self) -> np.ndarray:
         """(3, height, width) int32: per class, the id of the cluster that last claimed each pixel (−1 none)."""
-        return self._label_map
+        return self._state.label_map
 
     @property
     def next_id(self) -> int:
         """The id the next new cluster will get (= number of clusters ever created)."""
-        return int(self._next_id[0])
+        return int(self._state.next_id[0])
 
     # -- processing --------------------------------------------------------------
     def _ensure_window_capacity(self, extra: int) -> None:
-        size, cap = int(self._wring[1]), self._wb_t.shape[0]
+        m = self._members
+        size, cap = int(m.wring[K.SIZE]), m.wb_t.shape[0]
         if size + extra <= cap:
             return
         new_cap = 1 << (size + extra - 1).bit_length()
-        order = (int(self._wring[0]) + np.arange(size)) % cap
-        t, xyg, slot = self._wb_t, self._wb_xyg, self._wb_slot
-        self._wb_t = np.zeros(new_cap, dtype=np.int64)
-        self._wb_xyg = np.zeros((3, new_cap), dtype=np.int32)
-        self._wb_slot = np.zeros(new_cap, dtype=np.int32)
-        self._wb_t[:size], self._wb_xyg[:, :size], self._wb_slot[:size] = t[order], xyg[:, order], slot[order]
-        self._wring[0] = 0
+        order = (int(m.wring[K.HEAD]) + np.arange(size)) % cap
+        wb_t = np.zeros(new_cap, dtype=np.int64)
+        wb_xyg = np.zeros((3, new_cap), dtype=np.int32)
+        wb_slot = np.zeros(new_cap, dtype=np.int32)
+        wb_t[:size], wb_xyg[:, :size], wb_slot[:size] = m.wb_t[order], m.wb_xyg[:, order], m.wb_slot[order]
+        m.wring[K.HEAD] = 0
+        self._members = m._replace(wb_t=wb_t, wb_xyg=wb_xyg, wb_slot=wb_slot)
 
     def process(self, transitions: np.ndarray, classes: np.ndarray, validated: bool = False) -> np.ndarray:
         """Cluster a packet of transitions (with their classes); return each one's cluster id (int32).
@@ -189,29 +195,10 @@ class ClusterTracker:
             return out
         self._ensure_window_capacity(n)
         c = self._cfg
+        params = K.ClusterParams(int(c.eps_us), float(c.r_px), int(c.lifetime_us), int(c.memory), self._member_class)
         K.cluster_packet(
-            transitions,
-            classes,
-            out,
-            self._ids,
-            self._fstate,
-            self._istate,
-            self._label_map,
-            self._slot_map,
-            self._next_id,
-            self._win_count,
-            self._hist_x,
-            self._hist_y,
-            self._wb_t,
-            self._wb_xyg,
-            self._wb_slot,
-            self._wring,
-            np.int64(c.eps_us),
-            np.float64(c.r_px),
-            np.int64(c.lifetime_us),
-            np.int64(c.memory),
-            np.int64(self._member_class),
-        )
+            transitions, classes, out, tuple(self._state), tuple(self._members), tuple(params)
+        )  # plain: fast
         return out
 
     def _check(self, transitions: np.ndarray, classes: np.ndarray) -> None:
@@ -237,28 +224,17 @@ class ClusterTracker:
 
     def advance(self, now_us: int) -> None:
         """Drop members older than the member window from the per-cluster member histograms."""
-        K.drop_old_members(
-            np.int64(now_us - self._member_window_us),
-            self._win_count,
-            self._hist_x,
-            self._hist_y,
-            self._wb_t,
-            self._wb_xyg,
-            self._wb_slot,
-            self._wring,
-        )
+        K.drop_old_members(np.int64(now_us - self._member_window_us), tuple(self._members))
 
     def live_clusters(self, now_us: int) -> np.ndarray:
         """Clusters live at ``now_us`` (``now − last_t ≤ lifetime_us``) as :data:`CLUSTER_DTYPE`, sorted by id."""
-        out = np.empty(self._ids.size, dtype=CLUSTER_DTYPE)
-        n = K.collect_live(
-            np.int64(now_us), np.int64(self._cfg.lifetime_us), self._ids, self._fstate, self._istate, out
-        )
+        out = np.empty(self._state.ids.size, dtype=CLUSTER_DTYPE)
+        n = K.collect_live(np.int64(now_us), np.int64(self._cfg.lifetime_us), tuple(self._state), out)
         return out[:n]
 
     def window_members(self) -> WindowMembers:
         """Recent members of the member class's clusters (for the AVF)."""
-        mc = self._member_class
+        mc, state, m = self._member_class, self._state, self._members
         return WindowMembers(
-            self._ids[mc], self._istate[3, mc], self._win_count, self._hist_x, self._hist_y, int(self._cfg.lifetime_us)
+            state.ids[mc], state.ist[K.LAST_T, mc], m.win_count, m.hist_x, m.hist_y, int(self._cfg.lifetime_us)
         )

@@ -36,8 +36,10 @@ The package, top down::
       carve.py        a shape nested in another cut down to the pieces sticking out
       edges.py        a multi-coloured face's seams as weighted segments
       pack.py         the primitives as the flat SceneArrays the kernels read; separating planes
+    layout.py       what the kernels take: the named tuples (SceneArrays, Paint, Intrinsics, WorkBuffers)
+                    and the names of their columns (PRIM_GROUP …) and codes (SEP_PLANE …)
     kernels/        once per frame (numba, cache=True)
-      frame.py        render_frame: pose, cull, order, draw
+      frame.py        render_frame: pose, cull, order, draw (the one kernel Python calls, with finish)
       order.py        front-to-back order by separating planes or rays
       outline.py      a one-coloured primitive's outline; hidden-by-outline tests
       coverage.py     exact area coverage of a polygon, composited front to back with saturation

@@ -14,7 +14,8 @@ import numpy as np
 
 from ...images import RGB_LUMA_WEIGHTS
 from ..cameras import CameraSpec
-from .kernels.frame import NOT_FINITE, render_float, render_uint8
+from .kernels.finish import finish_float, finish_uint8
+from .kernels.frame import NOT_FINITE, render_frame
 from .layout import Intrinsics, Paint, new_buffers
 from .scene.bodies import SceneDescription
 
@@ -93,16 +94,16 @@ class FastRenderer:
         colours when ``grey``, else ``(H, W, 3)`` float64 RGB; each pixel the mean over its square."""
         channels = 1 if grey else 3
         image = np.empty((spec.height, spec.width, channels))
-        self._render(spec, T_world_camera, render_float, image)
+        self._render(spec, T_world_camera, finish_float, image)
         return image[:, :, 0] if grey else image
 
     def render_rgb(self, spec: CameraSpec, T_world_camera: np.ndarray) -> np.ndarray:
         """RGB uint8 ``(H, W, 3)`` like :func:`evservo.world.cameras.render`: floor(255 · the float image)."""
         image = np.empty((spec.height, spec.width, 3), dtype=np.uint8)
-        self._render(spec, T_world_camera, render_uint8, image)
+        self._render(spec, T_world_camera, finish_uint8, image)
         return image
 
-    def _render(self, spec: CameraSpec, T_world_camera: np.ndarray, kernel, out: np.ndarray) -> None:
+    def _render(self, spec: CameraSpec, T_world_camera: np.ndarray, finish, out: np.ndarray) -> None:
         T = np.asarray(T_world_camera, dtype=np.float64)
         if T.shape != (4, 4):
             raise ValueError(f"T_world_camera must be a finite 4×4 homogeneous matrix, got shape {T.shape}")
@@ -114,9 +115,12 @@ class FastRenderer:
             self._per_spec[(spec, channels)] = (new_buffers(spec.width, spec.height, channels), camera)
         work, camera = self._per_spec[(spec, channels)]
         contact_m = float(self.config.contact_m)
-        rest = kernel(scene.poses(), T, scene.arrays, self._paint[channels], camera, contact_m, work, out)
+        paint = self._paint[channels]
+        # plain tuples: numba types them in C, named tuples in Python (the kernels name them again)
+        rest = render_frame(scene.poses(), T, tuple(scene.arrays), tuple(paint), tuple(camera), contact_m, tuple(work))
         if rest == NOT_FINITE:
             raise ValueError(f"T_world_camera must be a finite 4×4 homogeneous matrix, got {T.tolist()}")
+        finish(tuple(work), paint.colours[rest] if rest >= 0 else paint.background, out)
 
 
 __all__ = ["REC601_LUMA", "TINY_RENDERER_BACKGROUND_RGB", "RasterConfig", "FastRenderer"]

@@ -16,8 +16,10 @@ The arguments are the named tuples of :mod:`evservo.world.raster.layout`: the sc
 (:class:`~evservo.world.raster.layout.SceneArrays`, group frames), its colours
 (:class:`~evservo.world.raster.layout.Paint`), the camera
 (:class:`~evservo.world.raster.layout.Intrinsics`) and the work arrays
-(:class:`~evservo.world.raster.layout.WorkBuffers`). :func:`render_float` and :func:`render_uint8`
-draw and finish a frame in one call from Python.
+(:class:`~evservo.world.raster.layout.WorkBuffers`). Python passes them to :func:`render_frame` as
+plain tuples (``tuple(scene)``) and it names them again (``SceneArrays(*scene)``, free in compiled
+code): numba's dispatcher types a plain tuple of arrays in C, a named tuple in Python, at about
+1 µs a field per call.
 """
 
 from __future__ import annotations
@@ -41,10 +43,13 @@ from ..layout import (
     PRIM_HULL_VERTICES,
     PRIM_UNIFORM_PART,
     PRIM_VERTICES,
+    Intrinsics,
     InView,
+    Paint,
+    SceneArrays,
+    WorkBuffers,
 )
 from .coverage import clip_rect, fill_polygon
-from .finish import finish_float, finish_uint8
 from .order import front_to_back
 from .outline import all_inside, covers_image, outline, project
 from .parts import accumulate_part, accumulate_segment, composite_parts, region_saturated
@@ -142,7 +147,9 @@ def render_frame(poses, T_world_camera, scene, paint, camera, contact_m, work): 
     :mod:`~evservo.world.raster.layout` tuples; primitives overlapping by less than ``contact_m``
     (m) touch. Returns the part whose colour fills the rest of the image, −1 for the background, or
     :data:`NOT_FINITE` (nothing drawn) when ``T_world_camera`` holds a NaN or infinity;
-    :mod:`evservo.world.raster.kernels.finish` then writes the image."""
+    :mod:`evservo.world.raster.kernels.finish` then writes the image. The four tuples may come as
+    plain tuples (see the module docstring): they are named again here."""
+    scene, paint, camera, work = SceneArrays(*scene), Paint(*paint), Intrinsics(*camera), WorkBuffers(*work)
     height, width = work.taken.shape
     T_camera_world = np.empty((3, 4))  # the rigid inverse: Rᵀ, −Rᵀ·t
     for r in range(3):
@@ -158,27 +165,6 @@ def render_frame(poses, T_world_camera, scene, paint, camera, contact_m, work): 
     in_view = visible(M, camera, width, height, scene, vc)
     order, behind = front_to_back(in_view, camera, M, vc, scene, contact_m)
     return draw(order, behind, in_view, M, vc, camera, scene, paint, work)
-
-
-@njit(cache=True)
-def render_float(poses, T_world_camera, scene, paint, camera, contact_m, work, out):  # pragma: no cover (jitted)
-    """:func:`render_frame` and :func:`~evservo.world.raster.kernels.finish.finish_float` into
-    ``out`` (H, W, C) float64, in one call; returns what :func:`render_frame` returns (``out`` is
-    not written when that is :data:`NOT_FINITE`)."""
-    rest = render_frame(poses, T_world_camera, scene, paint, camera, contact_m, work)
-    if rest != NOT_FINITE:
-        finish_float(work, paint.colours[rest] if rest >= 0 else paint.background, out)
-    return rest
-
-
-@njit(cache=True)
-def render_uint8(poses, T_world_camera, scene, paint, camera, contact_m, work, out):  # pragma: no cover (jitted)
-    """As :func:`render_float` into uint8 ``out`` (H, W, C) with
-    :func:`~evservo.world.raster.kernels.finish.finish_uint8`."""
-    rest = render_frame(poses, T_world_camera, scene, paint, camera, contact_m, work)
-    if rest != NOT_FINITE:
-        finish_uint8(work, paint.colours[rest] if rest >= 0 else paint.background, out)
-    return rest
 
 
 @njit(cache=True)
