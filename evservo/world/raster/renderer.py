@@ -116,11 +116,11 @@ class FastRenderer:
         work, camera = self._per_spec[(spec, channels)]
         contact_m = float(self.config.contact_m)
         paint = self._paint[channels]
-        # plain tuples: numba types them in C, named tuples in Python (the kernels name them again)
-        rest = render_frame(scene.poses(), T, tuple(scene.arrays), tuple(paint), tuple(camera), contact_m, tuple(work))
+        # field by field: numba types arrays in C, named tuples in Python (the kernels name them again)
+        rest = render_frame(scene.poses(), T, contact_m, *scene.arrays, *paint, *camera, *work)
         if rest == NOT_FINITE:
             raise ValueError(f"T_world_camera must be a finite 4×4 homogeneous matrix, got {T.tolist()}")
-        finish(tuple(work), paint.colours[rest] if rest >= 0 else paint.background, out)
+        finish(paint.colours[rest] if rest >= 0 else paint.background, out, *work)
 
 
 __all__ = ["REC601_LUMA", "TINY_RENDERER_BACKGROUND_RGB", "RasterConfig", "FastRenderer"]

@@ -15,10 +15,11 @@ from ..layout import EMPTY_HI, EMPTY_LO, WorkBuffers
 
 
 @njit(cache=True)
-def finish_float(work, background, out):  # pragma: no cover (jitted)
-    """``out`` (H, W, C) float64 = gathered colour + (1 − taken) · ``background`` (C,), from ``work``
-    (:class:`~evservo.world.raster.layout.WorkBuffers`), left ready for the next frame."""
-    work = WorkBuffers(*work)  # named again if it came as a plain tuple
+def finish_float(background, out, *work):  # pragma: no cover (jitted)
+    """``out`` (H, W, C) float64 = gathered colour + (1 − taken) · ``background`` (C,), from the work
+    arrays (the fields of a :class:`~evservo.world.raster.layout.WorkBuffers`, passed one by one as
+    :func:`~evservo.world.raster.kernels.frame.render_frame` takes them), left ready for the next frame."""
+    work = WorkBuffers(*work)
     acc, taken, row_open, touch = work.acc, work.taken, work.row_open, work.touch
     channels, height, width = acc.shape
     for r in range(height):
@@ -41,11 +42,11 @@ def finish_float(work, background, out):  # pragma: no cover (jitted)
 
 
 @njit(cache=True)
-def finish_uint8(work, background, out):  # pragma: no cover (jitted)
+def finish_uint8(background, out, *work):  # pragma: no cover (jitted)
     """As :func:`finish_float` into uint8 ``out`` (H, W, C): floor(255 · value), as the TinyRenderer
     truncates its colours (measured: material 0.5 → 127, 0.05 → 12); 1e-6 of a level absorbs the
     rounding of coverage sums that should be whole."""
-    work = WorkBuffers(*work)  # named again if it came as a plain tuple
+    work = WorkBuffers(*work)
     acc, taken, row_open, touch = work.acc, work.taken, work.row_open, work.touch
     channels, height, width = acc.shape
     for r in range(height):

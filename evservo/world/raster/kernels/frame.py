@@ -16,10 +16,11 @@ The arguments are the named tuples of :mod:`evservo.world.raster.layout`: the sc
 (:class:`~evservo.world.raster.layout.SceneArrays`, group frames), its colours
 (:class:`~evservo.world.raster.layout.Paint`), the camera
 (:class:`~evservo.world.raster.layout.Intrinsics`) and the work arrays
-(:class:`~evservo.world.raster.layout.WorkBuffers`). Python passes them to :func:`render_frame` as
-plain tuples (``tuple(scene)``) and it names them again (``SceneArrays(*scene)``, free in compiled
-code): numba's dispatcher types a plain tuple of arrays in C, a named tuple in Python, at about
-1 µs a field per call.
+(:class:`~evservo.world.raster.layout.WorkBuffers`). Python hands them to :func:`render_frame`
+field by field (``*scene, *paint, *camera, *work``) and it names them again
+(``SceneArrays(*fields[:SCENE_END])``, free in compiled code): numba's dispatcher types an array
+argument in C and a named tuple in Python (about 1 µs a field per call; a plain tuple of arrays
+took twice as long as separate arrays, measured here).
 """
 
 from __future__ import annotations
@@ -56,6 +57,12 @@ from .parts import accumulate_part, accumulate_segment, composite_parts, region_
 
 NOT_FINITE = -2
 """What :func:`render_frame` returns for a camera pose with a NaN or infinity in it."""
+
+SCENE_END = len(SceneArrays._fields)
+PAINT_END = SCENE_END + len(Paint._fields)
+CAMERA_END = PAINT_END + len(Intrinsics._fields)
+WORK_END = CAMERA_END + len(WorkBuffers._fields)
+"""Where each tuple's fields end in :func:`render_frame`'s ``fields``: scene, paint, camera, work."""
 
 
 @njit(cache=True)
@@ -140,16 +147,18 @@ def visible(M, camera, width, height, scene, vc):  # pragma: no cover (jitted)
 
 
 @njit(cache=True)
-def render_frame(poses, T_world_camera, scene, paint, camera, contact_m, work):  # pragma: no cover (jitted)
-    """Composite the scene into ``work`` (:class:`~evservo.world.raster.layout.WorkBuffers`, ready
-    for a frame): ``poses`` (G, 7) each group's pybullet position (m) and quaternion (x, y, z, w) in
-    the world; ``T_world_camera`` (4, 4); ``scene``, ``paint``, ``camera``: the
-    :mod:`~evservo.world.raster.layout` tuples; primitives overlapping by less than ``contact_m``
-    (m) touch. Returns the part whose colour fills the rest of the image, −1 for the background, or
+def render_frame(poses, T_world_camera, contact_m, *fields):  # pragma: no cover (jitted)
+    """Composite the scene into the work arrays, ready for a frame: ``poses`` (G, 7) each group's
+    pybullet position (m) and quaternion (x, y, z, w) in the world; ``T_world_camera`` (4, 4);
+    primitives overlapping by less than ``contact_m`` (m) touch; ``fields``: those of the
+    :mod:`~evservo.world.raster.layout` tuples :class:`~evservo.world.raster.layout.SceneArrays`,
+    :class:`~evservo.world.raster.layout.Paint`, :class:`~evservo.world.raster.layout.Intrinsics` and
+    :class:`~evservo.world.raster.layout.WorkBuffers`, in turn (see the module docstring).
+    Returns the part whose colour fills the rest of the image, −1 for the background, or
     :data:`NOT_FINITE` (nothing drawn) when ``T_world_camera`` holds a NaN or infinity;
-    :mod:`evservo.world.raster.kernels.finish` then writes the image. The four tuples may come as
-    plain tuples (see the module docstring): they are named again here."""
-    scene, paint, camera, work = SceneArrays(*scene), Paint(*paint), Intrinsics(*camera), WorkBuffers(*work)
+    :mod:`evservo.world.raster.kernels.finish` then writes the image."""
+    scene, paint = SceneArrays(*fields[:SCENE_END]), Paint(*fields[SCENE_END:PAINT_END])
+    camera, work = Intrinsics(*fields[PAINT_END:CAMERA_END]), WorkBuffers(*fields[CAMERA_END:WORK_END])
     height, width = work.taken.shape
     T_camera_world = np.empty((3, 4))  # the rigid inverse: Rᵀ, −Rᵀ·t
     for r in range(3):
