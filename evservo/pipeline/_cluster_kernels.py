@@ -13,10 +13,10 @@ The kernels take three named tuples (C = 3 classes, K = max_clusters per class):
 - :class:`ClusterParams`: the tolerances of :class:`~evservo.pipeline.config.ClusterConfig` and the
   member class.
 
-Python passes them as plain tuples (``tuple(state)``) and the kernels name them again on their
-first line (``ClusterState(*state)``, free in compiled code): numba's dispatcher types a plain tuple
-of arrays in C, a named tuple in Python, which cost about 20 µs a packet here (twice the
-clustering of a 1 ms packet).
+Python hands them over field by field (``*state, *members, *params``) and the kernels name them
+again on their first line (``ClusterState(*fields[:STATE_END])``, free in compiled code): numba's
+dispatcher types each array argument in C but a named tuple in Python, which cost about 20 µs a
+packet here (twice the clustering of a 1 ms packet).
 """
 
 from __future__ import annotations
@@ -76,6 +76,12 @@ class ClusterParams(NamedTuple):
     lifetime_us: int
     memory: int
     member_class: int
+
+
+STATE_END = len(ClusterState._fields)
+MEMBERS_END = STATE_END + len(MemberWindow._fields)
+PARAMS_END = MEMBERS_END + len(ClusterParams._fields)
+"""Where each tuple's fields end in :func:`cluster_packet`'s ``fields``: state, members, params."""
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -149,12 +155,12 @@ def _merge(c, keep, gone, state, is_member_class, members):
 
 
 @nb.njit(cache=True, nogil=True)
-def cluster_packet(tr, classes, out_id, state, members, params):
+def cluster_packet(tr, classes, out_id, *fields):
     """Assign each transition of a packet (``tr``, TRANSITION_DTYPE, and ``classes``) to a cluster of
-    its class, updating ``state`` (:class:`ClusterState`) and ``members`` (:class:`MemberWindow`) under
-    ``params`` (:class:`ClusterParams`), each passed as a plain tuple; write each one's cluster id to
-    ``out_id``."""
-    state, members, params = ClusterState(*state), MemberWindow(*members), ClusterParams(*params)
+    its class, updating the :class:`ClusterState` and :class:`MemberWindow` under the
+    :class:`ClusterParams` whose ``fields`` follow in turn; write each one's cluster id to ``out_id``."""
+    state, members = ClusterState(*fields[:STATE_END]), MemberWindow(*fields[STATE_END:MEMBERS_END])
+    params = ClusterParams(*fields[MEMBERS_END:PARAMS_END])
     ids, fs, ist, label_map, slot_map, next_id = state
     win_count, hist_x, hist_y, wb_t, wb_xyg, wb_slot, wring = members
     eps, r, lifetime, memory, member_class = params
@@ -246,9 +252,9 @@ def cluster_packet(tr, classes, out_id, state, members, params):
 
 
 @nb.njit(cache=True, nogil=True)
-def drop_old_members(cutoff, members):
-    """Remove the entries of ``members`` (:class:`MemberWindow`, as a plain tuple) with ``t ≤ cutoff``
-    (µs) from their clusters' histograms."""
+def drop_old_members(cutoff, *members):
+    """Remove the entries of the :class:`MemberWindow` whose fields are ``members`` with ``t ≤
+    cutoff`` (µs) from their clusters' histograms."""
     win_count, hist_x, hist_y, wb_t, wb_xyg, wb_slot, wring = MemberWindow(*members)
     mask = wb_t.shape[0] - 1
     head = wring[HEAD]
@@ -267,8 +273,8 @@ def drop_old_members(cutoff, members):
 
 
 @nb.njit(cache=True, nogil=True)
-def collect_live(now, lifetime, state, out):
-    """Write the clusters of ``state`` (:class:`ClusterState`, as a plain tuple) live at ``now`` (µs;
+def collect_live(now, lifetime, out, *state):
+    """Write the clusters of the :class:`ClusterState` whose fields are ``state`` live at ``now`` (µs;
     last update within ``lifetime`` µs) into ``out`` (CLUSTER_DTYPE), sorted by id; return their number."""
     state = ClusterState(*state)
     ids, fs, ist = state.ids, state.fs, state.ist

@@ -196,9 +196,7 @@ class ClusterTracker:
         self._ensure_window_capacity(n)
         c = self._cfg
         params = K.ClusterParams(int(c.eps_us), float(c.r_px), int(c.lifetime_us), int(c.memory), self._member_class)
-        K.cluster_packet(
-            transitions, classes, out, tuple(self._state), tuple(self._members), tuple(params)
-        )  # plain: fast
+        K.cluster_packet(transitions, classes, out, *self._state, *self._members, *params)  # field by field: fast
         return out
 
     def _check(self, transitions: np.ndarray, classes: np.ndarray) -> None:
@@ -224,12 +222,12 @@ class ClusterTracker:
 
     def advance(self, now_us: int) -> None:
         """Drop members older than the member window from the per-cluster member histograms."""
-        K.drop_old_members(np.int64(now_us - self._member_window_us), tuple(self._members))
+        K.drop_old_members(np.int64(now_us - self._member_window_us), *self._members)
 
     def live_clusters(self, now_us: int) -> np.ndarray:
         """Clusters live at ``now_us`` (``now − last_t ≤ lifetime_us``) as :data:`CLUSTER_DTYPE`, sorted by id."""
         out = np.empty(self._state.ids.size, dtype=CLUSTER_DTYPE)
-        n = K.collect_live(np.int64(now_us), np.int64(self._cfg.lifetime_us), tuple(self._state), out)
+        n = K.collect_live(np.int64(now_us), np.int64(self._cfg.lifetime_us), out, *self._state)
         return out[:n]
 
     def window_members(self) -> WindowMembers:
