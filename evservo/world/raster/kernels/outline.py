@@ -5,7 +5,7 @@ wholly in front of the camera is the convex hull of its projected vertices (a ce
 keeps convexity on one side of the camera's plane). So a primitive of one colour is drawn as a
 single polygon, its outline, instead of one polygon per front face: exact, and one pass for a
 56-sided cylinder instead of 29. The outlines also tell what is hidden: a primitive behind another
-(by the order of :mod:`evservo.world.raster_order`) whose projected vertices all lie in that one's
+(by the order of :mod:`evservo.world.raster.kernels.order`) whose projected vertices all lie in that one's
 outline cannot show (the wheels and the chassis under the robot's top, seen from above).
 """
 
@@ -21,9 +21,10 @@ def _cross(ox, oy, ax, ay, bx, by):  # pragma: no cover (jitted)
 
 
 @njit(cache=True)
-def project(vc, v0, nv, intr, us, vs):  # pragma: no cover (jitted)
-    """Pixel coordinates (us, vs)[:nv] of the camera-frame points ``vc[v0:v0+nv]`` (all with z > 0)."""
-    fx, fy, cx, cy = intr[0], intr[1], intr[2], intr[3]
+def project(vc, v0, nv, camera, us, vs):  # pragma: no cover (jitted)
+    """Pixel coordinates (us, vs)[:nv] of the camera-frame points ``vc[v0:v0+nv]`` (all with z > 0)
+    through ``camera`` (:class:`~evservo.world.raster.layout.Intrinsics`)."""
+    fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
     for k in range(nv):
         z = vc[v0 + k, 2]
         us[k], vs[k] = fx * vc[v0 + k, 0] / z + cx, fy * vc[v0 + k, 1] / z + cy
