@@ -2,18 +2,42 @@
 
 Start it with ``make demo`` or ``evservo app [--host 127.0.0.1] [--port 8080] [--scenario NAME]``
 and open the printed URL (it binds 127.0.0.1 unless told otherwise; the Docker image passes
-``--host 0.0.0.0``). Modules, one job each:
+``--host 0.0.0.0``). Three subpackages, imported one way (logic ← race ← gui; a test says so), and the
+entry points on top. Modules, one job each (``tests/app/test_layout.py`` checks that this map names
+every module):
 
-- :mod:`evservo_app.main` — the :class:`~evservo_app.main.App`: viser server, GUI thread;
-- :mod:`evservo_app.launch` — ``evservo app``: port and address checks, the data folder, serving;
-- :mod:`evservo_app.notify` — errors → a notification in the tab that caused them and the log;
-- :mod:`evservo_app.data_folder`, :mod:`evservo_app.upload_guard` — what server files and uploads may reach;
-- :mod:`evservo_app.runner` — the sim thread: steps the loop at real time, applies settings, runs commands;
-- :mod:`evservo_app.controls` — controls → new settings / commands (no numerics in callbacks);
-- :mod:`evservo_app.settings_map` — pure GUI value ↔ :class:`evservo.loop.LoopSettings` mapping;
-- :mod:`evservo_app.view` — one snapshot (+ the display window of packets) → a plain ``View``;
-- :mod:`evservo_app.panels`, :mod:`evservo_app.drawing`, :mod:`evservo_app.plots` — the images and uPlot charts;
-- :mod:`evservo_app.scene` — the 3D scene (PA10, table, mobile robots, camera frustums, paths);
-- :mod:`evservo_app.status` — the status line; :mod:`evservo_app.core` — scenarios and the loop factory;
-- :mod:`evservo_app.measure` — GUI rate and real-time factor, headless vs. with browser tabs.
+Entry points
+    - :mod:`evservo_app.main` — the :class:`~evservo_app.main.App`: viser server, GUI thread; ``default_app``;
+    - :mod:`evservo_app.launch` — ``evservo app``: port and address checks, the data folder, serving;
+    - :mod:`evservo_app.cli` — the installed ``evservo`` command: the core's CLI plus ``app``;
+    - :mod:`evservo_app.measure` — GUI rate and real-time factor, headless vs. with browser tabs;
+    - :mod:`evservo_app.publish_probe` — the ``publishing`` benchmark probe (sim thread + panel images).
+
+:mod:`evservo_app.logic` — plain logic; never imports viser
+    - :mod:`evservo_app.logic.scenarios` — the built-in scenarios and the settings each starts with;
+    - :mod:`evservo_app.logic.runner` — the sim thread: steps the loop at real time, applies settings, runs commands;
+    - :mod:`evservo_app.logic.rates` — real-time factor and step rate over a sliding window;
+    - :mod:`evservo_app.logic.settings_map` — GUI value ↔ :class:`evservo.loop.LoopSettings`: every slider;
+    - :mod:`evservo_app.logic.view` — one snapshot (+ the display window of packets) → a plain ``View``;
+    - :mod:`evservo_app.logic.images` — a ``View`` → the panels' images (event camera, clusters, frame camera);
+    - :mod:`evservo_app.logic.drawing`, :mod:`evservo_app.logic.plots` — image primitives; uPlot chart data;
+    - :mod:`evservo_app.logic.status` — the status line;
+    - :mod:`evservo_app.logic.notify` — errors → a notification in the tab that caused them and the log;
+    - :mod:`evservo_app.logic.data_folder` — what server files replay may read;
+    - :mod:`evservo_app.logic.replay_source` — a recording replayed through the pipeline as a loop.
+
+:mod:`evservo_app.race` — race mode, in one place
+    - :mod:`evservo_app.race.loop` — two closed loops in lockstep, their error curves and the verdict;
+    - :mod:`evservo_app.race.budget` — the latency budget: the frame camera's pipeline and the DVS rate, in ms;
+    - :mod:`evservo_app.race.presets` — named conditions: scenario, source, race pair, budget and gains;
+    - :mod:`evservo_app.race.plan` — what the next loop is built with (budget, race) and the loop factory;
+    - :mod:`evservo_app.race.gui` — the Presets, Race and Latency budget folders and the race's columns.
+
+:mod:`evservo_app.gui` — the viser layer
+    - :mod:`evservo_app.gui.controls` — controls → new settings / commands (no numerics in callbacks);
+    - :mod:`evservo_app.gui.panels` — the image and chart panels;
+    - :mod:`evservo_app.gui.scene` — the 3D scene (PA10, table, mobile robots, camera frustums, paths);
+    - :mod:`evservo_app.gui.replay_controls` — the Replay folder: upload or server path → a replay;
+    - :mod:`evservo_app.gui.upload_guard` — refuses an upload over the limit before it is transferred;
+    - :mod:`evservo_app.gui.number_hint` — a word when text typed into a number box vanishes.
 """

@@ -41,7 +41,7 @@ def cmd_app(args: argparse.Namespace) -> int:
 
 
 def _publishing_probe(scenario: str, duration_s: float) -> dict:
-    from .publish_probe import measure  # imports the app's panels: only when the benchmark runs
+    from .publish_probe import measure  # imports the app's images and the loop: only when the benchmark runs
 
     return measure(scenario, duration_s)
 

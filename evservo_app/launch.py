@@ -5,7 +5,7 @@
   the URL printed says which.
 - The address: 127.0.0.1 by default. Anything else (``0.0.0.0`` in a container) is reachable from
   the network, and the app has no login: a warning says what anyone who reaches it can then do.
-- The data folder (:mod:`evservo_app.data_folder`): the only place server-path replay reads from.
+- The data folder (:mod:`evservo_app.logic.data_folder`): the only place server-path replay reads from.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import threading
 import time
 from pathlib import Path
 
-from .data_folder import DataFolder, default_data_dir
-from .replay_source import UPLOAD_LIMIT_BYTES
+from .logic.data_folder import DataFolder, default_data_dir
+from .logic.replay_source import UPLOAD_LIMIT_BYTES
 
 log = logging.getLogger("evservo.app")
 

@@ -7,12 +7,12 @@ Start it with ``evservo app`` (or ``make demo``; :mod:`evservo_app.launch`), or 
 
 Three threads, one direction of data:
 
-- the **sim thread** (:class:`evservo_app.runner.SimRunner`) steps the closed loop at real time
+- the **sim thread** (:class:`evservo_app.logic.runner.SimRunner`) steps the closed loop at real time
   and publishes each snapshot;
 - the **GUI thread** (:meth:`App.run_gui`) takes the latest snapshot ``gui_hz`` times a
   second and redraws the 3D scene, the images, the plots and the status line;
 - viser's event loop runs the control callbacks, which only write settings and queue
-  commands for the sim thread (:mod:`evservo_app.controls`).
+  commands for the sim thread (:mod:`evservo_app.gui.controls`).
 
 Every tab sees the same simulation (the GUI is server-wide); closing a tab changes
 nothing. Errors anywhere become a notification and a log line, never a dead thread.
@@ -28,20 +28,20 @@ from typing import Any
 
 import viser
 
-from . import number_hint
-from .controls import Controls
-from .core import LoopPlan, PlanHolder
-from .data_folder import NO_DATA_FOLDER, DataFolder
-from .notify import Notifier
-from .panels import Panels
-from .race_gui import RaceGUI
-from .replay_controls import ReplayControls
-from .replay_source import ReplaySnapshot, replay_status_markdown
-from .runner import Published, SimRunner
-from .scene import Scene3D
-from .status import status_markdown
-from .upload_guard import UploadGuard
-from .view import DVS, RGB, view_of
+from .gui import number_hint
+from .gui.controls import Controls
+from .gui.panels import Panels
+from .gui.replay_controls import ReplayControls
+from .gui.scene import Scene3D
+from .gui.upload_guard import UploadGuard
+from .logic.data_folder import NO_DATA_FOLDER, DataFolder
+from .logic.notify import Notifier
+from .logic.replay_source import ReplaySnapshot, replay_status_markdown
+from .logic.runner import Published, SimRunner
+from .logic.status import status_markdown
+from .logic.view import DVS, RGB, view_of
+from .race.gui import RaceGUI
+from .race.plan import LoopPlan, PlanHolder
 
 log = logging.getLogger("evservo.app")
 
@@ -232,10 +232,11 @@ def default_app(
     host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None, data: DataFolder | None = None, **kwargs
 ) -> App:
     """The app over the real closed loop (:mod:`evservo.loop`) and the built-in scenarios. ``data``: the
-    :class:`~evservo_app.data_folder.DataFolder` server-path replay reads (None: as ``evservo app``
+    :class:`~evservo_app.logic.data_folder.DataFolder` server-path replay reads (None: as ``evservo app``
     does, the project's shared recordings when present); ``kwargs`` go to :class:`App`."""
-    from .core import default_settings, make_loop_factory, scenario_names
-    from .data_folder import default_data_dir
+    from .logic.data_folder import default_data_dir
+    from .logic.scenarios import default_settings, scenario_names
+    from .race.plan import make_loop_factory
 
     data = DataFolder.at(default_data_dir()) if data is None else data
 

@@ -5,7 +5,7 @@ the app with 0, 1 or 3 browser tabs (Debian chromium through playwright).
     .venv/bin/python -m evservo_app.measure --race "event tracker vs frame camera" --cycles 1 --tabs 0 1
 
 With ``--race PAIR`` both the headless figure and the app's are those of race mode (two closed loops
-stepped in lockstep, :mod:`evservo_app.race`).
+stepped in lockstep, :mod:`evservo_app.race.loop`).
 
 The scenario repeats (as in the app), and a step costs very different times in its
 phases (stage 3 renders the frame camera), so every figure is taken over whole
@@ -26,8 +26,8 @@ import time
 
 from evservo.loop import ClosedLoop, load_scenario
 
+from .logic.runner import REPEAT_HOLD_S
 from .main import default_app
-from .runner import REPEAT_HOLD_S
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
@@ -57,7 +57,7 @@ def headless_rtf(scenario: str, cycles: int, race: str | None = None) -> float:
     """Sim s per wall s of the bare loop (``race``: the race of that pair) over ``cycles`` whole runs of
     the scenario (restarted ``REPEAT_HOLD_S`` after its end, as the app's repeat does; the restarts are
     timed too)."""
-    from .core import LoopPlan, build_loop
+    from .race.plan import LoopPlan, build_loop
 
     loop = ClosedLoop(load_scenario(scenario)) if race is None else build_loop(scenario, LoopPlan(race=race))
     for _ in range(30):  # warm-up (numba, caches)
@@ -100,11 +100,11 @@ def run_app(scenario: str, cycles: int, tabs: int, paced: bool, scene_every: int
     import psutil
     from playwright.sync_api import sync_playwright
 
-    from . import panels
+    from .gui import panels
 
     app = default_app(port=0, scenario=scenario, realtime=paced, repeat=True, scene_every=scene_every)
     if race is not None:
-        from .core import LoopPlan
+        from .race.plan import LoopPlan
 
         app.plan = LoopPlan(race=race)
         app.runner.rebuild(app.controls.settings)
@@ -155,7 +155,7 @@ def main() -> None:
     ap.add_argument("--tabs", type=int, nargs="+", default=[0, 1, 3])
     ap.add_argument("--paced", action="store_true", help="real time, as the app runs normally")
     ap.add_argument("--scene-every", type=int, default=2, help="move the 3D scene every n-th GUI update")
-    ap.add_argument("--race", default=None, help="measure race mode with this pair (evservo_app.race.RACE_PAIRS)")
+    ap.add_argument("--race", default=None, help="measure race mode with this pair (evservo_app.race.loop.RACE_PAIRS)")
     args = ap.parse_args()
     print(
         f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; scenario {args.scenario}, "

@@ -3,8 +3,8 @@ publishing on, without a server.
 
     python -m evservo_app.publish_probe SCENARIO DURATION_S      (prints one JSON line)
 
-The app's sim thread (:class:`evservo_app.runner.SimRunner`, unpaced) runs beside a GUI thread that
-builds the app's payload at 25 Hz (``evservo_app.view.view_of`` and ``evservo_app.panels.render_*``,
+The app's sim thread (:class:`evservo_app.logic.runner.SimRunner`, unpaced) runs beside a GUI thread that
+builds the app's payload at 25 Hz (``evservo_app.logic.view.view_of`` and ``evservo_app.logic.images.render_*``,
 PNG/JPEG encoded as viser sends them). It lives in the app because it drives the app's code; the
 installed ``evservo`` command registers :func:`measure` with :func:`evservo.bench.register_probe` as
 ``"publishing"``, so ``evservo bench loop`` and ``evservo reproduce`` report it while the core never
@@ -20,10 +20,11 @@ import cv2
 import numpy as np
 
 from evservo.loop import ClosedLoop, load_scenario
-from evservo_app.core import default_settings, make_loop_factory
-from evservo_app.panels import render_clusters, render_events, render_rgb
-from evservo_app.runner import SimRunner
-from evservo_app.view import view_of
+from evservo_app.logic.images import render_clusters, render_events, render_rgb
+from evservo_app.logic.runner import SimRunner
+from evservo_app.logic.scenarios import default_settings
+from evservo_app.logic.view import view_of
+from evservo_app.race.plan import make_loop_factory
 
 
 def measure(name: str, duration: float) -> dict:

@@ -256,14 +256,14 @@ CLI_ACCEPTED = {
 
 
 def _data_folder(d: Path):
-    from evservo_app.data_folder import DataFolder
+    from evservo_app.logic.data_folder import DataFolder
 
     return DataFolder.at(d)
 
 
 def _slider(value):
     from evservo.loop import LoopSettings
-    from evservo_app import settings_map as sm
+    from evservo_app.logic import settings_map as sm
 
     return lambda d: sm.SLIDER_BY_KEY["lambda"].apply(LoopSettings(), value)
 

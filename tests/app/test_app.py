@@ -21,11 +21,11 @@ from hypothesis import strategies as st
 
 from evservo.events import EVENT_DTYPE
 from evservo.loop import LoopSettings
-from evservo_app import drawing, plots
-from evservo_app import settings_map as sm
+from evservo_app.logic import drawing, plots
+from evservo_app.logic import settings_map as sm
+from evservo_app.logic.runner import SimRunner
+from evservo_app.logic.view import view_of
 from evservo_app.main import App, default_app
-from evservo_app.runner import SimRunner
-from evservo_app.view import view_of
 
 pytestmark = pytest.mark.slow  # closed-loop runs of simulated seconds
 
@@ -359,7 +359,7 @@ def _moving_square(n_packets: int = 60, packet_us: int = 5000):
 
 def _replay_path(app, path) -> None:
     """Serve ``path``'s folder as the data folder, type ``path`` into 'File on the server', press 'Replay file'."""
-    from evservo_app.data_folder import DataFolder
+    from evservo_app.logic.data_folder import DataFolder
 
     app.replay.set_data_folder(DataFolder.at(Path(path).parent))
     set_from_page(app, app.replay.path, str(path))
@@ -374,7 +374,7 @@ def _back_to_sim(app):
 def test_replay_of_an_npz_shows_its_events_with_the_arm_idle(app, tmp_path):
     from evservo.events import DVS128
     from evservo.io import write_events
-    from evservo_app.replay_source import REPLAY_PACKET_US, ReplaySnapshot
+    from evservo_app.logic.replay_source import REPLAY_PACKET_US, ReplaySnapshot
 
     ev = _moving_square()
     path = write_events(tmp_path / "square.npz", ev, DVS128)
@@ -415,7 +415,7 @@ def test_replay_packets_and_results_match_the_headless_replay(tmp_path):
     from evservo.events import DVS128
     from evservo.pipeline import EventPipeline
     from evservo.runs.replay import iter_packets
-    from evservo_app.replay_source import Recording, ReplayLoop
+    from evservo_app.logic.replay_source import Recording, ReplayLoop
 
     ev = _moving_square(40)
     settings = LoopSettings()
@@ -511,7 +511,7 @@ def test_an_aedat4_upload_is_read_in_a_child_process_and_replays(app, tmp_path):
 
     from evservo.events import DVS128
     from evservo.io import write_events
-    from evservo_app.replay_source import ReplaySnapshot
+    from evservo_app.logic.replay_source import ReplaySnapshot
 
     pytest.importorskip("dv_processing")
     ev = _moving_square(20)

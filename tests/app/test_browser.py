@@ -18,7 +18,7 @@ import time
 import pytest
 from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
 
-from evservo_app import panels
+from evservo_app.gui import panels
 from evservo_app.main import default_app
 
 pytestmark = pytest.mark.browser

@@ -21,7 +21,7 @@ from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_web
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(600)]
 
-UPLOAD_LIMIT_BYTES = 64 * 2**20  # evservo_app.replay_source.UPLOAD_LIMIT_BYTES
+UPLOAD_LIMIT_BYTES = 64 * 2**20  # evservo_app.logic.replay_source.UPLOAD_LIMIT_BYTES
 BIG_UPLOAD_BYTES = 200 * 10**6
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from evservo_app.data_folder import DataFolder, scrub
+from evservo_app.logic.data_folder import DataFolder, scrub
 
 
 @pytest.fixture
@@ -92,7 +92,7 @@ def test_scrub_drops_paths_content_and_sizes():
 
 def test_a_bad_recording_in_the_folder_is_refused_without_server_paths_or_content(tmp_path):
     from evservo.events import DVS128
-    from evservo_app.replay_source import load_recording
+    from evservo_app.logic.replay_source import load_recording
 
     data = tmp_path / "data"
     data.mkdir()
@@ -107,7 +107,7 @@ def test_a_bad_recording_in_the_folder_is_refused_without_server_paths_or_conten
 
 
 def test_the_shared_recordings_are_the_default_when_present():
-    from evservo_app.data_folder import PROJECT_DATA_DIR, default_data_dir
+    from evservo_app.logic.data_folder import PROJECT_DATA_DIR, default_data_dir
 
     assert PROJECT_DATA_DIR == Path(__file__).resolve().parents[3] / "shared" / "data" / "dvs128"
     assert default_data_dir() == (PROJECT_DATA_DIR if PROJECT_DATA_DIR.is_dir() else None)

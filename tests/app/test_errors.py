@@ -12,8 +12,8 @@ import pytest
 from browser_util import FakeLoop
 
 from evservo.loop import LoopSettings
+from evservo_app.logic.notify import Notifier, describe, guarded
 from evservo_app.main import App
-from evservo_app.notify import Notifier, describe, guarded
 
 
 class FakeClient:

@@ -11,8 +11,8 @@ import time
 
 import pytest
 
-from evservo_app.data_folder import DataFolder
 from evservo_app.launch import check_port, is_loopback, network_warning, resolve_data_dir
+from evservo_app.logic.data_folder import DataFolder
 
 pytestmark = pytest.mark.timeout(180)
 EVSERVO = [sys.executable, "-c", "import sys; from evservo_app.cli import main; sys.exit(main())"]

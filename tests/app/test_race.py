@@ -15,11 +15,11 @@ from evservo.loop import LoopSettings, load_scenario
 from evservo.pipeline.tracker_config import TrackerConfig
 from evservo.runs.run import COMMAND_SPEED_M_S
 from evservo.world import frame_camera as fc
-from evservo_app import settings_map as sm
-from evservo_app.budget import LatencyBudget, apply_budget, budget_markdown, frames_delay, loop_budgets
-from evservo_app.core import LoopPlan, build_loop
-from evservo_app.presets import FRAME_GAIN_PER_S, PRESETS
-from evservo_app.race import FRAMES, RACE_PAIRS, TRACKER, RaceLoop, first_command_s, verdict
+from evservo_app.logic import settings_map as sm
+from evservo_app.race.budget import LatencyBudget, apply_budget, budget_markdown, frames_delay, loop_budgets
+from evservo_app.race.loop import FRAMES, RACE_PAIRS, TRACKER, RaceLoop, first_command_s, verdict
+from evservo_app.race.plan import LoopPlan, build_loop
+from evservo_app.race.presets import FRAME_GAIN_PER_S, PRESETS
 
 
 # ------------------------------------------------------------------ the budget

@@ -10,7 +10,7 @@ import pytest
 import viser
 from viser import _messages
 
-from evservo_app.upload_guard import TITLE, UploadGuard
+from evservo_app.gui.upload_guard import TITLE, UploadGuard
 
 LIMIT = 4 * 2**20
 PART = 512 * 1024  # viser's client sends 512 KiB parts

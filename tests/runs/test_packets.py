@@ -96,7 +96,7 @@ def test_replay_of_a_file_with_fake_wraps_and_an_hour_long_gap_finishes(tmp_path
 
 def test_the_apps_replay_loop_skips_long_gaps_too(tmp_path):
     from evservo.loop import LoopSettings
-    from evservo_app.replay_source import Recording, ReplayLoop
+    from evservo_app.logic.replay_source import Recording, ReplayLoop
 
     ev = events_at([0, 1, 2**62 - 1, 2**62])
     loop = ReplayLoop(Recording("gap", tmp_path / "gap.npz", "npz", DVS128, ev), LoopSettings(), packet_us=5000)

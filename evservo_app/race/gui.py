@@ -1,13 +1,13 @@
 """The race, latency budget and preset controls, and the race's display (two columns, one plot, a verdict).
 
-Controls only change the app's :class:`~evservo_app.core.LoopPlan` (and settings) and ask the runner for
+Controls only change the app's :class:`~evservo_app.race.plan.LoopPlan` (and settings) and ask the runner for
 a new loop: a race (on, off, another pair) or a preset builds it now; a latency budget change is
 checked at once and built at the next Reset (a loop's cameras are fixed when it is built). No numerics
-in callbacks: the budget's figures come from :mod:`evservo_app.budget`, the verdict from
-:mod:`evservo_app.race`, both computed outside the GUI.
+in callbacks: the budget's figures come from :mod:`evservo_app.race.budget`, the verdict from
+:mod:`evservo_app.race.loop`, both computed outside the GUI.
 
 In race mode the two usual image columns are hidden and two race columns show instead, arm A at the
-left edge and B beside it, each in its own colour (:data:`evservo_app.race.ARM_RGB`); column A ends
+left edge and B beside it, each in its own colour (:data:`evservo_app.race.loop.ARM_RGB`); column A ends
 with the verdict line (also in the control panel's Race folder), column B with both image errors on
 one plot; the 3D view draws arm B's world beside A's (:data:`B_OFFSET_Y_M`).
 """
@@ -22,15 +22,16 @@ from typing import Any
 import numpy as np
 import viser
 
-from . import drawing
+from ..gui.scene import Scene3D
+from ..logic import drawing
+from ..logic.images import EVENT_SCALE, render_events, render_rgb
+from ..logic.notify import Notify, guarded
+from ..logic.scenarios import default_settings
+from ..logic.view import View, view_of
 from .budget import LatencyBudget, apply_budget, budget_markdown
-from .core import LoopPlan, default_settings
-from .notify import Notify, guarded
-from .panels import EVENT_SCALE, render_events, render_rgb
+from .loop import ARM_RGB, RACE_PAIRS, RaceState
+from .plan import LoopPlan
 from .presets import PRESET_BY_NAME, PRESETS
-from .race import ARM_RGB, RACE_PAIRS, RaceState
-from .scene import Scene3D
-from .view import View, view_of
 
 log = logging.getLogger("evservo.app")
 

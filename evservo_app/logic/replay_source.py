@@ -106,7 +106,7 @@ def save_upload(name: str, content: bytes, directory: str | os.PathLike, max_byt
 
 @dataclass(frozen=True)
 class ReplaySnapshot:
-    """What the GUI reads while a recording replays (the fields :func:`evservo_app.view.view_of` looks for).
+    """What the GUI reads while a recording replays (the fields :func:`evservo_app.logic.view.view_of` looks for).
 
     ``sim_time_s``: recording seconds since its first event at the current packet's end;
     ``q``, ``robot_poses``, ``camera_poses``: the parked simulation's, unchanged (the arm idle).

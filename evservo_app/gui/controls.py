@@ -1,6 +1,6 @@
 """GUI controls → settings and commands for the sim thread.
 
-Callbacks do no numerics: each one validates the new value (:mod:`evservo_app.settings_map`),
+Callbacks do no numerics: each one validates the new value (:mod:`evservo_app.logic.settings_map`),
 builds the new settings and hands them to the runner (applied at the next step), or
 queues a command (play, force a stage, capture s_d …) that the sim thread runs between
 steps. Bad input shows a notification in the tab that sent it, puts the control back
@@ -21,9 +21,9 @@ import viser
 
 from evservo.pipeline.config import FILTER_KINDS
 
-from . import settings_map as sm
-from .notify import Notify, guarded
-from .runner import SimRunner
+from ..logic import settings_map as sm
+from ..logic.notify import Notify, guarded
+from ..logic.runner import SimRunner
 
 log = logging.getLogger("evservo.app")
 

@@ -18,8 +18,8 @@ from evservo.loop.builtin_scenarios import TEXTURED_EVENT_GAIN_PER_S
 from evservo.world import frame_camera as fc
 
 from .budget import LatencyBudget, frames_delay
-from .core import LoopPlan
-from .race import RACE_PAIRS
+from .loop import RACE_PAIRS
+from .plan import LoopPlan
 
 FRAME_GAIN_PER_S = {1: 20.0, 2: 12.0, 3: 12.0}
 """The frame camera's highest stable gain (1/s) at 1, 2, 3 frames of delay, 30 fps (scripts/sweep_lambda.py;

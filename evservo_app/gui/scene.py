@@ -20,7 +20,7 @@ from viser.extras import ViserUrdf
 from evservo.world import assets
 from evservo.world.cameras import DVS128_SPEC, RGB_SPEC
 
-from .view import DVS, RGB, View, pose_matrix
+from ..logic.view import DVS, RGB, View, pose_matrix
 
 log = logging.getLogger("evservo.app")
 

@@ -2,7 +2,7 @@
 
 One signature everywhere, :data:`Notify` — ``notify(client, title, body)`` where ``client`` is the
 viser client (tab) that caused it, or ``None`` for every open tab. The sim thread
-(:class:`evservo_app.runner.SimRunner`), the control callbacks and the replay loader all report
+(:class:`evservo_app.logic.runner.SimRunner`), the control callbacks and the replay loader all report
 through it. :func:`guarded` wraps a GUI callback so that no exception ever escapes into viser's
 event loop (where it would only be printed, never shown): a ``ValueError`` is bad input, shown as
 it is; anything else is logged with its traceback and shown with its type.

@@ -6,7 +6,7 @@ the server cannot answer. :func:`install` sends the page a small script (once; v
 to every tab that connects later) that watches keys and pastes in those boxes and, for a
 character that is not part of a number, shows for :data:`HINT_MS` a hint under the box:
 ``"x" is not part of a number …; the value in force is kept``. Numbers out of range are still
-refused by the server with a notification (:mod:`evservo_app.controls`).
+refused by the server with a notification (:mod:`evservo_app.gui.controls`).
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-PROJECT_DATA_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "dvs128"
+PROJECT_DATA_DIR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "dvs128"
 """The project's shared DVS128 recordings (``../shared/data/dvs128`` beside the checkout)."""
 SHOWN_NAMES = 8
 """Recordings named in the hint and in a refusal (the rest are counted)."""

@@ -3,10 +3,10 @@
 Loading (size and sensor checks, reading; AEDAT4 in a child process with a timeout) runs in
 a worker thread, off viser's event loop. A file that cannot be replayed gives a notification
 in the tab that asked, naming the file and the problem — never a server path, file content or
-a size (:mod:`evservo_app.data_folder`) — and changes nothing else; the full message goes to the
+a size (:mod:`evservo_app.logic.data_folder`) — and changes nothing else; the full message goes to the
 server log. Server files come only from the data folder: any other name gets one and the same
 refusal. Uploads are refused as soon as their declared or received size passes the limit
-(:mod:`evservo_app.upload_guard`). A good recording replaces the simulation in the sim thread
+(:mod:`evservo_app.gui.upload_guard`). A good recording replaces the simulation in the sim thread
 (:meth:`app.runner.SimRunner.start_replay`): the arm idles, the event, cluster and AVF panels and
 the Δt histogram show the recording, and the pipeline sliders apply to it at the next packet.
 """
@@ -22,10 +22,10 @@ from typing import Any
 
 import viser
 
-from .data_folder import NO_DATA_FOLDER, DataFolder, scrub
-from .notify import Notify, describe, guarded
-from .replay_source import UPLOAD_LIMIT_BYTES, Recording, ReplayLoop, load_recording, save_upload
-from .runner import SimRunner
+from ..logic.data_folder import NO_DATA_FOLDER, DataFolder, scrub
+from ..logic.notify import Notify, describe, guarded
+from ..logic.replay_source import UPLOAD_LIMIT_BYTES, Recording, ReplayLoop, load_recording, save_upload
+from ..logic.runner import SimRunner
 
 log = logging.getLogger("evservo.app")
 

@@ -24,7 +24,7 @@ from typing import Any
 
 from viser import _messages
 
-from .notify import Notify
+from ..logic.notify import Notify
 
 log = logging.getLogger("evservo.app")
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from evservo.runs.run import COMMAND_SPEED_M_S
 
-from .view import DisplayWindow
+from ..logic.view import DisplayWindow
 
 CURVE_PERIOD_S = 0.005
 """The error curves keep one sample per 5 ms of sim time (the plot is a few hundred pixels wide)."""

@@ -1,31 +1,23 @@
-"""The app's link to the headless core: scenarios, their settings, and the loop factory."""
+"""What the next loop is built with beyond its scenario's name (a latency budget, a race pair), and the
+loop factory that honours it: one :class:`~evservo.loop.ClosedLoop`, or a
+:class:`~evservo_app.race.loop.RaceLoop` of two."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from evservo.loop import BUILTIN, ClosedLoop, LoopSettings, load_scenario
+from evservo.loop import ClosedLoop, load_scenario
 
 from .budget import LatencyBudget, apply_budget
-from .race import RACE_PAIRS, RaceLoop
-
-
-def scenario_names() -> tuple[str, ...]:
-    """The built-in scenarios, the paper's sudden start first."""
-    return tuple(BUILTIN)
-
-
-def default_settings(scenario: str) -> LoopSettings:
-    """The settings scenario ``scenario`` asks for (what the controls start from)."""
-    return load_scenario(scenario).settings
+from .loop import RACE_PAIRS, RaceLoop
 
 
 @dataclass(frozen=True)
 class LoopPlan:
     """What the next loop is built with beyond its scenario's name: ``budget`` (the latency budget
     panel's frame camera and DVS rate; None: the scenario's own) and ``race`` (a
-    :data:`~evservo_app.race.RACE_PAIRS` name: two arms; None: one)."""
+    :data:`~evservo_app.race.loop.RACE_PAIRS` name: two arms; None: one)."""
 
     budget: LatencyBudget | None = None
     race: str | None = None

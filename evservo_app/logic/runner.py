@@ -7,7 +7,7 @@ between steps, in order). The latest snapshot is published as one immutable
 :class:`Published` record, so a reader never sees half of an update.
 
 An exception in a step or a command never ends the thread: it is logged with its
-traceback, reported through ``on_error`` — an :data:`evservo_app.notify.Notify`, called as
+traceback, reported through ``on_error`` — an :data:`evservo_app.logic.notify.Notify`, called as
 ``on_error(client, title, body)``: the app turns it into a notification in the tab that asked
 (``client``), or in every open tab when nobody did — and, for a failing step, pauses the simulation.
 """
@@ -47,9 +47,9 @@ class Published:
     second over the last ``RTF_WINDOW_S`` while playing (``None`` before there is a
     window); ``capacity`` is sim seconds per second spent inside ``step()`` (how fast
     the loop could run unpaced); ``steps_per_s`` is the step rate; ``window`` the pipeline
-    results of the last display window (see :class:`evservo_app.view.DisplayWindow`);
+    results of the last display window (see :class:`evservo_app.logic.view.DisplayWindow`);
     ``scenario_obj`` the loop's scenario object (for the planned paths), if it has one;
-    ``race`` the loop's :class:`evservo_app.race.RaceState` in race mode (None otherwise);
+    ``race`` the loop's :class:`evservo_app.race.loop.RaceState` in race mode (None otherwise);
     ``generation`` grows by one whenever a new loop replaces the old one (a scenario loaded, a
     rebuild), so the GUI knows to show that loop's settings.
     """

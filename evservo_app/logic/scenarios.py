@@ -1,0 +1,15 @@
+"""The app's scenarios: the built-in ones by name and the settings each starts with."""
+
+from __future__ import annotations
+
+from evservo.loop import BUILTIN, LoopSettings, load_scenario
+
+
+def scenario_names() -> tuple[str, ...]:
+    """The built-in scenarios, the paper's sudden start first."""
+    return tuple(BUILTIN)
+
+
+def default_settings(scenario: str) -> LoopSettings:
+    """The settings scenario ``scenario`` asks for (what the controls start from)."""
+    return load_scenario(scenario).settings
