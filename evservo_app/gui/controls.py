@@ -121,8 +121,9 @@ class Controls:
 
     def _add_slider(self, gui: viser.GuiApi, key: str) -> None:
         spec = sm.SLIDER_BY_KEY[key]
-        initial = min(max(spec.get(self.settings), spec.min), spec.max)
-        handle = gui.add_slider(spec.label, spec.min, spec.max, spec.step, initial, hint=spec.hint)
+        handle = gui.add_slider(
+            spec.label, spec.min, spec.max, spec.step, spec.clamp(spec.get(self.settings)), hint=spec.hint
+        )
         self.handles[key] = handle
 
         @handle.on_update
@@ -251,7 +252,7 @@ class Controls:
         self.source.value = sm.SOURCE_LABELS[settings.source]
         for key, handle in self.handles.items():
             spec = sm.SLIDER_BY_KEY[key]
-            handle.value = min(max(spec.get(settings), spec.min), spec.max)
+            handle.value = spec.clamp(spec.get(settings))
         self.taus.value = sm.taus_to_log(settings)
         self.band_auto.value = not self._band_fixed(settings)
         self.filter_kind.value = settings.pipeline.filter.kind

@@ -1,6 +1,7 @@
 """GUI values ↔ the core's settings, as pure functions (no viser here).
 
-Each control is a :class:`SliderSpec` that reads its value out of a
+Each slider is a :class:`SliderSpec` (the one way to declare a slider, also for the latency budget's:
+:data:`evservo_app.race.budget.BUDGET_SLIDERS`) that reads its value out of a
 :class:`evservo.loop.LoopSettings` and writes a value back by building a *new* settings
 object with :func:`dataclasses.replace` along a dotted path. A value outside the
 control's range raises ``ValueError`` naming the control, the range and the fix; the
@@ -14,7 +15,14 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
+
+if TYPE_CHECKING:
+    from evservo.loop import LoopSettings
+    from evservo.pipeline.tracker_config import TrackerConfig
+
+T = TypeVar("T")
+"""A slider's target: the frozen dataclass whose field it shows."""
 
 LOG_TAU_MIN = 2.0  # log10(100 µs)
 LOG_TAU_MAX = 6.6  # log10(≈ 4 s)
@@ -53,8 +61,15 @@ def replace_paths(obj: Any, values: dict[str, Any]) -> Any:
 
 
 @dataclass(frozen=True)
-class SliderSpec:
-    """One slider: its label, range (in GUI units), and how it maps to settings."""
+class SliderSpec(Generic[T]):
+    """One slider, the one way to declare one: its ``key``, ``label``, range and ``step`` (GUI units), its
+    ``hint``, and the field it shows of its target ``T`` (a :class:`~evservo.loop.LoopSettings`, a
+    :class:`~evservo_app.race.budget.LatencyBudget`: a frozen dataclass).
+
+    The field is at the dotted ``path``, stored as the GUI value × ``scale`` (1000: shown in ms, stored
+    in µs), rounded to an int when ``integer``. A field that depends on other settings (the filter
+    window of the filter kind in force, the tracker's defaults) gives ``read(target)`` and
+    ``write(target, stored_value)`` instead of a ``path`` (None)."""
 
     key: str
     label: str
@@ -62,8 +77,35 @@ class SliderSpec:
     max: float
     step: float
     hint: str
-    get: Callable[[Any], float]
-    set: Callable[[Any, float], Any]
+    path: str | None = None
+    scale: float = 1.0
+    integer: bool = False
+    read: Callable[[T], float] | None = None
+    write: Callable[[T, float], T] | None = None
+
+    def __post_init__(self) -> None:
+        by_path = self.path is not None and self.read is None and self.write is None
+        if not by_path and (self.path is not None or self.read is None or self.write is None):
+            raise ValueError(f"slider {self.key!r}: give a path, or read and write, not both")
+
+    def get(self, target: T) -> float:
+        """The value this slider shows for ``target`` (GUI units)."""
+        stored = self.read(target) if self.read is not None else get_path(target, self.path)
+        return float(stored) / self.scale
+
+    def stored(self, value: float) -> int | float:
+        """The field's value for GUI value ``value``."""
+        return int(round(value * self.scale)) if self.integer else float(value * self.scale)
+
+    def set(self, target: T, value: float) -> T:
+        """A copy of ``target`` with this slider's field at GUI value ``value`` (unchecked; see :meth:`apply`)."""
+        if self.write is not None:
+            return self.write(target, self.stored(value))
+        return replace_path(target, self.path, self.stored(value))
+
+    def clamp(self, value: float) -> float:
+        """``value`` within the slider's range (what its handle can show)."""
+        return min(max(value, self.min), self.max)
 
     def check(self, value: float) -> float:
         if not isinstance(value, (int, float)) or not math.isfinite(value) or not self.min <= value <= self.max:
@@ -73,25 +115,34 @@ class SliderSpec:
             )
         return float(value)
 
-    def apply(self, settings: Any, value: float) -> Any:
+    def apply(self, settings: T, value: float) -> T:
         """New settings with this control at ``value`` (raises ValueError, settings untouched)."""
         return self.set(settings, self.check(value))
 
 
-def _filter_field(settings: Any) -> str:
+def set_all(target: T, values: dict[SliderSpec[T], float]) -> T:
+    """``target`` with each slider of ``values`` (each on a ``path``) at its GUI value, in one
+    :func:`replace_paths`: the target's checks run once, on the final combination (unchecked ranges)."""
+    missing = [spec.key for spec in values if spec.path is None]
+    if missing:
+        raise ValueError(f"set_all needs sliders on a path; {missing} compute theirs")
+    return replace_paths(target, {spec.path: spec.stored(v) for spec, v in values.items()})
+
+
+def _filter_field(settings: LoopSettings) -> str:
     kind = settings.pipeline.filter.kind
     return "pipeline.filter.median_window_us" if kind == "median" else "pipeline.filter.correlation_time_us"
 
 
-def _get_filter_window_ms(settings: Any) -> float:
-    return get_path(settings, _filter_field(settings)) / 1000.0
+def _read_filter_window_us(settings: LoopSettings) -> float:
+    return get_path(settings, _filter_field(settings))
 
 
-def _set_filter_window_ms(settings: Any, ms: float) -> Any:
-    return replace_path(settings, _filter_field(settings), max(1, int(round(ms * 1000))))
+def _write_filter_window_us(settings: LoopSettings, us: float) -> LoopSettings:
+    return replace_path(settings, _filter_field(settings), max(1, us))
 
 
-SLIDERS: tuple[SliderSpec, ...] = (
+SLIDERS: tuple[SliderSpec[LoopSettings], ...] = (
     SliderSpec(
         "eps",
         "ε (ms)",
@@ -99,8 +150,9 @@ SLIDERS: tuple[SliderSpec, ...] = (
         500,
         1,
         "time tolerance of a cluster: |τ − t̄| < ε",
-        lambda s: s.pipeline.cluster.eps_us / 1000.0,
-        lambda s, v: replace_path(s, "pipeline.cluster.eps_us", int(round(v * 1000))),
+        "pipeline.cluster.eps_us",
+        1000.0,
+        integer=True,
     ),
     SliderSpec(
         "r",
@@ -109,8 +161,7 @@ SLIDERS: tuple[SliderSpec, ...] = (
         64,
         0.5,
         "distance tolerance of a cluster (event-camera pixels)",
-        lambda s: float(s.pipeline.cluster.r_px),
-        lambda s, v: replace_path(s, "pipeline.cluster.r_px", float(v)),
+        "pipeline.cluster.r_px",
     ),
     SliderSpec(
         "lambda",
@@ -119,8 +170,7 @@ SLIDERS: tuple[SliderSpec, ...] = (
         150,
         0.5,
         "IBVS gain on the AVF (stage 2): v = −λ L⁺ (s − s_d)",
-        lambda s: float(s.lambda_per_s),
-        lambda s, v: replace_path(s, "lambda_per_s", float(v)),
+        "lambda_per_s",
     ),
     SliderSpec(
         "lambda_classical",
@@ -129,8 +179,7 @@ SLIDERS: tuple[SliderSpec, ...] = (
         60,
         0.5,
         "IBVS gain on the conventional camera (stage 3, 30 frames/s)",
-        lambda s: float(s.lambda_classical_per_s),
-        lambda s, v: replace_path(s, "lambda_classical_per_s", float(v)),
+        "lambda_classical_per_s",
     ),
     SliderSpec(
         "filter_window",
@@ -139,8 +188,10 @@ SLIDERS: tuple[SliderSpec, ...] = (
         50,
         0.1,
         "background activity: correlation time; median: window length (the kind chosen above)",
-        _get_filter_window_ms,
-        _set_filter_window_ms,
+        scale=1000.0,
+        integer=True,
+        read=_read_filter_window_us,
+        write=_write_filter_window_us,
     ),
     SliderSpec(
         "window",
@@ -149,8 +200,9 @@ SLIDERS: tuple[SliderSpec, ...] = (
         500,
         1,
         "transitions of the tracked cluster within this window build the AVF (and the event image)",
-        lambda s: s.pipeline.feature.window_us / 1000.0,
-        lambda s, v: replace_path(s, "pipeline.feature.window_us", int(round(v * 1000))),
+        "pipeline.feature.window_us",
+        1000.0,
+        integer=True,
     ),
     SliderSpec(
         "speed",
@@ -159,20 +211,19 @@ SLIDERS: tuple[SliderSpec, ...] = (
         3,
         0.05,
         "the robots' paths play this much faster (same geometry; speeds ×, accelerations ײ)",
-        lambda s: float(s.robot_speed_scale),
-        lambda s, v: replace_path(s, "robot_speed_scale", float(v)),
+        "robot_speed_scale",
     ),
 )
 SLIDER_BY_KEY = {spec.key: spec for spec in SLIDERS}
 
 
-def taus_to_log(settings: Any) -> tuple[float, float]:
+def taus_to_log(settings: LoopSettings) -> tuple[float, float]:
     """(log10 τ1, log10 τ2), τ in µs, rounded to the slider's step."""
     c = settings.pipeline.classify
     return (round(math.log10(c.tau1_us), 2), round(math.log10(c.tau2_us), 2))
 
 
-def set_taus_from_log(settings: Any, values: tuple[float, ...]) -> Any:
+def set_taus_from_log(settings: LoopSettings, values: tuple[float, ...]) -> LoopSettings:
     """New settings with τ1 = 10^a µs, τ2 = 10^b µs; the band is then the user's (fixed)."""
     if len(values) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
         raise ValueError(f"τ1/τ2 needs two numbers, got {values!r}")
@@ -208,7 +259,7 @@ def format_us(us: float | None) -> str:
     return f"{us / 1e6:.3g} s"
 
 
-def tracker_of(settings: Any):
+def tracker_of(settings: LoopSettings) -> TrackerConfig:
     """The tracker config in force: the settings' own, or the defaults the loop runs when it is stage 2's
     source (:meth:`evservo.loop.ClosedLoop._effective_pipeline`)."""
     from evservo.pipeline.tracker_config import TrackerConfig
@@ -216,23 +267,24 @@ def tracker_of(settings: Any):
     return settings.pipeline.tracker if settings.pipeline.tracker is not None else TrackerConfig()
 
 
-def _tracker_spec(key: str, label: str, lo: float, hi: float, step: float, hint: str, field: str, scale: float):
-    """A slider on ``TrackerConfig.field``, shown as ``field / scale`` (e.g. µs → ms with scale 1000)."""
+def _tracker_spec(
+    key: str, label: str, lo: float, hi: float, step: float, hint: str, field: str, scale: float
+) -> SliderSpec[LoopSettings]:
+    """A slider on ``TrackerConfig.field``, shown as ``field / scale`` (e.g. µs → ms with scale 1000); with
+    no tracker config in the settings, it shows and changes the defaults the loop runs (:func:`tracker_of`)."""
     from evservo.pipeline.tracker_config import TrackerConfig
 
-    integer = isinstance(getattr(TrackerConfig(), field), int)
+    def read(s: LoopSettings) -> float:
+        return getattr(tracker_of(s), field)
 
-    def get(s: Any) -> float:
-        return float(getattr(tracker_of(s), field)) / scale
-
-    def set_(s: Any, v: float) -> Any:
-        value = int(round(v * scale)) if integer else float(v * scale)
+    def write(s: LoopSettings, value: float) -> LoopSettings:
         return replace_path(s, "pipeline.tracker", dataclasses.replace(tracker_of(s), **{field: value}))
 
-    return SliderSpec(key, label, lo, hi, step, hint, get, set_)
+    integer = isinstance(getattr(TrackerConfig(), field), int)
+    return SliderSpec(key, label, lo, hi, step, hint, scale=scale, integer=integer, read=read, write=write)
 
 
-TRACKER_SLIDERS: tuple[SliderSpec, ...] = (
+TRACKER_SLIDERS: tuple[SliderSpec[LoopSettings], ...] = (
     _tracker_spec(
         "trk_radius",
         "new cluster radius (px)",

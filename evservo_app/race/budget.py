@@ -27,6 +27,8 @@ from typing import Any
 from evservo.loop.scenario import DVS_PACKET_RATE_HZ, MAX_DVS_RATE_HZ
 from evservo.world import frame_camera as fc
 
+from ..logic.settings_map import SliderSpec
+
 
 @dataclass(frozen=True)
 class LatencyBudget:
@@ -63,6 +65,41 @@ class LatencyBudget:
         """The budget a scenario runs with now."""
         cam = scenario.frame_camera
         return cls(cam.frame_rate_hz, cam.exposure_s * 1e3, cam.delay_s * 1e3, scenario.dvs_rate_hz)
+
+
+_AT_RESET = "; takes effect at the next Reset"
+BUDGET_SLIDERS: tuple[SliderSpec[LatencyBudget], ...] = (
+    SliderSpec(
+        "frame_rate",
+        "frame rate (Hz)",
+        5.0,
+        240.0,
+        1.0,
+        "frames per second of the conventional camera" + _AT_RESET,
+        "frame_rate_hz",
+    ),
+    SliderSpec("exposure", "exposure (ms)", 0.1, 100.0, 0.1, "at most one frame period" + _AT_RESET, "exposure_ms"),
+    SliderSpec(
+        "delay",
+        "frame delay (ms)",
+        0.0,
+        500.0,
+        0.5,
+        "exposure midpoint → features usable by the servo; at least half the exposure (33.3 ms = 1 frame at 30 fps)"
+        + _AT_RESET,
+        "delay_ms",
+    ),
+    SliderSpec(
+        "dvs_rate",
+        "DVS packet rate (Hz)",
+        50.0,
+        10_000.0,
+        50.0,
+        "the event loop's control rate" + _AT_RESET,
+        "dvs_rate_hz",
+    ),
+)
+"""The latency budget panel's sliders, one per :class:`LatencyBudget` field (its GUI units)."""
 
 
 def frames_delay(frames: float, frame_rate_hz: float = fc.FRAME_RATE_HZ) -> float:

@@ -27,8 +27,9 @@ from ..logic import drawing
 from ..logic.images import EVENT_SCALE, render_events, render_rgb
 from ..logic.notify import Notify, guarded
 from ..logic.scenarios import default_settings
+from ..logic.settings_map import set_all
 from ..logic.view import View, view_of
-from .budget import LatencyBudget, apply_budget, budget_markdown
+from .budget import BUDGET_SLIDERS, LatencyBudget, apply_budget, budget_markdown
 from .loop import ARM_RGB, RACE_PAIRS, RaceState
 from .plan import LoopPlan
 from .presets import PRESET_BY_NAME, PRESETS
@@ -42,21 +43,6 @@ RACE_CAMERA = ((3.6, 0.65, 2.0), (0.45, 0.65, 0.0))
 NO_PRESET = "choose a preset …"
 TITLE_RACE = "Image error (px): arm A amber, arm B cyan"
 PANEL_W = 384
-
-BUDGET_SLIDERS = (  # key, label, min, max, step, field of LatencyBudget, hint
-    ("frame_rate", "frame rate (Hz)", 5.0, 240.0, 1.0, "frame_rate_hz", "frames per second of the conventional camera"),
-    ("exposure", "exposure (ms)", 0.1, 100.0, 0.1, "exposure_ms", "at most one frame period"),
-    (
-        "delay",
-        "frame delay (ms)",
-        0.0,
-        500.0,
-        0.5,
-        "delay_ms",
-        "exposure midpoint → features usable by the servo; at least half the exposure (33.3 ms = 1 frame at 30 fps)",
-    ),
-    ("dvs_rate", "DVS packet rate (Hz)", 50.0, 10_000.0, 50.0, "dvs_rate_hz", "the event loop's control rate"),
-)
 
 
 def _rgb_hex(rgb) -> str:
@@ -126,10 +112,9 @@ class RaceGUI:
         with gui.add_folder("Latency budget", expand_by_default=False):
             self.sliders: dict[str, Any] = {}
             b = self.budget or LatencyBudget()
-            for key, label, lo, hi, step, field, hint in BUDGET_SLIDERS:
-                value = min(max(getattr(b, field), lo), hi)
-                self.sliders[key] = gui.add_slider(
-                    label, lo, hi, step, value, hint=f"{hint}; takes effect at the next Reset"
+            for spec in BUDGET_SLIDERS:
+                self.sliders[spec.key] = gui.add_slider(
+                    spec.label, spec.min, spec.max, spec.step, spec.clamp(spec.get(b)), hint=spec.hint
                 )
             self.budget_text = gui.add_markdown("")
         empty = drawing.blank((128 * EVENT_SCALE, 128 * EVENT_SCALE))
@@ -197,8 +182,7 @@ class RaceGUI:
             self._race_camera()
 
     def _slider_budget(self) -> LatencyBudget:
-        values = {field: float(self.sliders[key].value) for key, _, _, _, _, field, _ in BUDGET_SLIDERS}
-        return LatencyBudget(**values)
+        return set_all(LatencyBudget(), {spec: float(self.sliders[spec.key].value) for spec in BUDGET_SLIDERS})
 
     def _budget_changed(self, client: Any, key: str) -> None:
         with self._lock:
@@ -206,8 +190,8 @@ class RaceGUI:
             try:
                 new = self._slider_budget()
             except (ValueError, TypeError) as exc:
-                field = next(f for k, _, _, _, _, f, _ in BUDGET_SLIDERS if k == key)
-                good = getattr(current, field) if current is not None else None
+                spec = next(s for s in BUDGET_SLIDERS if s.key == key)
+                good = spec.get(current) if current is not None else None
                 self._notify(client, "Latency budget not accepted", f"{exc}. Kept {good!r}.")
                 if good is not None and self.sliders[key].value != good:
                     self.sliders[key].value = good
@@ -237,8 +221,8 @@ class RaceGUI:
             self.pair.value = plan.race
         self.race_on.value = plan.race is not None
         if plan.budget is not None:
-            for key, _, lo, hi, _, field, _ in BUDGET_SLIDERS:
-                self.sliders[key].value = min(max(getattr(plan.budget, field), lo), hi)
+            for spec in BUDGET_SLIDERS:
+                self.sliders[spec.key].value = spec.clamp(spec.get(plan.budget))
 
     def _race_camera(self) -> None:
         position, look_at = RACE_CAMERA

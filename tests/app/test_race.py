@@ -5,6 +5,7 @@ loop's bookkeeping over fake arms, the tracker's sliders, and the app's controls
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -16,7 +17,14 @@ from evservo.pipeline.tracker_config import TrackerConfig
 from evservo.runs.run import COMMAND_SPEED_M_S
 from evservo.world import frame_camera as fc
 from evservo_app.logic import settings_map as sm
-from evservo_app.race.budget import LatencyBudget, apply_budget, budget_markdown, frames_delay, loop_budgets
+from evservo_app.race.budget import (
+    BUDGET_SLIDERS,
+    LatencyBudget,
+    apply_budget,
+    budget_markdown,
+    frames_delay,
+    loop_budgets,
+)
 from evservo_app.race.loop import FRAMES, RACE_PAIRS, TRACKER, RaceLoop, first_command_s, verdict
 from evservo_app.race.plan import LoopPlan, build_loop
 from evservo_app.race.presets import FRAME_GAIN_PER_S, PRESETS
@@ -65,6 +73,28 @@ def test_a_pending_budget_is_said_to_wait_for_the_reset():
     later = apply_budget(sc, LatencyBudget(delay_ms=100.0))
     assert "next Reset" in budget_markdown(sc, None, later)
     assert "next Reset" not in budget_markdown(sc, None, sc)
+
+
+@pytest.mark.parametrize("spec", BUDGET_SLIDERS, ids=lambda s: s.key)
+def test_the_budget_sliders_are_slider_specs_on_its_fields(spec):
+    b = LatencyBudget()
+    assert isinstance(spec, sm.SliderSpec) and spec.get(b) == getattr(b, spec.path)
+    assert spec.min <= spec.get(b) <= spec.max and "next Reset" in spec.hint
+    value = spec.clamp(spec.get(b) * 1.05)
+    assert spec.get(spec.apply(b, value)) == pytest.approx(value)
+    with pytest.raises(ValueError, match=re.escape(spec.label)):
+        spec.apply(b, spec.max + spec.step)
+
+
+def test_set_all_checks_the_budget_once_on_the_final_values():
+    by_key = {s.key: s for s in BUDGET_SLIDERS}
+    values = {"frame_rate": 240.0, "exposure": 2.0, "delay": 5.0, "dvs_rate": 2000.0}
+    with pytest.raises(ValueError):  # the default 10 ms exposure is longer than a frame at 240 Hz
+        by_key["frame_rate"].set(LatencyBudget(), 240.0)
+    got = sm.set_all(LatencyBudget(), {by_key[k]: v for k, v in values.items()})
+    assert got == LatencyBudget(240.0, 2.0, 5.0, 2000.0)
+    with pytest.raises(ValueError, match="compute theirs"):
+        sm.set_all(LoopSettings(), {sm.SLIDER_BY_KEY["filter_window"]: 2.0})
 
 
 # ----------------------------------------------------------------- presets
