@@ -112,7 +112,15 @@ class App:
             panel.set_width(330)
         main_panel = gui.main_panel
         main_panel.set_width(380)
-        self.race = RaceGUI(self.server, self, (event_panel, frame_panel), self.notify)
+        self.race = RaceGUI(
+            self.server,
+            plans=self._plan,
+            runner=self.runner,
+            settings=lambda: self.controls.settings,
+            first=self.runner.published.scenario_obj,
+            normal_panels=(event_panel, frame_panel),
+            notify=self.notify,
+        )
         self.server.initial_camera.position = (1.55, -1.35, 1.05)
         self.server.initial_camera.look_at = (0.45, 0.0, 0.15)
         first = view_of(self.runner.published.snapshot, (), settings)

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import viser
@@ -31,8 +32,11 @@ from ..logic.settings_map import set_all
 from ..logic.view import View, view_of
 from .budget import BUDGET_SLIDERS, LatencyBudget, apply_budget, budget_markdown
 from .loop import ARM_RGB, RACE_PAIRS, RaceState
-from .plan import LoopPlan
+from .plan import LoopPlan, PlanHolder
 from .presets import PRESET_BY_NAME, PRESETS
+
+if TYPE_CHECKING:
+    from evservo.loop import LoopSettings, Scenario
 
 log = logging.getLogger("evservo.app")
 
@@ -77,18 +81,44 @@ def arm_markdown(view: View, first_s: float | None, arm: str, side, max_error_px
     )
 
 
+class LoopRebuilder(Protocol):
+    """What the race controls need of the sim thread (:class:`~evservo_app.logic.runner.SimRunner`):
+    a new loop now, or at the next reset."""
+
+    def rebuild(
+        self, settings: LoopSettings | None = None, client: viser.ClientHandle | None = None, name: str | None = None
+    ) -> None: ...
+
+    def rebuild_at_reset(self) -> None: ...
+
+
 class RaceGUI:
     """Builds the Presets, Race and Latency budget folders in the current container and the two race
-    columns; :meth:`update` refreshes them from a published snapshot (GUI thread)."""
+    columns; :meth:`update` refreshes them from a published snapshot (GUI thread).
 
-    def __init__(self, server: viser.ViserServer, app: Any, normal_panels: tuple, notify: Notify) -> None:
+    What it touches of the app, and nothing more: ``plans`` (the :class:`PlanHolder` the loop factory
+    reads: race pair and budget), ``runner`` (to build the next loop), ``settings()`` (the settings in
+    force, which a new race keeps), ``first`` (the scenario running when the app starts: the budget
+    sliders' initial values), ``normal_panels`` (the two image columns a race hides) and ``notify``."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        *,
+        plans: PlanHolder,
+        runner: LoopRebuilder,
+        settings: Callable[[], LoopSettings],
+        first: Scenario | None,
+        normal_panels: tuple[viser.PanelHandle, ...],
+        notify: Notify,
+    ) -> None:
         gui = server.gui
-        self._server, self._app, self._notify = server, app, notify
+        self._server, self._notify = server, notify
+        self._plans, self._runner, self._settings = plans, runner, settings
         self._normal = normal_panels
         self._lock = threading.Lock()
         self._racing = False
         self._n = 0
-        first = app.runner.published.scenario_obj
         self.budget = LatencyBudget.of(first) if first is not None and hasattr(first, "frame_camera") else None
         with gui.add_folder("Presets", expand_by_default=False):
             self.preset = gui.add_dropdown(
@@ -171,13 +201,13 @@ class RaceGUI:
     def _race_changed(self, client: Any) -> None:
         race = self.pair.value if self.race_on.value else None
         with self._lock:
-            plan = self._app.plan
+            plan = self._plans.plan
             if race == plan.race:
                 return  # an echo of a preset or already in force
             if race is not None and race not in RACE_PAIRS:
                 raise ValueError(f"race pair must be one of {tuple(RACE_PAIRS)}, got {race!r}")
-            self._app.plan = replace(plan, race=race)
-        self._app.runner.rebuild(self._app.controls.settings, client)
+            self._plans.plan = replace(plan, race=race)
+        self._runner.rebuild(self._settings(), client)
         if race is not None:
             self._race_camera()
 
@@ -186,7 +216,7 @@ class RaceGUI:
 
     def _budget_changed(self, client: Any, key: str) -> None:
         with self._lock:
-            current = self._app.plan.budget or self.budget
+            current = self._plans.plan.budget or self.budget
             try:
                 new = self._slider_budget()
             except (ValueError, TypeError) as exc:
@@ -198,8 +228,8 @@ class RaceGUI:
                 return
             if new == current:
                 return
-            self._app.plan = replace(self._app.plan, budget=new)
-        self._app.runner.rebuild_at_reset()
+            self._plans.plan = replace(self._plans.plan, budget=new)
+        self._runner.rebuild_at_reset()
 
     def _apply_preset(self, client: Any) -> None:
         name = self.preset.value
@@ -210,9 +240,9 @@ class RaceGUI:
         p = PRESET_BY_NAME[name]
         settings = p.settings(default_settings(p.scenario))
         with self._lock:
-            self._app.plan = p.plan
+            self._plans.plan = p.plan
             self.show_plan(p.plan)
-        self._app.runner.rebuild(settings, client, name=p.scenario)
+        self._runner.rebuild(settings, client, name=p.scenario)
         self._race_camera()
 
     def show_plan(self, plan: LoopPlan) -> None:
@@ -282,6 +312,6 @@ class RaceGUI:
         steps = getattr(snap, "step_index", 0) or 0
         total = getattr(snap, "timing_total_s", None) or {}
         compute = 1e3 * (total.get("pipeline", 0.0) + total.get("control", 0.0)) / steps if steps else None
-        plan_budget = self._app.plan.budget
+        plan_budget = self._plans.plan.budget
         pending = apply_budget(sc, plan_budget) if plan_budget is not None else None
         self.budget_text.content = budget_markdown(sc, compute, pending)
