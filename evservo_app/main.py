@@ -24,7 +24,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING
 
 import viser
 
@@ -43,6 +43,11 @@ from .logic.view import DVS, RGB, view_of
 from .race.gui import RaceGUI
 from .race.plan import LoopPlan, PlanHolder
 
+if TYPE_CHECKING:
+    from evservo.loop import LoopSettings
+
+    from .logic.runner import LoopLike
+
 log = logging.getLogger("evservo.app")
 
 DEFAULT_GUI_HZ = 25.0
@@ -54,8 +59,8 @@ class App:
 
     def __init__(
         self,
-        make_loop: Callable[[str], Any],
-        settings: Any,
+        make_loop: Callable[[str], LoopLike],
+        settings: LoopSettings,
         scenarios: tuple[str, ...],
         scenario: str,
         *,
@@ -231,7 +236,7 @@ class App:
         sd = getattr(self.runner.published.snapshot, "sd_px", None) or {}
         return (DVS if stage == 2 else RGB) in sd
 
-    def notify(self, client: Any, title: str, body: str, *, throttle_s: float = 0.0) -> None:
+    def notify(self, client: viser.ClientHandle | None, title: str, body: str, *, throttle_s: float = 0.0) -> None:
         """A notification in ``client``'s tab (``None``: every tab) and a log line (:class:`Notifier`)."""
         self.notifier(client, title, body, throttle_s=throttle_s)
 

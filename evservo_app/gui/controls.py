@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Awaitable, Callable
+from typing import TYPE_CHECKING
 
 import viser
 
@@ -24,6 +24,9 @@ from evservo.pipeline.config import FILTER_KINDS
 from ..logic import settings_map as sm
 from ..logic.notify import Notify, guarded
 from ..logic.runner import SimRunner
+
+if TYPE_CHECKING:
+    from evservo.loop import LoopSettings
 
 log = logging.getLogger("evservo.app")
 
@@ -38,7 +41,7 @@ class Controls:
         self,
         gui: viser.GuiApi,
         runner: SimRunner,
-        settings: Any,
+        settings: LoopSettings,
         scenarios: tuple[str, ...],
         scenario: str,
         notify: Notify,
@@ -49,7 +52,7 @@ class Controls:
         self._has_sd = has_sd
         self._lock = threading.Lock()
         self.settings = settings
-        self.handles: dict[str, Any] = {}
+        self.handles: dict[str, viser.GuiSliderHandle[float]] = {}
         self.scenario_in_force = scenario
 
         with gui.add_folder("Run"):
@@ -116,7 +119,7 @@ class Controls:
 
     # ------------------------------------------------------------------ building
     @staticmethod
-    def _band_fixed(settings: Any) -> bool:
+    def _band_fixed(settings: LoopSettings) -> bool:
         return bool(getattr(getattr(settings, "stages", None), "band_fixed_by_user", False))
 
     def _add_slider(self, gui: viser.GuiApi, key: str) -> None:
@@ -189,27 +192,33 @@ class Controls:
                 lambda s: not self._band_fixed(s),
             )
 
-    def _scenario_from_gui(self, client: Any) -> None:
+    def _scenario_from_gui(self, client: viser.ClientHandle | None) -> None:
         name = self.scenario.value
         if name == self.scenario_in_force:
             return  # the dropdown shows what a preset or a rebuild loaded
         self.scenario_in_force = name
         self._runner.set_scenario(name, client)
 
-    def _source_from_gui(self, s: Any) -> Any:
+    def _source_from_gui(self, s: LoopSettings) -> LoopSettings:
         label = self.source.value
         if label not in sm.SOURCE_BY_LABEL:
             raise ValueError(f"stage 2 source must be one of {tuple(sm.SOURCE_LABELS.values())}, got {label!r}")
         return sm.replace_path(s, "source", sm.SOURCE_BY_LABEL[label])
 
-    def _mode_from_gui(self, s: Any) -> Any:
+    def _mode_from_gui(self, s: LoopSettings) -> LoopSettings:
         label = self.mode.value
         if label not in MODE_BY_LABEL:
             raise ValueError(f"mode must be one of {tuple(MODE_LABELS.values())}, got {label!r}")
         return sm.replace_path(s, "mode", MODE_BY_LABEL[label])
 
     # ----------------------------------------------------------------- behaviour
-    def _change(self, client: Any, handle: Any, build: Callable[[Any], Any], shown: Callable[[Any], Any]) -> None:
+    def _change(
+        self,
+        client: viser.ClientHandle | None,
+        handle: viser.GuiInputHandle,
+        build: Callable[[LoopSettings], LoopSettings],
+        shown: Callable[[LoopSettings], object],
+    ) -> None:
         """Validate and apply one control change; on bad input notify and put the control back."""
         with self._lock:
             if handle.value == shown(self.settings):
@@ -231,7 +240,7 @@ class Controls:
             self.settings = new
         self._runner.request_settings(new, client)
 
-    def _force(self, client: Any, stage: int | None) -> None:
+    def _force(self, client: viser.ClientHandle | None, stage: int | None) -> None:
         """Pin ``stage`` (None: automatic switching) through the settings, like every other change."""
         if stage in (2, 3) and not self._has_sd(stage):
             raise ValueError(
@@ -242,7 +251,7 @@ class Controls:
             self.settings = new
         self._runner.request_settings(new, client)
 
-    def adopt(self, settings: Any, scenario: str | None = None) -> None:
+    def adopt(self, settings: LoopSettings, scenario: str | None = None) -> None:
         """Show ``settings`` (a new loop's) and ``scenario`` in every control without sending them back."""
         with self._lock:
             self.settings = settings
@@ -259,7 +268,9 @@ class Controls:
         self.mode.value = MODE_LABELS[settings.mode]
         self.render_rgb.value = bool(settings.render_rgb)
 
-    def _guard(self, what: str, fn: Callable[[Any], None]):
+    def _guard(
+        self, what: str, fn: Callable[[viser.ClientHandle | None], None]
+    ) -> Callable[[viser.GuiEvent], Awaitable[None]]:
         """A button/dropdown callback that turns any exception into a notification in the tab that sent it."""
         return guarded(lambda client, title, body: self._notify(client, title, body), what, fn)
 

@@ -11,8 +11,7 @@ refused by the server with a notification (:mod:`evservo_app.gui.controls`).
 
 from __future__ import annotations
 
-from typing import Any
-
+import viser
 from viser import _messages
 
 HINT_MS = 3000
@@ -63,6 +62,6 @@ SCRIPT = """
 """.replace("__ID__", HINT_ID).replace("__MS__", str(HINT_MS))
 
 
-def install(server: Any) -> None:
+def install(server: viser.ViserServer) -> None:
     """Send the script to every tab of ``server``, now and on connect (a persistent viser message)."""
     server.gui._websock_interface.queue_message(_messages.RunJavascriptMessage(source=SCRIPT))

@@ -18,7 +18,6 @@ import logging
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import viser
 
@@ -81,7 +80,7 @@ class ReplayControls:
     def _expected_sensor(self):
         return self._runner.published.settings.pipeline.sensor_size
 
-    async def _on_upload(self, client: Any) -> None:
+    async def _on_upload(self, client: viser.ClientHandle | None) -> None:
         file = self.upload.value
         self.upload._impl.value = viser.UploadedFile("", b"")  # do not keep up to max_bytes alive in the handle
         name = Path(file.name or "upload").name or "upload"
@@ -100,7 +99,7 @@ class ReplayControls:
         finally:
             path.unlink(missing_ok=True)  # the events are in memory now
 
-    async def _on_path(self, client: Any) -> None:
+    async def _on_path(self, client: viser.ClientHandle | None) -> None:
         text = str(self.path.value).strip()
         await self._load_and_start(client, text, lambda: self._from_data_folder(text))
 
@@ -113,7 +112,9 @@ class ReplayControls:
         except (ValueError, OSError) as exc:
             raise ValueError(scrub(describe(exc), where)) from exc
 
-    async def _load_and_start(self, client: Any, name: str, load: Callable[[], tuple[Recording, dict]]) -> None:
+    async def _load_and_start(
+        self, client: viser.ClientHandle | None, name: str, load: Callable[[], tuple[Recording, dict]]
+    ) -> None:
         try:
             recording, _ = await asyncio.to_thread(load)
         except ValueError as exc:

@@ -20,8 +20,8 @@ by tests/app/test_upload_guard.py against the installed viser).
 from __future__ import annotations
 
 import logging
-from typing import Any
 
+import viser
 from viser import _messages
 
 from ..logic.notify import Notify
@@ -37,13 +37,15 @@ Bounds the bookkeeping of a client that splits a small file into millions of par
 class UploadGuard:
     """Watches uploads to the upload button ``button`` of ``server`` and refuses them early."""
 
-    def __init__(self, server: Any, button: Any, max_bytes: int, notify: Notify) -> None:
+    def __init__(
+        self, server: viser.ViserServer, button: viser.GuiUploadButtonHandle, max_bytes: int, notify: Notify
+    ) -> None:
         self._server = server
         self._uuid = button._impl.uuid
         self.max_bytes = int(max_bytes)
         self._notify = notify
         gui = server.gui
-        self._states: dict = gui._current_file_upload_states  # viser's in-flight uploads, by transfer id
+        self._states: dict[str, dict] = gui._current_file_upload_states  # viser's in-flight uploads, by transfer id
         gui._websock_interface.register_handler(_messages.FileTransferStartUpload, self._on_start)
         gui._websock_interface.register_handler(_messages.FileTransferPart, self._on_part)
         self.refused: list[str] = []  # transfer ids refused (for tests)
@@ -52,7 +54,7 @@ class UploadGuard:
         state = self._states.get(transfer_uuid)
         return state is not None and state.get("_evservo_button") == self._uuid
 
-    def _on_start(self, client_id: Any, message: Any) -> None:
+    def _on_start(self, client_id: int, message: _messages.FileTransferStartUpload) -> None:
         """Runs after viser's own handler has registered the transfer."""
         if message.source_component_uuid != self._uuid or message.transfer_uuid not in self._states:
             return
@@ -72,7 +74,7 @@ class UploadGuard:
             self._refuse(client_id, message.transfer_uuid, name, f"{name}: another upload to the app is still "
                          "arriving (one at a time); upload again when it is done")  # fmt: skip
 
-    def _on_part(self, client_id: Any, message: Any) -> None:
+    def _on_part(self, client_id: int, message: _messages.FileTransferPart) -> None:
         """Runs after viser's own handler has stored the part (or dropped it, when refused)."""
         state = self._states.get(message.transfer_uuid)
         if state is None or state.get("_evservo_button") != self._uuid:
@@ -84,7 +86,7 @@ class UploadGuard:
                          f"{declared:,} bytes it announced (or the {self.max_bytes / 2**20:g} MiB limit); "
                          "upload it again")  # fmt: skip
 
-    def _refuse(self, client_id: Any, transfer_uuid: str, name: str, reason: str) -> None:
+    def _refuse(self, client_id: int, transfer_uuid: str, name: str, reason: str) -> None:
         state = self._states.pop(transfer_uuid, None)  # viser drops the later parts of an unknown transfer
         self.refused.append(transfer_uuid)
         log.warning("%s: %s (transfer %s)", TITLE, reason, transfer_uuid)

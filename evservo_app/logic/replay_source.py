@@ -23,7 +23,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +32,10 @@ from evservo.io import atomic_write, detect_format, open_events
 from evservo.io.isolated import AEDAT4_TIMEOUT_S, read_aedat4_isolated
 from evservo.pipeline import EventPipeline
 from evservo.runs.packets import DEFAULT_MAX_QUIET_US, plan_for_times
+
+if TYPE_CHECKING:
+    from evservo.loop import LoopSettings, Snapshot
+    from evservo.pipeline import PipelineConfig, PipelineResult
 
 UPLOAD_LIMIT_BYTES = 64 * 2**20
 """Largest recording the app replays (an upload or a path on the server): 64 MiB."""
@@ -114,8 +118,8 @@ class ReplaySnapshot:
 
     sim_time_s: float
     step_index: int
-    pipeline_result: Any
-    pipeline_config: Any
+    pipeline_result: PipelineResult | None
+    pipeline_config: PipelineConfig
     band_us: tuple[int, int]
     tau_b_us: float | None
     event_rate_eps: float | None
@@ -123,9 +127,9 @@ class ReplaySnapshot:
     replay_duration_s: float
     replay_n_events: int
     replay_events_done: int
-    q: Any = None
-    robot_poses: Any = None
-    camera_poses: Any = None
+    q: np.ndarray | None = None
+    robot_poses: np.ndarray | None = None
+    camera_poses: dict[str, np.ndarray] | None = None
     sd_px: dict = field(default_factory=dict)
     stage: int | None = None
     stage_reason: str = "replaying a recording; the arm is idle"
@@ -138,8 +142,8 @@ class ReplayLoop:
     def __init__(
         self,
         recording: Recording,
-        settings: Any,
-        idle: Any = None,
+        settings: LoopSettings,
+        idle: Snapshot | None = None,
         packet_us: int = REPLAY_PACKET_US,
         max_quiet_us: int = DEFAULT_MAX_QUIET_US,
     ) -> None:
@@ -153,7 +157,7 @@ class ReplayLoop:
         self._t0, self._k, self._start, self._stop = plan_for_times(
             recording.events["t"], packet_us, max_quiet_us, recording.name
         )
-        self._pending: Any = None
+        self._pending: LoopSettings | None = None
         self.reset()
 
     @property
@@ -161,11 +165,11 @@ class ReplayLoop:
         """Packets one pass runs (quiet ones after a gap's first ``max_quiet_us`` are skipped)."""
         return int(self._k.size)
 
-    def pipeline_config(self, settings: Any) -> Any:
+    def pipeline_config(self, settings: LoopSettings) -> PipelineConfig:
         """The pipeline part of ``settings`` on the recording's sensor size."""
         return replace(settings.pipeline, sensor_size=self.recording.sensor_size)
 
-    def apply(self, settings: Any) -> None:
+    def apply(self, settings: LoopSettings) -> None:
         """Take ``settings`` (the pipeline part) at the next packet."""
         self.pipeline_config(settings)  # raises now when it cannot apply
         self._pending = settings
@@ -191,7 +195,7 @@ class ReplayLoop:
         self.snapshot = self._snapshot(result, (t_end - self._t0) / 1e6)
         return self.snapshot
 
-    def _snapshot(self, result: Any, t_s: float) -> ReplaySnapshot:
+    def _snapshot(self, result: PipelineResult | None, t_s: float) -> ReplaySnapshot:
         cfg = self._pipeline.config
         idle = self._idle
         n = 0 if result is None else len(result.events)

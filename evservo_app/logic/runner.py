@@ -20,23 +20,37 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from .notify import Notify, describe
 from .rates import RateMeter
-from .view import DisplayWindow
+from .view import AnySnapshot, DisplayWindow
+
+if TYPE_CHECKING:
+    from evservo.loop import LoopSettings, Scenario
+    from evservo.pipeline import PipelineResult
+
+    from ..race.loop import RaceState
 
 log = logging.getLogger("evservo.app")
 
 
+class Client(Protocol):
+    """A browser tab as the plain logic passes it along: a viser ``ClientHandle`` (which it never imports);
+    ``None`` where a client is optional means nobody asked, or every tab."""
+
+    def add_notification(self, title: str, body: str, *, color: str, auto_close_seconds: float) -> object: ...
+
+
 class LoopLike(Protocol):
-    """What the runner needs of :class:`evservo.loop.ClosedLoop`."""
+    """What the runner needs of :class:`evservo.loop.ClosedLoop` (a RaceLoop and a ReplayLoop are ones too)."""
 
-    snapshot: Any
+    snapshot: AnySnapshot
+    settings: LoopSettings
 
-    def step(self) -> Any: ...
-    def apply(self, settings: Any) -> None: ...
-    def reset(self) -> Any: ...
+    def step(self) -> AnySnapshot: ...
+    def apply(self, settings: LoopSettings) -> None: ...
+    def reset(self) -> AnySnapshot: ...
 
 
 @dataclass(frozen=True)
@@ -55,17 +69,17 @@ class Published:
     """
 
     seq: int
-    snapshot: Any
-    settings: Any
+    snapshot: AnySnapshot
+    settings: LoopSettings
     scenario: str
     playing: bool
     rtf: float | None
     capacity: float | None
     steps_per_s: float | None
     error: str | None
-    window: tuple = ()
-    scenario_obj: Any = None
-    race: Any = None
+    window: tuple[PipelineResult, ...] = ()
+    scenario_obj: Scenario | None = None
+    race: RaceState | None = None
     generation: int = 0
 
 
@@ -88,7 +102,7 @@ class SimRunner:
         self,
         make_loop: Callable[[str], LoopLike],
         scenario: str,
-        settings: Any,
+        settings: LoopSettings,
         *,
         realtime: bool = True,
         on_error: Notify | None = None,
@@ -101,10 +115,10 @@ class SimRunner:
         self._loop.apply(settings)
         self._realtime = realtime
         self._on_error = on_error or (lambda client, title, body: None)
-        self._commands: queue.Queue = queue.Queue()
+        self._commands: queue.Queue[tuple[str, Callable[[LoopLike], object], Client | None]] = queue.Queue()
         self._wake = threading.Event()
-        self._pending_settings: Any = None
-        self._pending_client: Any = None
+        self._pending_settings: LoopSettings | None = None
+        self._pending_client: Client | None = None
         self._pending_lock = threading.Lock()
         self._playing = start_playing
         self._single_steps = 0
@@ -118,7 +132,7 @@ class SimRunner:
         self._last_error: str | None = None
         self.repeat = False
         self._window = DisplayWindow()
-        self._window_results: tuple = ()
+        self._window_results: tuple[PipelineResult, ...] = ()
         self._parked: LoopLike | None = None  # the simulation, while a recording replays
         self._generation = 0
         self._rebuild_at_reset = False
@@ -146,14 +160,14 @@ class SimRunner:
     def alive(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
-    def request_settings(self, settings: Any, client: Any = None) -> None:
+    def request_settings(self, settings: LoopSettings, client: Client | None = None) -> None:
         """Ask for ``settings`` at the next step (a newer request replaces an older one); ``client`` is
         the tab that asked, told when they cannot be applied."""
         with self._pending_lock:
             self._pending_settings, self._pending_client = settings, client
         self._wake.set()
 
-    def submit(self, what: str, fn: Callable[[Any], Any], client: Any = None) -> None:
+    def submit(self, what: str, fn: Callable[[LoopLike], object], client: Client | None = None) -> None:
         """Run ``fn(loop)`` in the sim thread before the next step; ``what`` names it in errors."""
         self._commands.put((what, fn, client))
         self._wake.set()
@@ -173,13 +187,15 @@ class SimRunner:
 
         self.submit("step", one)
 
-    def reset(self, client: Any = None) -> None:
+    def reset(self, client: Client | None = None) -> None:
         self.submit("reset", lambda loop: self._reset(), client)
 
-    def set_scenario(self, name: str, client: Any = None) -> None:
+    def set_scenario(self, name: str, client: Client | None = None) -> None:
         self.submit(f"load scenario {name!r}", lambda loop: self._load(name), client)
 
-    def rebuild(self, settings: Any = None, client: Any = None, name: str | None = None) -> None:
+    def rebuild(
+        self, settings: LoopSettings | None = None, client: Client | None = None, name: str | None = None
+    ) -> None:
         """Replace the loop now by a fresh ``make_loop(name)`` (default: the scenario in use) running
         ``settings`` (None: the settings in force; a new ``name`` without settings: its own)."""
         self.submit("build the new loop", lambda loop: self._rebuild(name, settings), client)
@@ -198,7 +214,9 @@ class SimRunner:
         """Whether a recording replays instead of the simulation (the arm idle)."""
         return self._parked is not None
 
-    def start_replay(self, make_replay: Callable[[Any, Any], LoopLike], client: Any = None) -> None:
+    def start_replay(
+        self, make_replay: Callable[[AnySnapshot, LoopSettings], LoopLike], client: Client | None = None
+    ) -> None:
         """Park the simulation (not stepped: the arm idles) and step ``make_replay(sim_snapshot, settings)``
         instead; a replay already running is replaced. Playing starts."""
 
@@ -213,7 +231,7 @@ class SimRunner:
 
         self.submit("replay the recording", swap, client)
 
-    def stop_replay(self, client: Any = None) -> None:
+    def stop_replay(self, client: Client | None = None) -> None:
         """Back to the parked simulation, with the settings in force now."""
         self.submit("return to the simulation", lambda loop: self._end_replay(), client)
 
@@ -232,7 +250,7 @@ class SimRunner:
         self._anchor = None
         self._rates.clear()
 
-    def run_steps(self, n: int) -> Any:
+    def run_steps(self, n: int) -> Published:
         """Synchronously step ``n`` times in the caller's thread (only when not started)."""
         if self.alive:
             raise RuntimeError("run_steps is for a runner whose thread is not started")
@@ -353,7 +371,7 @@ class SimRunner:
         self._rates.clear()
         self._last_error = None
 
-    def _rebuild(self, name: str | None, settings: Any) -> None:
+    def _rebuild(self, name: str | None, settings: LoopSettings | None) -> None:
         """A fresh loop for ``name`` (None: the scenario in use) with ``settings`` (None: those in force,
         or a new scenario's own)."""
         if name is None or name == self._scenario:
@@ -361,7 +379,7 @@ class SimRunner:
         else:
             self._load(name, settings)
 
-    def _load(self, name: str, settings: Any = None) -> None:
+    def _load(self, name: str, settings: LoopSettings | None = None) -> None:
         """Replace the loop by one for scenario ``name``, with ``settings`` (None: that scenario's own)."""
         loop = self._make_loop(name)  # raises before anything changes when the name is bad
         if settings is not None:
@@ -386,7 +404,7 @@ class SimRunner:
         self._anchor = None
         self._rates.clear()
 
-    def _report(self, title: str, exc: BaseException, client: Any) -> None:
+    def _report(self, title: str, exc: BaseException, client: Client | None) -> None:
         log.error("%s: %s", title, exc, exc_info=exc)
         self._last_error = f"{title}: {exc}"
         try:
@@ -394,7 +412,7 @@ class SimRunner:
         except Exception:  # a broken sink must not take the sim thread down
             log.exception("error sink failed")
 
-    def _publish(self, snapshot: Any) -> Published:
+    def _publish(self, snapshot: AnySnapshot) -> Published:
         self._seq += 1
         rtf, capacity, sps = self._rates.rates()
         return Published(

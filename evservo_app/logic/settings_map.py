@@ -30,14 +30,14 @@ LOG_TAU_STEP = 0.01
 LOG_TAU_MIN_RANGE = 0.05  # the handles stay ≥ 12 % apart: τ1 < τ2 always
 
 
-def get_path(obj: Any, path: str) -> Any:
+def get_path(obj: object, path: str) -> Any:
     """``get_path(s, "pipeline.cluster.r_px")`` is ``s.pipeline.cluster.r_px``."""
     for name in path.split("."):
         obj = getattr(obj, name)
     return obj
 
 
-def replace_path(obj: Any, path: str, value: Any) -> Any:
+def replace_path(obj: T, path: str, value: object) -> T:
     """A copy of the frozen dataclass ``obj`` with the field at ``path`` set to ``value``."""
     head, _, rest = path.partition(".")
     if not rest:
@@ -45,9 +45,9 @@ def replace_path(obj: Any, path: str, value: Any) -> Any:
     return dataclasses.replace(obj, **{head: replace_path(getattr(obj, head), rest, value)})
 
 
-def replace_paths(obj: Any, values: dict[str, Any]) -> Any:
+def replace_paths(obj: T, values: dict[str, object]) -> T:
     """Several :func:`replace_path` at once; the checks run once per replaced object, on the final values."""
-    groups: dict[str, dict[str, Any]] = {}
+    groups: dict[str, dict[str, object]] = {}
     for path, value in values.items():
         head, _, rest = path.partition(".")
         groups.setdefault(head, {})[rest] = value
@@ -240,7 +240,7 @@ def set_taus_from_log(settings: LoopSettings, values: tuple[float, ...]) -> Loop
     return replace_paths(settings, changes)
 
 
-def has_path(obj: Any, path: str) -> bool:
+def has_path(obj: object, path: str) -> bool:
     try:
         get_path(obj, path)
     except AttributeError:

@@ -17,14 +17,25 @@ from __future__ import annotations
 import collections
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from evservo.control.desired import TRACKER_SD
 from evservo.world.assets import DVS_FRAME as DVS
 from evservo.world.assets import RGB_FRAME as RGB
 from evservo.world.cameras import DVS128_SPEC, RGB_SPEC
+
+if TYPE_CHECKING:
+    from evservo.loop import LoopSettings, Snapshot
+    from evservo.pipeline import PipelineResult
+
+    from .replay_source import ReplaySnapshot
+
+AnySnapshot: TypeAlias = "Snapshot | ReplaySnapshot"
+"""What a loop publishes and :func:`view_of` reads: a simulation step's :class:`evservo.loop.Snapshot`, or a
+replay's :class:`~evservo_app.logic.replay_source.ReplaySnapshot`."""
 
 CAMERA_LABELS = {DVS: "event camera (DVS128)", RGB: "conventional camera"}
 DEFAULT_FOV_ASPECT = {
@@ -41,12 +52,12 @@ class DisplayWindow:
     """
 
     def __init__(self) -> None:
-        self._results: collections.deque = collections.deque()
+        self._results: collections.deque[PipelineResult] = collections.deque()
 
     def clear(self) -> None:
         self._results.clear()
 
-    def add(self, result: Any, window_us: int) -> tuple:
+    def add(self, result: PipelineResult | None, window_us: int) -> tuple[PipelineResult, ...]:
         if result is not None:
             if self._results and result.t_us < self._results[-1].t_us:
                 self._results.clear()  # time went back: a reset or a new scenario
@@ -108,7 +119,7 @@ def pose_matrix(x_m: float, y_m: float, yaw_rad: float, z_m: float = 0.0) -> np.
     return T
 
 
-def _points(a: Any) -> np.ndarray | None:
+def _points(a: ArrayLike | None) -> np.ndarray | None:
     if a is None:
         return None
     a = np.asarray(a, dtype=float)
@@ -122,7 +133,7 @@ def _concat(arrays: list[np.ndarray]) -> np.ndarray | None:
     return np.concatenate(arrays) if len(arrays) > 1 else arrays[0]
 
 
-def view_of(snap: Any, window: tuple = (), settings: Any = None) -> View:
+def view_of(snap: AnySnapshot, window: tuple[PipelineResult, ...] = (), settings: LoopSettings | None = None) -> View:
     """Extract a :class:`View` from a core snapshot and the display window's results."""
     result = getattr(snap, "pipeline_result", None)
     results = list(window) or ([result] if result is not None else [])

@@ -22,12 +22,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING
 
 from evservo.loop.scenario import DVS_PACKET_RATE_HZ, MAX_DVS_RATE_HZ
 from evservo.world import frame_camera as fc
 
 from ..logic.settings_map import SliderSpec
+
+if TYPE_CHECKING:
+    from evservo.loop import Scenario
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,7 @@ class LatencyBudget:
         )
 
     @classmethod
-    def of(cls, scenario: Any) -> LatencyBudget:
+    def of(cls, scenario: Scenario) -> LatencyBudget:
         """The budget a scenario runs with now."""
         cam = scenario.frame_camera
         return cls(cam.frame_rate_hz, cam.exposure_s * 1e3, cam.delay_s * 1e3, scenario.dvs_rate_hz)
@@ -107,7 +110,7 @@ def frames_delay(frames: float, frame_rate_hz: float = fc.FRAME_RATE_HZ) -> floa
     return frames * 1e3 / frame_rate_hz
 
 
-def apply_budget(scenario: Any, budget: LatencyBudget | None) -> Any:
+def apply_budget(scenario: Scenario, budget: LatencyBudget | None) -> Scenario:
     """``scenario`` with the budget's frame camera and DVS packet rate (None: unchanged)."""
     if budget is None:
         return scenario
@@ -130,7 +133,7 @@ class Budgets:
     delay_frames: float
 
 
-def loop_budgets(scenario: Any) -> Budgets:
+def loop_budgets(scenario: Scenario) -> Budgets:
     """The budget of each loop of ``scenario`` (its configs' fields)."""
     cam = scenario.frame_camera
     packet = 1e3 / scenario.dvs_rate_hz
@@ -145,7 +148,7 @@ def loop_budgets(scenario: Any) -> Budgets:
     )
 
 
-def budget_markdown(scenario: Any, compute_ms: float | None = None, pending: Any = None) -> str:
+def budget_markdown(scenario: Scenario, compute_ms: float | None = None, pending: Scenario | None = None) -> str:
     """The budget panel's text for ``scenario`` (the one in force); ``compute_ms``: the pipeline and
     control's measured wall time per packet here; ``pending``: the scenario the next reset builds,
     when it differs."""

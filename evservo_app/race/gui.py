@@ -18,7 +18,7 @@ import logging
 import threading
 from collections.abc import Callable
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import viser
@@ -27,11 +27,12 @@ from ..gui.scene import Scene3D
 from ..logic import drawing
 from ..logic.images import EVENT_SCALE, render_events, render_rgb
 from ..logic.notify import Notify, guarded
+from ..logic.runner import Published
 from ..logic.scenarios import default_settings
 from ..logic.settings_map import set_all
 from ..logic.view import View, view_of
 from .budget import BUDGET_SLIDERS, LatencyBudget, apply_budget, budget_markdown
-from .loop import ARM_RGB, RACE_PAIRS, RaceState
+from .loop import ARM_RGB, RACE_PAIRS, RaceSide, RaceState
 from .plan import LoopPlan, PlanHolder
 from .presets import PRESET_BY_NAME, PRESETS
 
@@ -49,11 +50,11 @@ TITLE_RACE = "Image error (px): arm A amber, arm B cyan"
 PANEL_W = 384
 
 
-def _rgb_hex(rgb) -> str:
+def _rgb_hex(rgb: tuple[int, int, int]) -> str:
     return "#{:02x}{:02x}{:02x}".format(*rgb)
 
 
-def render_arm(view: View, side, arm: str) -> np.ndarray:
+def render_arm(view: View, side: RaceSide, arm: str) -> np.ndarray:
     """Arm ``arm``'s active camera: the frame camera for a classical arm, the event image otherwise;
     a border in the arm's colour and its name."""
     img = render_rgb(view) if side.mode == "classical" else render_events(view)
@@ -140,7 +141,7 @@ class RaceGUI:
             self.pair = gui.add_dropdown("Race pair (A vs B)", tuple(RACE_PAIRS), initial_value=next(iter(RACE_PAIRS)))
             self.verdict = gui.add_markdown("Race mode off")
         with gui.add_folder("Latency budget", expand_by_default=False):
-            self.sliders: dict[str, Any] = {}
+            self.sliders: dict[str, viser.GuiSliderHandle[float]] = {}
             b = self.budget or LatencyBudget()
             for spec in BUDGET_SLIDERS:
                 self.sliders[spec.key] = gui.add_slider(
@@ -174,7 +175,7 @@ class RaceGUI:
         self._wire()
 
     @staticmethod
-    def _add_plot(gui: Any):
+    def _add_plot(gui: viser.GuiApi) -> viser.GuiUplotHandle:
         return gui.add_uplot(
             (np.array([0.0, 1.0]), np.zeros(2), np.zeros(2)),
             (
@@ -198,7 +199,7 @@ class RaceGUI:
         for key, handle in self.sliders.items():
             handle.on_update(g("change the latency budget", lambda c, key=key: self._budget_changed(c, key)))
 
-    def _race_changed(self, client: Any) -> None:
+    def _race_changed(self, client: viser.ClientHandle | None) -> None:
         race = self.pair.value if self.race_on.value else None
         with self._lock:
             plan = self._plans.plan
@@ -214,7 +215,7 @@ class RaceGUI:
     def _slider_budget(self) -> LatencyBudget:
         return set_all(LatencyBudget(), {spec: float(self.sliders[spec.key].value) for spec in BUDGET_SLIDERS})
 
-    def _budget_changed(self, client: Any, key: str) -> None:
+    def _budget_changed(self, client: viser.ClientHandle | None, key: str) -> None:
         with self._lock:
             current = self._plans.plan.budget or self.budget
             try:
@@ -231,7 +232,7 @@ class RaceGUI:
             self._plans.plan = replace(self._plans.plan, budget=new)
         self._runner.rebuild_at_reset()
 
-    def _apply_preset(self, client: Any) -> None:
+    def _apply_preset(self, client: viser.ClientHandle | None) -> None:
         name = self.preset.value
         if name == NO_PRESET:
             raise ValueError("choose a preset in the list first")
@@ -261,7 +262,7 @@ class RaceGUI:
             client.camera.look_at = look_at
 
     # ------------------------------------------------------------------ display
-    def update(self, pub: Any, view_a: View, move_scene: bool) -> None:
+    def update(self, pub: Published, view_a: View | None, move_scene: bool) -> None:
         """Refresh from ``pub`` (GUI thread): the budget text always, the race columns when racing."""
         self._n += 1
         if self._n % 5 == 1:
@@ -303,7 +304,7 @@ class RaceGUI:
         if not on:
             self.verdict.content = "Race mode off"
 
-    def _budget_text(self, pub: Any) -> None:
+    def _budget_text(self, pub: Published) -> None:
         sc = pub.scenario_obj
         if sc is None or not hasattr(sc, "frame_camera"):
             self.budget_text.content = "*no simulation in force (a recording replays)*"

@@ -16,14 +16,20 @@ GUI happens to sample.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from evservo.runs.run import COMMAND_SPEED_M_S
 
 from ..logic.view import DisplayWindow
+
+if TYPE_CHECKING:
+    from evservo.control.desired import DesiredFeatures
+    from evservo.loop import ClosedLoop, LoopSettings, Scenario, Snapshot
+    from evservo.pipeline import PipelineResult
 
 CURVE_PERIOD_S = 0.005
 """The error curves keep one sample per 5 ms of sim time (the plot is a few hundred pixels wide)."""
@@ -53,12 +59,14 @@ ARM_RGB = {"A": (255, 176, 0), "B": (0, 200, 255)}
 """Colours telling the arms apart (amber A, cyan B), in images, plot and 3D labels."""
 
 
-def side_settings(settings: Any, side: RaceSide) -> Any:
+def side_settings(settings: LoopSettings, side: RaceSide) -> LoopSettings:
     """The app's settings as arm ``side`` runs them (its mode and source)."""
     return replace(settings, mode=side.mode, source=side.source)
 
 
-def first_command_s(time_s, command_speed_m_s, onset_s: float | None) -> float | None:
+def first_command_s(
+    time_s: Sequence[float] | np.ndarray, command_speed_m_s: Sequence[float] | np.ndarray, onset_s: float | None
+) -> float | None:
     """Seconds from ``onset_s`` to the first sample (at or after it) whose commanded camera speed reaches
     :data:`COMMAND_SPEED_M_S` (None: not yet, or no onset). The same rule as the headless runs'."""
     from evservo.runs.run import command_latency_s
@@ -114,10 +122,10 @@ class RaceState:
 
     labels: tuple[str, str]
     sides: tuple[RaceSide, RaceSide]
-    b_snapshot: Any
-    b_window: tuple
-    b_settings: Any
-    a_settings: Any
+    b_snapshot: Snapshot
+    b_window: tuple[PipelineResult, ...]
+    b_settings: LoopSettings
+    a_settings: LoopSettings
     onset_s: float | None
     first_s: tuple[float | None, float | None]
     verdict: str
@@ -148,7 +156,14 @@ class RaceLoop:
 
     ``make(scenario)`` builds one :class:`~evservo.loop.ClosedLoop`; ``settings`` are the app's."""
 
-    def __init__(self, make, scenario: Any, sides: tuple[RaceSide, RaceSide], settings: Any, name: str = "") -> None:
+    def __init__(
+        self,
+        make: Callable[[Scenario], ClosedLoop],
+        scenario: Scenario,
+        sides: tuple[RaceSide, RaceSide],
+        settings: LoopSettings,
+        name: str = "",
+    ) -> None:
         self.sides = sides
         self.name = name
         self.scenario = scenario
@@ -165,23 +180,23 @@ class RaceLoop:
 
     # ------------------------------------------------------------- LoopLike
     @property
-    def snapshot(self) -> Any:
+    def snapshot(self) -> Snapshot:
         return self.a.snapshot
 
-    def apply(self, settings: Any) -> None:
+    def apply(self, settings: LoopSettings) -> None:
         """Each arm takes ``settings`` with its side's mode and source (raises before either changes)."""
         sa, sb = side_settings(settings, self.sides[0]), side_settings(settings, self.sides[1])
         self.a.apply(sa)
         self.b.apply(sb)
         self.settings = settings
 
-    def step(self) -> Any:
+    def step(self) -> Snapshot:
         sa, sb = self.a.step(), self.b.step()
         self._b_window = self._window.add(sb.pipeline_result, self._window_us())
         self._record(sa, sb)
         return sa
 
-    def reset(self) -> Any:
+    def reset(self) -> Snapshot:
         self.a.reset()
         self.b.reset()
         self._fresh()
@@ -191,7 +206,7 @@ class RaceLoop:
         self.a.close()
         self.b.close()
 
-    def capture_sd(self, fresh_frame: bool = False):
+    def capture_sd(self, fresh_frame: bool = False) -> dict[str, DesiredFeatures]:
         got = self.a.capture_sd(fresh_frame)
         self.b.capture_sd(fresh_frame)
         return got
@@ -223,7 +238,7 @@ class RaceLoop:
         self._curve = Curve()
         self._next_sample = 0.0
         self._window = DisplayWindow()
-        self._b_window: tuple = ()
+        self._b_window: tuple[PipelineResult, ...] = ()
 
     def _window_us(self) -> int:
         try:
@@ -231,7 +246,7 @@ class RaceLoop:
         except AttributeError:
             return 50_000
 
-    def _record(self, sa: Any, sb: Any) -> None:
+    def _record(self, sa: Snapshot, sb: Snapshot) -> None:
         t = float(sa.sim_time_s)
         if self._onset is not None and t >= self._onset - 1e-9:
             for i, snap in enumerate((sa, sb)):

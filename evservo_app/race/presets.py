@@ -11,7 +11,6 @@ TEXTURED_EVENT_GAIN_PER_S`), 2 /s for the AVF on the two-tone top (the LoopSetti
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any
 
 from evservo.loop import LoopSettings
 from evservo.loop.builtin_scenarios import TEXTURED_EVENT_GAIN_PER_S
@@ -49,7 +48,7 @@ class Preset:
     def plan(self) -> LoopPlan:
         return LoopPlan(budget=self.budget, race=self.race)
 
-    def settings(self, base: Any) -> Any:
+    def settings(self, base: LoopSettings) -> LoopSettings:
         """``base`` (the scenario's own settings) with this preset's source and gains."""
         return replace(
             base,

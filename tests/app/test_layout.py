@@ -1,6 +1,7 @@
 """The app's layout as a test: the package docstring's module map names every module (and nothing
-else), the plain logic never imports viser — not at import time, not lazily inside a function — and
-the subpackages import one way: logic ← race ← gui (``race.gui`` is race mode's viser module)."""
+else), the plain logic never imports viser — not at import time, not lazily inside a function, not
+for an annotation — and the subpackages import one way at run time: logic ← race ← gui (``race.gui``
+is race mode's viser module)."""
 
 from __future__ import annotations
 
@@ -43,12 +44,26 @@ def _is_plain(name: str) -> bool:
     return any(_within(name, p) for p in PLAIN) and not any(_within(name, g) for g in GUI_MODULES)
 
 
-def _imports(path: Path) -> set[str]:
-    """Every module ``path`` imports at any depth (functions included), relative imports resolved."""
+def _type_only(tree: ast.Module) -> set[ast.AST]:
+    """The nodes inside ``if TYPE_CHECKING:`` blocks (annotations only, never run)."""
+    out: set[ast.AST] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            out.update(n for stmt in node.body for n in ast.walk(stmt))
+    return out
+
+
+def _imports(path: Path, *, type_only: bool = True) -> set[str]:
+    """Every module ``path`` imports at any depth (functions included), relative imports resolved;
+    ``type_only=False`` leaves out the imports of ``if TYPE_CHECKING:`` blocks."""
     name = _name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    skip = set() if type_only else _type_only(tree)
+    for node in ast.walk(tree):
+        if node in skip:
+            continue
         if isinstance(node, ast.Import):
             out.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -95,7 +110,7 @@ def test_the_subpackages_import_one_way():
         own = package(_name(path))
         if own is None:
             continue  # the entry points on top may import anything
-        for m in _imports(path):
+        for m in _imports(path, type_only=False):  # an annotation may name a type from above
             if _within(m, "evservo_app") and m != "evservo_app":
                 target = package(m)
                 if target is None or (target not in ALLOWED[own] and target != own):
