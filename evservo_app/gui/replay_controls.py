@@ -7,7 +7,7 @@ a size (:mod:`evservo_app.logic.data_folder`) — and changes nothing else; the 
 server log. Server files come only from the data folder: any other name gets one and the same
 refusal. Uploads are refused as soon as their declared or received size passes the limit
 (:mod:`evservo_app.gui.upload_guard`). A good recording replaces the simulation in the sim thread
-(:meth:`app.runner.SimRunner.start_replay`): the arm idles, the event, cluster and AVF panels and
+(:meth:`evservo_app.logic.runner.SimRunner.start_replay`): the arm idles, the event, cluster and AVF panels and
 the Δt histogram show the recording, and the pipeline sliders apply to it at the next packet.
 """
 

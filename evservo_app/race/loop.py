@@ -6,8 +6,8 @@ in the runner's thread, so they share the robot's path and its sudden start to t
 takes the app's settings with its own ``mode`` and ``source`` (:class:`RaceSide`); gains, pipeline
 and tracker parameters are the shared ones.
 
-The runner sees a :class:`RaceLoop` as one loop: its :attr:`snapshot` is arm A's (so the status line
-and the usual panels keep working), and :attr:`race` is a :class:`RaceState` with arm B's snapshot and
+The runner sees a :class:`RaceLoop` as one loop: its :attr:`~RaceLoop.snapshot` is arm A's (so the status line
+and the usual panels keep working), and :attr:`~RaceLoop.race` is a :class:`RaceState` with arm B's snapshot and
 display window, the error curves and the verdict. The verdict is the time from the robot's motion
 onset to each arm's first command (:func:`evservo.runs.run.command_latency_s`: the commanded camera
 speed reaching :data:`evservo.runs.run.COMMAND_SPEED_M_S`), computed on every step, not on what the
