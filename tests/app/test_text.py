@@ -1,4 +1,4 @@
-"""Text from outside renders as that text: :func:`evservo_app.text.md_text` checked against an
+"""Text from outside renders as that text: :func:`evservo_app.logic.text.md_text` checked against an
 independent CommonMark parser (markdown-it-py, with raw HTML enabled as viser's renderer has it).
 
 For every string, ``f"A {md_text(s)} Z"`` must render as one paragraph whose only markup is ``<p>``
@@ -15,8 +15,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from markdown_it import MarkdownIt
 
-from evservo_app.replay_source import ReplaySnapshot, replay_status_markdown
-from evservo_app.text import md_text
+from evservo_app.logic.replay_source import ReplaySnapshot, replay_status_markdown
+from evservo_app.logic.text import md_text
 
 # The payloads a hostile upload name carried when this was found (issue: "Nothing a name can inject").
 HOSTILE = [

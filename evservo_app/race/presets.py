@@ -11,15 +11,14 @@ TEXTURED_EVENT_GAIN_PER_S`), 2 /s for the AVF on the two-tone top (the LoopSetti
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any
 
 from evservo.loop import LoopSettings
 from evservo.loop.builtin_scenarios import TEXTURED_EVENT_GAIN_PER_S
 from evservo.world import frame_camera as fc
 
 from .budget import LatencyBudget, frames_delay
-from .core import LoopPlan
-from .race import RACE_PAIRS
+from .loop import RACE_PAIRS
+from .plan import LoopPlan
 
 FRAME_GAIN_PER_S = {1: 20.0, 2: 12.0, 3: 12.0}
 """The frame camera's highest stable gain (1/s) at 1, 2, 3 frames of delay, 30 fps (scripts/sweep_lambda.py;
@@ -49,7 +48,7 @@ class Preset:
     def plan(self) -> LoopPlan:
         return LoopPlan(budget=self.budget, race=self.race)
 
-    def settings(self, base: Any) -> Any:
+    def settings(self, base: LoopSettings) -> LoopSettings:
         """``base`` (the scenario's own settings) with this preset's source and gains."""
         return replace(
             base,

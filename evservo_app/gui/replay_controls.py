@@ -3,11 +3,11 @@
 Loading (size and sensor checks, reading; AEDAT4 in a child process with a timeout) runs in
 a worker thread, off viser's event loop. A file that cannot be replayed gives a notification
 in the tab that asked, naming the file and the problem — never a server path, file content or
-a size (:mod:`evservo_app.data_folder`) — and changes nothing else; the full message goes to the
+a size (:mod:`evservo_app.logic.data_folder`) — and changes nothing else; the full message goes to the
 server log. Server files come only from the data folder: any other name gets one and the same
 refusal. Uploads are refused as soon as their declared or received size passes the limit
-(:mod:`evservo_app.upload_guard`). A good recording replaces the simulation in the sim thread
-(:meth:`app.runner.SimRunner.start_replay`): the arm idles, the event, cluster and AVF panels and
+(:mod:`evservo_app.gui.upload_guard`). A good recording replaces the simulation in the sim thread
+(:meth:`evservo_app.logic.runner.SimRunner.start_replay`): the arm idles, the event, cluster and AVF panels and
 the Δt histogram show the recording, and the pipeline sliders apply to it at the next packet.
 """
 
@@ -18,14 +18,13 @@ import logging
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import viser
 
-from .data_folder import NO_DATA_FOLDER, DataFolder, scrub
-from .notify import Notify, describe, guarded
-from .replay_source import UPLOAD_LIMIT_BYTES, Recording, ReplayLoop, load_recording, save_upload
-from .runner import SimRunner
+from ..logic.data_folder import NO_DATA_FOLDER, DataFolder, scrub
+from ..logic.notify import Notify, describe, guarded
+from ..logic.replay_source import UPLOAD_LIMIT_BYTES, Recording, ReplayLoop, load_recording, save_upload
+from ..logic.runner import SimRunner
 
 log = logging.getLogger("evservo.app")
 
@@ -81,7 +80,7 @@ class ReplayControls:
     def _expected_sensor(self):
         return self._runner.published.settings.pipeline.sensor_size
 
-    async def _on_upload(self, client: Any) -> None:
+    async def _on_upload(self, client: viser.ClientHandle | None) -> None:
         file = self.upload.value
         self.upload._impl.value = viser.UploadedFile("", b"")  # do not keep up to max_bytes alive in the handle
         name = Path(file.name or "upload").name or "upload"
@@ -100,7 +99,7 @@ class ReplayControls:
         finally:
             path.unlink(missing_ok=True)  # the events are in memory now
 
-    async def _on_path(self, client: Any) -> None:
+    async def _on_path(self, client: viser.ClientHandle | None) -> None:
         text = str(self.path.value).strip()
         await self._load_and_start(client, text, lambda: self._from_data_folder(text))
 
@@ -113,7 +112,9 @@ class ReplayControls:
         except (ValueError, OSError) as exc:
             raise ValueError(scrub(describe(exc), where)) from exc
 
-    async def _load_and_start(self, client: Any, name: str, load: Callable[[], tuple[Recording, dict]]) -> None:
+    async def _load_and_start(
+        self, client: viser.ClientHandle | None, name: str, load: Callable[[], tuple[Recording, dict]]
+    ) -> None:
         try:
             recording, _ = await asyncio.to_thread(load)
         except ValueError as exc:

@@ -1,13 +1,13 @@
 """The race, latency budget and preset controls, and the race's display (two columns, one plot, a verdict).
 
-Controls only change the app's :class:`~evservo_app.core.LoopPlan` (and settings) and ask the runner for
+Controls only change the app's :class:`~evservo_app.race.plan.LoopPlan` (and settings) and ask the runner for
 a new loop: a race (on, off, another pair) or a preset builds it now; a latency budget change is
 checked at once and built at the next Reset (a loop's cameras are fixed when it is built). No numerics
-in callbacks: the budget's figures come from :mod:`evservo_app.budget`, the verdict from
-:mod:`evservo_app.race`, both computed outside the GUI.
+in callbacks: the budget's figures come from :mod:`evservo_app.race.budget`, the verdict from
+:mod:`evservo_app.race.loop`, both computed outside the GUI.
 
 In race mode the two usual image columns are hidden and two race columns show instead, arm A at the
-left edge and B beside it, each in its own colour (:data:`evservo_app.race.ARM_RGB`); column A ends
+left edge and B beside it, each in its own colour (:data:`evservo_app.race.loop.ARM_RGB`); column A ends
 with the verdict line (also in the control panel's Race folder), column B with both image errors on
 one plot; the 3D view draws arm B's world beside A's (:data:`B_OFFSET_Y_M`).
 """
@@ -16,22 +16,29 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import viser
 
-from . import drawing
-from .budget import LatencyBudget, apply_budget, budget_markdown
-from .core import LoopPlan, default_settings
-from .notify import Notify, guarded
-from .panels import EVENT_SCALE, render_events, render_rgb
+from ..gui.scene import Scene3D
+from ..logic import drawing
+from ..logic.images import EVENT_SCALE, render_events, render_rgb
+from ..logic.notify import Notify, guarded
+from ..logic.runner import Published
+from ..logic.scenarios import default_settings
+from ..logic.settings_map import set_all
+from ..logic.view import View, view_of
+from .budget import BUDGET_SLIDERS, LatencyBudget, apply_budget, budget_markdown
+from .loop import ARM_RGB, RACE_PAIRS, RaceSide, RaceState
+from .plan import LoopPlan, PlanHolder
 from .presets import PRESET_BY_NAME, PRESETS
-from .race import ARM_RGB, RACE_PAIRS, RaceState
-from .scene import Scene3D
-from .text import md_text
-from .view import View, view_of
+from ..logic.text import md_text
+
+if TYPE_CHECKING:
+    from evservo.loop import LoopSettings, Scenario
 
 log = logging.getLogger("evservo.app")
 
@@ -43,27 +50,12 @@ NO_PRESET = "choose a preset …"
 TITLE_RACE = "Image error (px): arm A amber, arm B cyan"
 PANEL_W = 384
 
-BUDGET_SLIDERS = (  # key, label, min, max, step, field of LatencyBudget, hint
-    ("frame_rate", "frame rate (Hz)", 5.0, 240.0, 1.0, "frame_rate_hz", "frames per second of the conventional camera"),
-    ("exposure", "exposure (ms)", 0.1, 100.0, 0.1, "exposure_ms", "at most one frame period"),
-    (
-        "delay",
-        "frame delay (ms)",
-        0.0,
-        500.0,
-        0.5,
-        "delay_ms",
-        "exposure midpoint → features usable by the servo; at least half the exposure (33.3 ms = 1 frame at 30 fps)",
-    ),
-    ("dvs_rate", "DVS packet rate (Hz)", 50.0, 10_000.0, 50.0, "dvs_rate_hz", "the event loop's control rate"),
-)
 
-
-def _rgb_hex(rgb) -> str:
+def _rgb_hex(rgb: tuple[int, int, int]) -> str:
     return "#{:02x}{:02x}{:02x}".format(*rgb)
 
 
-def render_arm(view: View, side, arm: str) -> np.ndarray:
+def render_arm(view: View, side: RaceSide, arm: str) -> np.ndarray:
     """Arm ``arm``'s active camera: the frame camera for a classical arm, the event image otherwise;
     a border in the arm's colour and its name."""
     img = render_rgb(view) if side.mode == "classical" else render_events(view)
@@ -91,18 +83,44 @@ def arm_markdown(view: View, first_s: float | None, arm: str, side, max_error_px
     )
 
 
+class LoopRebuilder(Protocol):
+    """What the race controls need of the sim thread (:class:`~evservo_app.logic.runner.SimRunner`):
+    a new loop now, or at the next reset."""
+
+    def rebuild(
+        self, settings: LoopSettings | None = None, client: viser.ClientHandle | None = None, name: str | None = None
+    ) -> None: ...
+
+    def rebuild_at_reset(self) -> None: ...
+
+
 class RaceGUI:
     """Builds the Presets, Race and Latency budget folders in the current container and the two race
-    columns; :meth:`update` refreshes them from a published snapshot (GUI thread)."""
+    columns; :meth:`update` refreshes them from a published snapshot (GUI thread).
 
-    def __init__(self, server: viser.ViserServer, app: Any, normal_panels: tuple, notify: Notify) -> None:
+    What it touches of the app, and nothing more: ``plans`` (the :class:`PlanHolder` the loop factory
+    reads: race pair and budget), ``runner`` (to build the next loop), ``settings()`` (the settings in
+    force, which a new race keeps), ``first`` (the scenario running when the app starts: the budget
+    sliders' initial values), ``normal_panels`` (the two image columns a race hides) and ``notify``."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        *,
+        plans: PlanHolder,
+        runner: LoopRebuilder,
+        settings: Callable[[], LoopSettings],
+        first: Scenario | None,
+        normal_panels: tuple[viser.PanelHandle, ...],
+        notify: Notify,
+    ) -> None:
         gui = server.gui
-        self._server, self._app, self._notify = server, app, notify
+        self._server, self._notify = server, notify
+        self._plans, self._runner, self._settings = plans, runner, settings
         self._normal = normal_panels
         self._lock = threading.Lock()
         self._racing = False
         self._n = 0
-        first = app.runner.published.scenario_obj
         self.budget = LatencyBudget.of(first) if first is not None and hasattr(first, "frame_camera") else None
         with gui.add_folder("Presets", expand_by_default=False):
             self.preset = gui.add_dropdown(
@@ -124,12 +142,11 @@ class RaceGUI:
             self.pair = gui.add_dropdown("Race pair (A vs B)", tuple(RACE_PAIRS), initial_value=next(iter(RACE_PAIRS)))
             self.verdict = gui.add_markdown("Race mode off")
         with gui.add_folder("Latency budget", expand_by_default=False):
-            self.sliders: dict[str, Any] = {}
+            self.sliders: dict[str, viser.GuiSliderHandle[float]] = {}
             b = self.budget or LatencyBudget()
-            for key, label, lo, hi, step, field, hint in BUDGET_SLIDERS:
-                value = min(max(getattr(b, field), lo), hi)
-                self.sliders[key] = gui.add_slider(
-                    label, lo, hi, step, value, hint=f"{hint}; takes effect at the next Reset"
+            for spec in BUDGET_SLIDERS:
+                self.sliders[spec.key] = gui.add_slider(
+                    spec.label, spec.min, spec.max, spec.step, spec.clamp(spec.get(b)), hint=spec.hint
                 )
             self.budget_text = gui.add_markdown("")
         empty = drawing.blank((128 * EVENT_SCALE, 128 * EVENT_SCALE))
@@ -159,7 +176,7 @@ class RaceGUI:
         self._wire()
 
     @staticmethod
-    def _add_plot(gui: Any):
+    def _add_plot(gui: viser.GuiApi) -> viser.GuiUplotHandle:
         return gui.add_uplot(
             (np.array([0.0, 1.0]), np.zeros(2), np.zeros(2)),
             (
@@ -183,41 +200,40 @@ class RaceGUI:
         for key, handle in self.sliders.items():
             handle.on_update(g("change the latency budget", lambda c, key=key: self._budget_changed(c, key)))
 
-    def _race_changed(self, client: Any) -> None:
+    def _race_changed(self, client: viser.ClientHandle | None) -> None:
         race = self.pair.value if self.race_on.value else None
         with self._lock:
-            plan = self._app.plan
+            plan = self._plans.plan
             if race == plan.race:
                 return  # an echo of a preset or already in force
             if race is not None and race not in RACE_PAIRS:
                 raise ValueError(f"race pair must be one of {tuple(RACE_PAIRS)}, got {race!r}")
-            self._app.plan = replace(plan, race=race)
-        self._app.runner.rebuild(self._app.controls.settings, client)
+            self._plans.plan = replace(plan, race=race)
+        self._runner.rebuild(self._settings(), client)
         if race is not None:
             self._race_camera()
 
     def _slider_budget(self) -> LatencyBudget:
-        values = {field: float(self.sliders[key].value) for key, _, _, _, _, field, _ in BUDGET_SLIDERS}
-        return LatencyBudget(**values)
+        return set_all(LatencyBudget(), {spec: float(self.sliders[spec.key].value) for spec in BUDGET_SLIDERS})
 
-    def _budget_changed(self, client: Any, key: str) -> None:
+    def _budget_changed(self, client: viser.ClientHandle | None, key: str) -> None:
         with self._lock:
-            current = self._app.plan.budget or self.budget
+            current = self._plans.plan.budget or self.budget
             try:
                 new = self._slider_budget()
             except (ValueError, TypeError) as exc:
-                field = next(f for k, _, _, _, _, f, _ in BUDGET_SLIDERS if k == key)
-                good = getattr(current, field) if current is not None else None
+                spec = next(s for s in BUDGET_SLIDERS if s.key == key)
+                good = spec.get(current) if current is not None else None
                 self._notify(client, "Latency budget not accepted", f"{exc}. Kept {good!r}.")
                 if good is not None and self.sliders[key].value != good:
                     self.sliders[key].value = good
                 return
             if new == current:
                 return
-            self._app.plan = replace(self._app.plan, budget=new)
-        self._app.runner.rebuild_at_reset()
+            self._plans.plan = replace(self._plans.plan, budget=new)
+        self._runner.rebuild_at_reset()
 
-    def _apply_preset(self, client: Any) -> None:
+    def _apply_preset(self, client: viser.ClientHandle | None) -> None:
         name = self.preset.value
         if name == NO_PRESET:
             raise ValueError("choose a preset in the list first")
@@ -226,9 +242,9 @@ class RaceGUI:
         p = PRESET_BY_NAME[name]
         settings = p.settings(default_settings(p.scenario))
         with self._lock:
-            self._app.plan = p.plan
+            self._plans.plan = p.plan
             self.show_plan(p.plan)
-        self._app.runner.rebuild(settings, client, name=p.scenario)
+        self._runner.rebuild(settings, client, name=p.scenario)
         self._race_camera()
 
     def show_plan(self, plan: LoopPlan) -> None:
@@ -237,8 +253,8 @@ class RaceGUI:
             self.pair.value = plan.race
         self.race_on.value = plan.race is not None
         if plan.budget is not None:
-            for key, _, lo, hi, _, field, _ in BUDGET_SLIDERS:
-                self.sliders[key].value = min(max(getattr(plan.budget, field), lo), hi)
+            for spec in BUDGET_SLIDERS:
+                self.sliders[spec.key].value = spec.clamp(spec.get(plan.budget))
 
     def _race_camera(self) -> None:
         position, look_at = RACE_CAMERA
@@ -247,7 +263,7 @@ class RaceGUI:
             client.camera.look_at = look_at
 
     # ------------------------------------------------------------------ display
-    def update(self, pub: Any, view_a: View, move_scene: bool) -> None:
+    def update(self, pub: Published, view_a: View | None, move_scene: bool) -> None:
         """Refresh from ``pub`` (GUI thread): the budget text always, the race columns when racing."""
         self._n += 1
         if self._n % 5 == 1:
@@ -289,7 +305,7 @@ class RaceGUI:
         if not on:
             self.verdict.content = "Race mode off"
 
-    def _budget_text(self, pub: Any) -> None:
+    def _budget_text(self, pub: Published) -> None:
         sc = pub.scenario_obj
         if sc is None or not hasattr(sc, "frame_camera"):
             self.budget_text.content = "*no simulation in force (a recording replays)*"
@@ -298,6 +314,6 @@ class RaceGUI:
         steps = getattr(snap, "step_index", 0) or 0
         total = getattr(snap, "timing_total_s", None) or {}
         compute = 1e3 * (total.get("pipeline", 0.0) + total.get("control", 0.0)) / steps if steps else None
-        plan_budget = self._app.plan.budget
+        plan_budget = self._plans.plan.budget
         pending = apply_budget(sc, plan_budget) if plan_budget is not None else None
         self.budget_text.content = budget_markdown(sc, compute, pending)
