@@ -30,12 +30,12 @@ from ..logic.notify import Notify, guarded
 from ..logic.runner import Published
 from ..logic.scenarios import default_settings
 from ..logic.settings_map import set_all
+from ..logic.text import md_text
 from ..logic.view import View, view_of
 from .budget import BUDGET_SLIDERS, LatencyBudget, apply_budget, budget_markdown
 from .loop import ARM_RGB, RACE_PAIRS, RaceSide, RaceState
 from .plan import LoopPlan, PlanHolder
 from .presets import PRESET_BY_NAME, PRESETS
-from ..logic.text import md_text
 
 if TYPE_CHECKING:
     from evservo.loop import LoopSettings, Scenario
