@@ -20,9 +20,10 @@ own default step is 1/240 s (4.2 ms)."""
 
 
 class ArmMotion:
-    """``world``: the :class:`~evservo.world.World`; ``drive``: a callable ``t_s → q̇`` (the command the
-    arm's drive holds from ``t_s``); ``chunk_s``: how far physics runs per step (the command period
-    when it is a whole number of loop steps, else one loop step)."""
+    """``world``: the :class:`~evservo.world.World`; ``drive``: a callable ``t_s → q̇`` that latches the
+    command the arm's drive holds from ``t_s`` (:meth:`evservo.loop.servo.Servo.latch`); ``chunk_s``: how
+    far physics runs per step (the command period when it is a whole number of loop steps, else one
+    loop step)."""
 
     def __init__(self, world, drive, chunk_s: float) -> None:
         self._world, self._drive, self.chunk_s = world, drive, chunk_s
@@ -36,8 +37,9 @@ class ArmMotion:
         than :data:`MAX_PHYSICS_DT_S`."""
         return chunk_s / max(1, math.ceil(chunk_s / MAX_PHYSICS_DT_S - 1e-9))
 
-    def q_at(self, t_s: float) -> np.ndarray:
-        """The joint positions (7, rad) at ``t_s`` (not before the last call's time)."""
+    def advance_to(self, t_s: float) -> np.ndarray:
+        """Step pybullet on until ``t_s`` (each chunk under the command the drive latches at its start)
+        and return the joint positions (7, rad) at ``t_s`` (not before the last call's time)."""
         while self._t_ahead < t_s - 1e-9:
             qdot = self._drive(self._t_ahead)
             self._world.step(qdot, self.chunk_s)

@@ -25,7 +25,6 @@ figures aside).
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -47,9 +46,10 @@ from .arm_motion import MAX_PHYSICS_DT_S, ArmMotion  # noqa: F401 (MAX_PHYSICS_D
 from .frame_source import FrameSource
 from .image_motion import MotionProbe, robot_probe_points
 from .pose_interp import interpolate_pose
-from .servo import Servo
+from .servo import Servo, ServoInput
 from .settings import LoopSettings
 from .snapshot import TIMING_PARTS, Snapshot
+from .step_timer import StepTimer
 
 DVS, RGB = assets.DVS_FRAME, assets.RGB_FRAME
 STILL_PX = 1e-6
@@ -187,7 +187,7 @@ class ClosedLoop:
         self._frames = FrameSource(sc.frame_camera, self.dt_s)
         self._rgb_state = None  # (camera pose, robot poses) of the frame camera's last sub-render
         self._servo = Servo(self._kin, sc.arm_drive, self._q_start, self.dt_s)
-        self._arm = ArmMotion(w, self._servo.applied, chunk)
+        self._arm = ArmMotion(w, self._servo.latch, chunk)
         self._k, self._path_t = 0, 0.0
         self._result = None
         self._band = None
@@ -207,47 +207,53 @@ class ClosedLoop:
             self._take(self._pending)
             self._pending = None
         s, dt = self.settings, self.dt_s
-        timing = dict.fromkeys(TIMING_PARTS, 0.0)
-        clock = time.perf_counter
+        timer = StepTimer()
 
-        c0 = clock()
-        t0 = self._k * dt
-        poses0, T0 = self._poses, self._T[DVS]
-        self._k += 1
-        t1 = self._k * dt
-        path_t0 = self._path_t
-        self._path_t += s.robot_speed_scale * dt
-        self._poses = self._path_poses(self._path_t)
-        self._q = self._arm.q_at(t1)
-        self._T = self._kin.camera_poses(self._q)
-        timing["physics"] = clock() - c0
+        with timer.part("physics"):
+            t0 = self._k * dt
+            poses0, T0 = self._poses, self._T[DVS]
+            self._k += 1
+            t1 = self._k * dt
+            path_t0 = self._path_t
+            self._path_t += s.robot_speed_scale * dt
+            self._poses = self._place_robots(self._path_t)
+            self._q = self._arm.advance_to(t1)
+            self._T = self._kin.camera_poses(self._q)
 
-        events, n_samples, render_s, sensor_s = self._sample_dvs(t0, t1, path_t0, poses0, T0)
-        timing["render_dvs"], timing["sensor"] = render_s, sensor_s
-        c1 = clock()
-        self._result = self._pipeline.process(
-            events, seconds_to_us(t1) + self.scenario.sensor.latency_us, validated=True
-        )
-        timing["pipeline"] = clock() - c1
+        events, n_samples = self._sample_dvs(t0, t1, path_t0, poses0, T0, timer)
+        with timer.part("pipeline"):
+            self._result = self._pipeline.process(
+                events, seconds_to_us(t1) + self.scenario.sensor.latency_us, validated=True
+            )
 
-        timing["render_rgb"], classical_s = self._frame_camera(t1)
-        c2 = clock()
-        frames = self._frames
-        decision = self._machine.update(
-            t1, self._result, frames.current is not None and frames.current.features is not None
-        )
-        self._place_band(decision.band)
-        self._servo.command(
-            t1, decision.stage, self._result, frames, self._q, self._T, self._sd, self._depths(), s, self._world
-        )
-        timing["control"] = clock() - c2 + classical_s
-        for key, value in timing.items():
+        self._frame_camera(t1, timer)
+        with timer.part("control"):
+            frames = self._frames
+            decision = self._machine.update(
+                t1, self._result, frames.current is not None and frames.current.features is not None
+            )
+            self._place_band(decision.band)
+            inputs = ServoInput(
+                t_s=t1,
+                stage=decision.stage,
+                pipeline_result=self._result,
+                frames=frames,
+                q=self._q,
+                camera_poses=self._T,
+                depths_m=self._depths(),
+                s_d=self._sd,
+                settings=s,
+            )
+            self._servo.command(inputs, self._K)
+
+        for key, value in timer.seconds.items():
             self._timing_total[key] += value
-        self._snapshot = self._make_snapshot(timing, n_events=len(events), n_samples=n_samples)
+        self._snapshot = self._make_snapshot(timer.seconds, n_events=len(events), n_samples=n_samples)
         return self._snapshot
 
     # ------------------------------------------------------------------ helpers
-    def _path_poses(self, path_t: float) -> list[tuple[float, float, float]]:
+    def _place_robots(self, path_t: float) -> list[tuple[float, float, float]]:
+        """Put every mobile robot in the world where its path is at path time ``path_t`` (s); their poses."""
         out = []
         for i, path in enumerate(self.scenario.robots):
             st = path.state_at(path_t)
@@ -255,59 +261,56 @@ class ClosedLoop:
             out.append((st.x_m, st.y_m, st.yaw_rad))
         return out
 
-    def _sample_dvs(self, t0: float, t1: float, path_t0: float, poses0, T0) -> tuple[np.ndarray, int, float, float]:
-        """The packet's events from ``n`` renders over ``(t0, t1]``; (events, n, render s, sensor s).
+    def _sample_dvs(self, t0: float, t1: float, path_t0: float, poses0, T0, timer: StepTimer) -> tuple[np.ndarray, int]:
+        """The packet's events from ``n`` renders over ``(t0, t1]``; (events, n).
 
         When nothing in view moved over the packet (less than :data:`STILL_PX`), the scene is the
         one rendered last, so that image is sampled again instead of rendering it anew."""
-        clock = time.perf_counter
         sc, w = self.scenario, self._world
-        moved = self._probe[DVS].displacement_px(T0, poses0, self._T[DVS], self._poses)
-        n = samples_per_packet(moved, t1 - t0, sc.dvs_sampling)
-        packets, render_s, sensor_s = [], 0.0, 0.0
+        with timer.part("render_dvs"):
+            moved = self._probe[DVS].displacement_px(T0, poses0, self._T[DVS], self._poses)
+            n = samples_per_packet(moved, t1 - t0, sc.dvs_sampling)
+        packets = []
         for j in range(1, n + 1):
             f = j / n
-            r0 = clock()
-            if moved < STILL_PX and self._dvs_image is not None:
-                image = self._dvs_image
-            elif j < n:
-                self._path_poses(path_t0 + f * (self._path_t - path_t0))
-                image = w.render_intensity(DVS, interpolate_pose(T0, self._T[DVS], f))
-            else:
-                if n > 1:
-                    self._path_poses(self._path_t)
-                image = w.render_intensity(DVS, self._T[DVS])
-            self._dvs_image = image
-            r1 = clock()
-            packets.append(self._sensor.step(seconds_to_us(t0 + f * (t1 - t0)), image, trusted=self._trusted_images))
-            render_s += r1 - r0
-            sensor_s += clock() - r1
-        return (packets[0] if n == 1 else concatenate(packets)), n, render_s, sensor_s
+            with timer.part("render_dvs"):
+                if moved < STILL_PX and self._dvs_image is not None:
+                    image = self._dvs_image
+                elif j < n:
+                    self._place_robots(path_t0 + f * (self._path_t - path_t0))
+                    image = w.render_intensity(DVS, interpolate_pose(T0, self._T[DVS], f))
+                else:
+                    if n > 1:
+                        self._place_robots(self._path_t)
+                    image = w.render_intensity(DVS, self._T[DVS])
+                self._dvs_image = image
+            with timer.part("sensor"):
+                t_us = seconds_to_us(t0 + f * (t1 - t0))
+                packets.append(self._sensor.step(t_us, image, trusted=self._trusted_images))
+        return (packets[0] if n == 1 else concatenate(packets)), n
 
-    def _frame_camera(self, t: float) -> tuple[float, float]:
-        """Expose the frame camera when its features are wanted; (render s, feature extraction s)."""
+    def _frame_camera(self, t: float, timer: StepTimer) -> None:
+        """Expose the frame camera when its features are wanted (renders: ``render_rgb``; the rest,
+        feature extraction, counts as ``control``)."""
         wanted = self._machine.needs_classical or self.settings.mode == "classical" or self.settings.render_rgb
         if not wanted:
             self._frames.idle(t)
             self._rgb_state = None
-            return 0.0, 0.0
+            return
         T = self._T[RGB]
-        moved = (
-            math.inf if self._rgb_state is None else self._probe[RGB].displacement_px(*self._rgb_state, T, self._poses)
-        )
-        times = {"render": 0.0}
 
         def render():
-            c = time.perf_counter()
-            image = self._world.render(RGB, T)
-            times["render"] += time.perf_counter() - c
-            return image
+            with timer.part("render_rgb"):
+                return self._world.render(RGB, T)
 
-        c0 = time.perf_counter()
-        if self._frames.observe(t, moved, render, T, self.settings.classical):
-            self._rgb_state = (T, list(self._poses))
-        total = time.perf_counter() - c0
-        return times["render"], total - times["render"]
+        with timer.part("control"):
+            moved = (
+                math.inf
+                if self._rgb_state is None
+                else self._probe[RGB].displacement_px(*self._rgb_state, T, self._poses)
+            )
+            if self._frames.observe(t, moved, render, T, self.settings.classical):
+                self._rgb_state = (T, list(self._poses))
 
     def _depths(self) -> dict[str, float]:
         """Depth (m) of the robot's top plane in each camera (the IBVS law's Z)."""

@@ -17,18 +17,45 @@ explains.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
 
 from ..control.arm import camera_twist_to_qdot
 from ..control.arm_drive import ArmDriveConfig, limit_acceleration
-from ..control.desired import TRACKER_SD
+from ..control.desired import TRACKER_SD, DesiredFeatures
 from ..control.ibvs import IBVSConfig, ibvs_twist, interaction_matrix, pixels_to_normalised
+from ..pipeline.chain import PipelineResult
 from ..world import assets
+from .frame_source import FrameSource
+from .settings import LoopSettings
 
 DVS, RGB = assets.DVS_FRAME, assets.RGB_FRAME
+
+
+@dataclass(frozen=True)
+class ServoInput:
+    """What the servo sees at one command.
+
+    - ``t_s``: the loop's time (s); ``stage``: 1, 2 or 3, as the stage machine decided;
+    - ``pipeline_result``: the packet's event features (None before the first packet);
+    - ``frames``: the frame camera's features in use (stage 3);
+    - ``q`` (7,) joint positions (rad); ``camera_poses``: camera name → ``T_world_camera``;
+      ``depths_m``: camera name → depth of the robot's top plane (the IBVS law's Z, m);
+    - ``s_d``: source name → its desired features; ``settings``: the gains, the stage 2 source and
+      the arm's settings in force.
+    """
+
+    t_s: float
+    stage: int
+    pipeline_result: PipelineResult | None
+    frames: FrameSource
+    q: np.ndarray
+    camera_poses: dict[str, np.ndarray]
+    depths_m: dict[str, float]
+    s_d: dict[str, DesiredFeatures]
+    settings: LoopSettings
 
 
 class Servo:
@@ -50,8 +77,9 @@ class Servo:
         self._ff_prev: tuple[np.ndarray, np.ndarray] | None = None
         self._ff_est: dict[str, np.ndarray | None] = {DVS: None, RGB: None}
 
-    def applied(self, t_s: float) -> np.ndarray:
-        """The joint velocities the drive holds from ``t_s`` on (a new command at each drive tick)."""
+    def latch(self, t_s: float) -> np.ndarray:
+        """Latch the newest command into the drive at ``t_s`` when a drive tick is due (acceleration
+        limited) and return the joint velocities the drive holds from ``t_s`` on (rad/s)."""
         if t_s >= self._next_tick_s - 1e-9:
             period = self._drive.command_period_s
             self.qdot_applied = limit_acceleration(
@@ -61,36 +89,38 @@ class Servo:
                 self._next_tick_s += period
         return self.qdot_applied
 
-    def command(self, t_s, stage, result, frames, q, T, sd, depths, s, world) -> None:
-        """The new command from stage ``stage`` at ``t_s`` (s); ``T`` and ``depths`` per camera."""
+    def command(self, inputs: ServoInput, intrinsics: dict[str, np.ndarray]) -> None:
+        """The new command from ``inputs``; ``intrinsics``: camera name → its K (px)."""
         self.s_px = None
+        stage, s = inputs.stage, inputs.settings
         if stage == 1:
             self.twist = np.zeros(6)
             self._forget_feedforward()
             self.qdot_cmd = np.zeros(7)
             return
-        source = DVS if stage == 2 else RGB
-        K, Z = world.intrinsics(source), depths[source]
+        camera = DVS if stage == 2 else RGB
+        K, Z = intrinsics[camera], inputs.depths_m[camera]
+        result, T_dvs = inputs.pipeline_result, inputs.camera_poses[DVS]
         if stage == 2 and s.source == "tracker":
             self._held_frame_mid, self._ff_est[RGB] = None, None
-            twist = self._tracker_twist(result, K, Z, sd.get(TRACKER_SD), T[DVS], s)
+            twist = self._tracker_twist(result, K, Z, inputs.s_d.get(TRACKER_SD), T_dvs, s)
         elif stage == 2:
             self._held_frame_mid, self._ff_est[RGB] = None, None
-            twist = self._avf_twist(result, K, Z, sd.get(DVS), T[DVS], s)
+            twist = self._avf_twist(result, K, Z, inputs.s_d.get(DVS), T_dvs, s)
         else:
             self._ff_prev, self._ff_est[DVS] = None, None
-            twist = self._frame_twist(frames, K, Z, sd.get(RGB), s)
+            twist = self._frame_twist(inputs.frames, K, Z, inputs.s_d.get(RGB), s)
         self.twist = twist
         arm = s.arm if s.arm.posture_q_rad is not None else _with_posture(s.arm, self._q_start)
         self.qdot_cmd = camera_twist_to_qdot(
             self._kin,
-            q,
+            inputs.q,
             twist,
             arm,
-            frame=source,
+            frame=camera,
             table_z=assets.TABLE_TOP_Z_M,
             desired_height_m=assets.HOME_CAMERA_HEIGHT_M,
-            T_world_camera=T[source],
+            T_world_camera=inputs.camera_poses[camera],
         )
 
     def _avf_twist(self, result, K, Z, goal, T_dvs, s) -> np.ndarray:
