@@ -18,7 +18,7 @@ def _run(name: str, *args: str) -> str:
 
 
 def test_every_example_has_a_test():
-    tested = {"headless_run.py", "pipeline_on_recording.py", "minimal_viewer.py", "sweep.py"}
+    tested = {"headless_run.py", "pipeline_on_recording.py", "minimal_viewer.py", "sweep.py", "loop_by_hand.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -27,6 +27,15 @@ def test_headless_run_prints_one_line_per_mode():
     lines = _run("headless_run.py", "--duration", "0.8", "--speed", "0.3").strip().splitlines()
     assert [ln.split()[0] for ln in lines] == ["auto", "events", "classical"]
     assert all("max error" in ln and "response" in ln for ln in lines)
+
+
+@pytest.mark.slow
+def test_the_loop_by_hand_commands_the_arm_once_the_robot_starts():
+    lines = _run("loop_by_hand.py", "--seconds", "0.7").strip().splitlines()
+    assert len(lines) == 8 and lines[-1].startswith("first command: ")
+    assert all("no AVF" in ln and "|q̇| 0.000" in ln for ln in lines[:5])  # the robot waits 0.5 s
+    assert all(" AVF " in ln and "|q̇| 0.000" not in ln for ln in lines[5:7])  # it moves: the arm follows
+    assert 0 < int(lines[-1].split()[2]) < 100  # ms after the start (the textured top's AVF: 56–90 ms)
 
 
 @pytest.mark.slow
