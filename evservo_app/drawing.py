@@ -163,11 +163,11 @@ def draw_four_points(img: np.ndarray, pts, k: float, colour, *, axis: bool, labe
     return img
 
 
-def draw_desired(img: np.ndarray, sd_px, k: float) -> np.ndarray:
+def draw_desired(img: np.ndarray, s_d_px, k: float) -> np.ndarray:
     """s_d as crosses joined into a quadrilateral (P1, V1, P2, V2 order)."""
-    if sd_px is None:
+    if s_d_px is None:
         return img
-    pts = np.asarray(sd_px, dtype=float).reshape(4, 2)
+    pts = np.asarray(s_d_px, dtype=float).reshape(4, 2)
     q = [_fx(p, k) for p in pts]
     ring = [q[0], q[2], q[1], q[3]]
     cv2.polylines(img, [np.array(ring, np.int32)], True, SD_RGB, 1, cv2.LINE_AA, _SHIFT)

@@ -220,7 +220,7 @@ class App:
 
     def _has_sd(self, stage: int) -> bool:
         """Whether the camera stage ``stage`` servoes with (2: DVS, 3: conventional) has an s_d."""
-        sd = getattr(self.runner.published.snapshot, "sd_px", None) or {}
+        sd = getattr(self.runner.published.snapshot, "s_d_px_by_source", None) or {}
         return (DVS if stage == 2 else RGB) in sd
 
     def notify(self, client: Any, title: str, body: str, *, throttle_s: float = 0.0) -> None:

@@ -28,7 +28,7 @@ TITLE_ERROR = "Image error (px) over time; stages shaded"
 def render_events(view: View) -> np.ndarray:
     """The event image of the last window with the AVF and s_d drawn over it."""
     img = drawing.upscale(drawing.event_image(view.events, view.sensor_shape), EVENT_SCALE)
-    drawing.draw_desired(img, view.sd_px, EVENT_SCALE)
+    drawing.draw_desired(img, view.s_d_px, EVENT_SCALE)
     drawing.draw_tracker_clusters(img, view.tracker_clusters, view.tracker_tracked_id, EVENT_SCALE)
     tracker = view.source == "tracker"
     points = view.tracker_px if tracker else view.avf_px
@@ -40,7 +40,7 @@ def render_events(view: View) -> np.ndarray:
         drawing.caption(img, "no supported tracker cluster" if tracker else "no valid AVF", row=1)
     elif tracker and view.tracker_clusters is not None:
         drawing.caption(img, f"tracker: {len(view.tracker_clusters)} clusters, arrows = 0.1 s of motion", row=1)
-    if view.sd_px is None:
+    if view.s_d_px is None:
         drawing.caption(img, "s_d not captured yet", row=2)
     if view.lost:
         drawing.caption(img, "TARGET LOST from the active camera", row=3)

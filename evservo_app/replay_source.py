@@ -126,7 +126,7 @@ class ReplaySnapshot:
     q: Any = None
     robot_poses: Any = None
     camera_poses: Any = None
-    sd_px: dict = field(default_factory=dict)
+    s_d_px_by_source: dict = field(default_factory=dict)
     stage: int | None = None
     stage_reason: str = "replaying a recording; the arm is idle"
     mode: str = "replay"

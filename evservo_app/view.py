@@ -75,7 +75,7 @@ class View:
     cluster_classes: np.ndarray | None  # (M,)
     tracked_cluster: int | None  # index into the cluster arrays
     avf_px: np.ndarray | None  # (4, 2): P1, P2, V1, V2
-    sd_px: np.ndarray | None  # (4, 2) s_d of the event camera
+    s_d_px: np.ndarray | None  # (4, 2) s_d of the event camera
     rgb: np.ndarray | None  # (H, W, 3) uint8 conventional camera frame
     rgb_time_s: float | None  # when that frame was taken (sim s)
     classical_px: np.ndarray | None  # (4, 2) in conventional-camera pixels
@@ -140,7 +140,7 @@ def view_of(snap: Any, window: tuple = (), settings: Any = None) -> View:
     avf = getattr(result, "avf", None)
     tracked_result = getattr(result, "tracker", None)
     classical = getattr(snap, "classical", None)
-    sd = getattr(snap, "sd_px", None) or {}
+    sd = getattr(snap, "s_d_px_by_source", None) or {}
     band = getattr(snap, "band_us", None)
     robots = getattr(snap, "robot_poses", None)
     robot_poses = (
@@ -162,7 +162,7 @@ def view_of(snap: Any, window: tuple = (), settings: Any = None) -> View:
         cluster_classes=cls,
         tracked_cluster=tracked,
         avf_px=_points(getattr(avf, "points_px", None)),
-        sd_px=_points(sd.get(TRACKER_SD if getattr(settings, "source", "avf") == "tracker" else DVS, sd.get(DVS))),
+        s_d_px=_points(sd.get(TRACKER_SD if getattr(settings, "source", "avf") == "tracker" else DVS, sd.get(DVS))),
         rgb=getattr(snap, "rgb", None),
         rgb_time_s=getattr(snap, "rgb_time_s", None),
         classical_px=_points(getattr(classical, "points_px", None)),
@@ -179,7 +179,7 @@ def view_of(snap: Any, window: tuple = (), settings: Any = None) -> View:
         robot_poses=robot_poses,
         camera_poses={k: np.asarray(v, dtype=float) for k, v in (getattr(snap, "camera_poses", None) or {}).items()},
         lambda_per_s=getattr(snap, "lambda_per_s", None),
-        loop_rtf=getattr(snap, "rtf", None),
+        loop_rtf=getattr(snap, "rtf_steps_only", None),
         tracker_clusters=None if tracked_result is None else tracked_result.clusters,
         tracker_tracked_id=-1 if tracked_result is None else int(tracked_result.tracked_id),
         tracker_px=None if tracked_result is None else _points(tracked_result.points_px),

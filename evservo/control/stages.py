@@ -1,4 +1,4 @@
-"""The three-stage tracker of the paper (section 3.2, figure 7), as a pure state machine.
+"""The stage machine: the paper's three stages (section 3.2, figure 7) as a pure state machine.
 
 Stages:
 

@@ -68,7 +68,7 @@ class ClosedLoop:
         self._sd: dict[str, DesiredFeatures] = (
             sd if isinstance(sd, dict) else load_sd(sd or default_sd_path(scenario.robot_top))
         )
-        self._sd_px = _frozen_points(self._sd)
+        self._s_d_px_by_source = _frozen_points(self._sd)
         self._kin = ArmKinematics()
         self._world: World | None = None
         self._pending: LoopSettings | None = None
@@ -139,8 +139,8 @@ class ClosedLoop:
                 "hold the arm still (stage 1) while the robot moves under the camera"
             )
         self._sd.update(got)
-        self._sd_px = _frozen_points(self._sd)
-        self._snapshot = replace(self._snapshot, sd_px=self._sd_px)
+        self._s_d_px_by_source = _frozen_points(self._sd)
+        self._snapshot = replace(self._snapshot, s_d_px_by_source=self._s_d_px_by_source)
         return got
 
     def reset(self) -> Snapshot:
@@ -360,12 +360,12 @@ class ClosedLoop:
     def _make_snapshot(self, timing: dict, n_events: int, n_samples: int) -> Snapshot:
         s, m, sv = self.settings, self._machine, self._servo
         stage = m.stage
-        source = RGB if stage == 3 else DVS
+        camera = RGB if stage == 3 else DVS
         truth = self._target_px()
         ref = self._sd.get(DVS)
         error = float(np.linalg.norm(truth[DVS] - ref.target_centre_px)) if ref is not None else float("nan")
-        spec = self._world.camera_spec(source)
-        u, v = truth[source]
+        spec = self._world.camera_spec(camera)
+        u, v = truth[camera]
         lost = not (0.0 <= u <= spec.width - 1 and 0.0 <= v <= spec.height - 1)  # NaN compares False: lost
         wall = sum(self._timing_total.values())
         t = self._k * self.dt_s
@@ -381,7 +381,7 @@ class ClosedLoop:
             stage_forced=m.forced is not None,
             mode=s.mode,
             q=self._q,  # a fresh array per step, never changed in place: shared, not copied
-            qdot_cmd=sv.qdot_applied,
+            qdot_applied=sv.qdot_applied,
             twist_cmd=sv.twist,
             robot_poses=np.array(self._poses, dtype=float).reshape(-1, 3),
             camera_poses=dict(self._T),
@@ -392,17 +392,17 @@ class ClosedLoop:
             classical=None if frame is None else frame.features,
             rgb=None if frame is None else frame.image,
             rgb_time_s=None if frame is None else frame.mid_s,
-            source=source,
+            active_camera=camera,
             s_px=None if sv.s_px is None else np.asarray(sv.s_px, dtype=float),
             s_d_px=None if sd_src is None else np.asarray(sd_src.points_px),
-            sd_px=self._sd_px,
+            s_d_px_by_source=self._s_d_px_by_source,
             target_px=truth,
             error_px=error,
             lost=lost,
             event_rate_eps=n_events / self.dt_s,
             n_events=n_events,
             n_samples=n_samples,
-            rtf=t / wall if wall > 0 else float("nan"),
+            rtf_steps_only=t / wall if wall > 0 else float("nan"),
             timing_s=dict(timing),
             timing_total_s=dict(self._timing_total),
             lambda_per_s=s.lambda_per_s,

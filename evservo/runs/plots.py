@@ -44,7 +44,7 @@ def plot_run(result, out_dir: Path | str) -> list[Path]:
         (axes[0], 0, "event camera (DVS px)", (128, 128)),
         (axes[1], 1, "frame camera (px)", (320, 240)),
     ):
-        sel = tr["source"] == src
+        sel = tr["active_camera"] == src
         s = tr["s_px"][sel]
         for k in range(4):
             ax.plot(s[:, k, 0], s[:, k, 1], ".", ms=2, label=POINT_NAMES[k])

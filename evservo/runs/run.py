@@ -44,7 +44,7 @@ assumption: well above the servo's command at rest, far below any tracking speed
 @dataclass(frozen=True)
 class Trace:
     """Per-step arrays (length = steps): ``time_s``, ``stage``, ``s_px`` (n, 4, 2, NaN without
-    features), ``s_d_px`` (n, 4, 2), ``source`` (0 DVS, 1 frame camera), ``error_px``, ``lost``,
+    features), ``s_d_px`` (n, 4, 2), ``active_camera`` (0 DVS, 1 frame camera), ``error_px``, ``lost``,
     ``q`` (n, 7), ``camera_xyz_m`` (n, 3) of the DVS, ``camera_yaw_rad``, ``camera_axis_tilt_deg``
     (angle of the optical axis from straight down), ``object_pose`` (n, R, 3) x, y, yaw per robot,
     ``target_px`` (n, 2) true centre in the DVS image, ``class_counts`` (n, 3) transitions per
@@ -76,7 +76,7 @@ class TraceRecorder:
                 "stage",
                 "s_px",
                 "s_d_px",
-                "source",
+                "active_camera",
                 "error_px",
                 "lost",
                 "q",
@@ -105,7 +105,7 @@ class TraceRecorder:
         r["stage"].append(snap.stage)
         r["s_px"].append(nan4 if snap.s_px is None else snap.s_px)
         r["s_d_px"].append(nan4 if snap.s_d_px is None else snap.s_d_px)
-        r["source"].append(0 if snap.source == DVS else 1)
+        r["active_camera"].append(0 if snap.active_camera == DVS else 1)
         r["error_px"].append(snap.error_px)
         r["lost"].append(snap.lost)
         r["q"].append(snap.q)
@@ -229,7 +229,7 @@ def summarise(trace: Trace, switches: list, loop: ClosedLoop, wall_time_s: float
         "sim_time_s": float(snap.sim_time_s),
         "wall_time_s": float(wall_time_s),
         "rtf": float(snap.sim_time_s / wall_time_s) if wall_time_s > 0 else None,
-        "rtf_steps_only": float(snap.rtf),
+        "rtf_steps_only": float(snap.rtf_steps_only),
         "timing_s": {k: float(snap.timing_total_s[k]) for k in TIMING_PARTS},
         "wall_in_steps_s": float(wall_steps),
         "steps": int(snap.step_index),

@@ -336,13 +336,13 @@ def test_dockerfile_lints_clean_and_installs_like_the_makefile():
 def test_capture_without_features_is_reported_and_keeps_the_old_sd(app):
     app.runner.reset()
     pub = app.runner.run_steps(1)  # just after a reset: the arm is still, no AVF yet
-    before = {k: v.copy() for k, v in pub.snapshot.sd_px.items()}
+    before = {k: v.copy() for k, v in pub.snapshot.s_d_px_by_source.items()}
     app.notes.clear()
     click(app, app.controls.capture)
     pub = app.runner.run_steps(1)
     assert app.notes and app.notes[-1][0] == "Could not capture s_d" and "no features" in app.notes[-1][1]
-    assert pub.snapshot.sd_px.keys() == before.keys()
-    assert all(np.array_equal(pub.snapshot.sd_px[k], before[k]) for k in before)
+    assert pub.snapshot.s_d_px_by_source.keys() == before.keys()
+    assert all(np.array_equal(pub.snapshot.s_d_px_by_source[k], before[k]) for k in before)
 
 
 # ------------------------------------------------------- replaying a recording

@@ -4,7 +4,7 @@ Starts the real app (real closed loop, sudden start) in this process on a free p
 opens the page, waits until it is connected, and checks: every panel and control is
 there; the DVS image changes over time; moving the λ slider in the page changes the
 core's λ; typing an out-of-range λ shows a notification and changes nothing; "Force
-stage 3" puts the tracker in stage 3; a second tab sees the same simulation and
+stage 3" puts the stage machine in stage 3; a second tab sees the same simulation and
 closing it does not stop it. Screenshots go to test-artifacts/ (look at them).
 
 Select with ``-m browser``. Without /usr/bin/chromium the tests skip, except in CI
@@ -182,7 +182,7 @@ def test_out_of_range_lambda_shows_a_notification_and_changes_nothing(page, app)
     assert handle.value == before
 
 
-def test_force_stage_3_puts_the_tracker_in_stage_3(page, app):
+def test_force_stage_3_puts_the_stage_machine_in_stage_3(page, app):
     page.get_by_role("button", name="Force stage 3").click()
     # stage 3 alone can come from automatic switching first: wait for the forced one
     wait_for(lambda: app.runner.published.snapshot.stage_forced, 10, "the forced stage in the core")

@@ -142,7 +142,7 @@ def test_stage_1_holds_the_arm_exactly_still():
     snaps = _run(loop, 0.5)
     loop.close()
     assert {s.stage for s in snaps} == {1}
-    assert all(not np.any(s.qdot_cmd) for s in snaps)
+    assert all(not np.any(s.qdot_applied) for s in snaps)
     assert snaps[-1].q == pytest.approx(snaps[0].q, abs=1e-9)
 
 
@@ -156,7 +156,7 @@ def test_settings_apply_at_the_next_step_and_forcing_is_kept():
     assert loop.step().lambda_per_s == 5.0
     loop.force_stage(3)
     s = loop.step()
-    assert s.stage == 3 and s.stage_reason == "forced by user" and s.stage_forced and s.source == RGB
+    assert s.stage == 3 and s.stage_reason == "forced by user" and s.stage_forced and s.active_camera == RGB
     loop.apply(replace(loop.settings, lambda_classical_per_s=7.0))  # a slider move keeps the forced stage
     assert loop.step().stage == 3
     loop.apply(replace(loop.settings, forced_stage=None))
@@ -176,7 +176,7 @@ def test_capture_sd_needs_features_then_stores_them():
     assert snaps[-1].pipeline_result.avf is not None
     got = loop.capture_sd(fresh_frame=True)
     assert set(got) == {DVS, RGB}
-    assert loop.snapshot.sd_px[DVS] == pytest.approx(snaps[-1].pipeline_result.avf.points_px)
+    assert loop.snapshot.s_d_px_by_source[DVS] == pytest.approx(snaps[-1].pipeline_result.avf.points_px)
     assert got[DVS].target_centre_px == pytest.approx(snaps[-1].target_px[DVS])
     loop.close()
 
