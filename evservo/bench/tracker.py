@@ -1,9 +1,9 @@
 """Benchmark of the event tracker beside the event pipeline (``evservo bench tracker``).
 
 On the same events in the same run, cut into ``packet_us`` packets (1 ms: the DVS128 drivers'
-packet, see DESIGN.md): :class:`EventPipeline` on the raw packets (its own background-activity
+packet, see DESIGN.md): :class:`~evservo.pipeline.EventPipeline` on the raw packets (its own background-activity
 filter, transitions, classes, histogram, clusters, AVF); the background-activity filter alone
-(the pipeline's ``FilterConfig``); and :class:`EventTracker` on the filtered packets, reporting at
+(the pipeline's ``FilterConfig``); and :class:`~evservo.pipeline.EventTracker` on the filtered packets, reporting at
 each packet end. Inputs: a synthetic scene at about ``rate_meps`` (two-tone objects crossing the
 DVS128 plus 0.2 Hz/px background, :func:`evservo.bench.pipeline.synthetic_scene`; 2 Meps is
 the DVS128's peak) and the real recording ``../shared/data/dvs128/DVS128-2017-03-21-short.aedat``

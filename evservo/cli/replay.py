@@ -7,7 +7,7 @@
 
 Unset pipeline options keep :class:`~evservo.pipeline.PipelineConfig`'s defaults (made for the
 simulated robot: τ1 = 50 ms, τ2 = 1 s); a hand-moved pen in the real DVS128 recording wants
-about ``--tau1 5000 --tau2 60000`` (see tests/test_replay.py). Writes DIR/summary.json and
+about ``--tau1 5000 --tau2 60000`` (see tests/runs/test_replay.py). Writes DIR/summary.json and
 event_windows.png, dt_histogram.png, cluster_tracks.png (and, with ``--source tracker``, the event
 tracker's track in tracker_track.png and per window in the summary); prints a one-line headline.
 Bad input (missing or malformed file, τ1 >= τ2, a non-positive ε or r, ...) prints one line

@@ -13,7 +13,7 @@ from the transitions in the feature window: it stays valid while the window hold
 enough of them and becomes ``None`` once they have aged out (no packet is treated
 specially because it happens to be empty).
 
-:meth:`reconfigure` takes a new :class:`PipelineConfig` between packets without a
+:meth:`EventPipeline.reconfigure` takes a new :class:`PipelineConfig` between packets without a
 restart: thresholds and tolerances apply from the next packet on (transitions already
 classified keep their class). A new correlation time of the background-activity filter
 keeps its memory of recent activity; any other change of the filter (its kind, the median
@@ -23,7 +23,7 @@ median filter still held back are flushed and lead the next packet's output, so 
 lost. A new tracked class empties the member windows (the AVF returns after one feature
 window); a new ``max_clusters`` drops the clusters; a new tracker config starts the tracker
 afresh; a new sensor size resets everything.
-Cluster ids are never reused by one pipeline object, across :meth:`reset` too.
+Cluster ids are never reused by one pipeline object, across :meth:`EventPipeline.reset` too.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Every check raises ``ValueError`` naming the parameter and its allowed range, so a
 bad slider value or TOML key is reported in words a user can act on. Change a
-parameter with :func:`dataclasses.replace`; :meth:`EventPipeline.reconfigure` takes
+parameter with :func:`dataclasses.replace`; :meth:`evservo.pipeline.EventPipeline.reconfigure` takes
 the new config between packets without a restart.
 """
 

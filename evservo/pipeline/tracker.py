@@ -18,7 +18,7 @@ Per event, at its own time t (numba: ``_tracker_loop.py``, ``_tracker_kernels.py
    about the new position by the same α. Position and velocity form an α-β loop with natural
    frequency 1/sqrt(τ_pos τ_v) and damping ½ sqrt(τ_v / τ_pos), independent of the event rate:
    critically damped at the defaults (τ_v = 4 τ_pos); a sudden start settles to 1 px and 5 % in
-   about 0.3 s (``tests/test_tracker.py``). With the velocity in the prediction the position does
+   about 0.3 s (``tests/pipeline/test_tracker.py``). With the velocity in the prediction the position does
    not lag a constant-velocity target. The support (an event mass decaying with ``support_tau_us``,
    jAER's "mass") gains 1.
 3. *Seed*: an event no cluster claims starts a cluster (isotropic, ``initial_radius_px``) in a free

@@ -10,8 +10,9 @@ markdown:
 - :mod:`.sudden_start` (+ :mod:`.sudden_start_report`) — speeds × accelerations × modes, same gain
   and each mode's own highest stable gain, with and without the feed-forward;
 - :mod:`.real_recording` — clusters and AVF on the real DVS128 recordings;
-- :mod:`.benchmarks` (+ :mod:`.benchmarks_report`) — pipeline against dv-processing and tonic,
-  event files, the closed loop's real-time factor, peak RSS;
+- :mod:`.benchmarks_report` — the benchmarks' section from what :mod:`evservo.bench` measured
+  (:mod:`evservo.bench.peers`: pipeline against dv-processing and tonic, event files, the closed
+  loop's real-time factor, peak RSS);
 - :mod:`.report` — ``index.md`` and ``results.json``; :mod:`.params` — full and quick parameters;
-  :mod:`.orchestrate` — the whole run; :mod:`.cli` — the command line.
+  :mod:`.orchestrate` — the whole run; :mod:`evservo.cli.reproduce` — the command line.
 """

@@ -3,7 +3,7 @@
 - :func:`robot_centres_px`: every mobile robot's true centre (its top's centre) in the DVS image;
 - :func:`save_figure`: a matplotlib figure → PNG, written atomically (the project's one saver);
 - :func:`cell`, :func:`md_table`: table cells are numbers formatted from the results, so every
-  figure in a table can be found again in ``results.json`` (``tests/test_reproduce.py`` checks it);
+  figure in a table can be found again in ``results.json`` (``tests/reproduce/test_reproduce.py`` checks it);
 - :func:`jsonable`: numpy scalars and arrays → plain JSON values;
 - :func:`shade_stages` (from :mod:`evservo.runs.figures`): stage spans as coloured bands on a time axis.
 """

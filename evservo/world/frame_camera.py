@@ -3,7 +3,7 @@ delay until a frame's features can drive the servo.
 
 A frame-based servo pays, on every frame, half the exposure, the transfer of the frame, its
 processing (segmentation, moments) and then the robot controller's cycle (that last part is the
-arm's, :class:`evservo.control.arm.ArmDriveConfig`, paid by both sensors alike). Frame ``k`` is
+arm's, :class:`evservo.control.arm_drive.ArmDriveConfig`, paid by both sensors alike). Frame ``k`` is
 exposed over ``[k·T, k·T + E]`` (``T = 1 / frame_rate_hz``, ``E = exposure_s``); its image is the
 mean of the scene over that window (motion blur), and its features exist from
 ``k·T + E/2 + delay_s``: ``delay_s`` runs from the exposure's midpoint to the moment the servo
@@ -100,10 +100,11 @@ class Frame:
 class FrameExposure:
     """Accumulates the sub-renders of the frame camera's exposures as the loop's time goes on.
 
-    Call :meth:`observe` once per loop step (time ``t_s``) with a render function and the image
-    motion (px) since the last sub-render; it renders when an exposure begins, when the image has
-    moved ``blur_step_px`` since the last sub-render, and when the exposure ends, and returns the
-    finished :class:`Frame` at the step that ends it (else None). Sub-renders are weighted by the
+    Ask :meth:`wants_render` once per loop step (time ``t_s``, with the image motion in px since the
+    last sub-render) and :meth:`add` the render when it says so: it wants one when an exposure
+    begins, when the image has moved ``blur_step_px`` since the last sub-render, and when the
+    exposure ends; :meth:`add` returns the finished :class:`Frame` at the step that ends it (else
+    None). :meth:`evservo.loop.frame_source.FrameSource.observe` does both for the loop. Sub-renders are weighted by the
     share of the exposure each one stands for (half-way to its neighbours).
     """
 
