@@ -2,7 +2,7 @@
 
 Each control is a :class:`SliderSpec` that reads its value out of a
 :class:`evservo.loop.LoopSettings` and writes a value back by building a *new* settings
-object with :func:`dataclasses.replace` along a dotted path. A value outside the
+object along a dotted path (:mod:`evservo.loop.overrides`, as every override of the core). A value outside the
 control's range raises ``ValueError`` naming the control, the range and the fix; the
 core's own checks (``__post_init__`` of the frozen configs) raise theirs. Either way
 the caller keeps the old settings: nothing else changes.
@@ -15,6 +15,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+from evservo.loop import overrides
 
 LOG_TAU_MIN = 2.0  # log10(100 µs)
 LOG_TAU_MAX = 6.6  # log10(≈ 4 s)
@@ -30,26 +32,15 @@ def get_path(obj: Any, path: str) -> Any:
 
 
 def replace_path(obj: Any, path: str, value: Any) -> Any:
-    """A copy of the frozen dataclass ``obj`` with the field at ``path`` set to ``value``."""
-    head, _, rest = path.partition(".")
-    if not rest:
-        return dataclasses.replace(obj, **{head: value})
-    return dataclasses.replace(obj, **{head: replace_path(getattr(obj, head), rest, value)})
+    """A copy of the frozen dataclass ``obj`` with the field at ``path`` set to ``value`` (the core's
+    :func:`evservo.loop.overrides.replace_path`, the one way settings change from outside)."""
+    return overrides.replace_path(obj, path, value)
 
 
 def replace_paths(obj: Any, values: dict[str, Any]) -> Any:
-    """Several :func:`replace_path` at once; the checks run once per replaced object, on the final values."""
-    groups: dict[str, dict[str, Any]] = {}
-    for path, value in values.items():
-        head, _, rest = path.partition(".")
-        groups.setdefault(head, {})[rest] = value
-    changes = {}
-    for head, sub in groups.items():
-        if "" in sub:
-            changes[head] = sub[""]
-        else:
-            changes[head] = replace_paths(getattr(obj, head), sub)
-    return dataclasses.replace(obj, **changes)
+    """Several :func:`replace_path` at once; the checks run once per replaced object, on the final values
+    (:func:`evservo.loop.overrides.replace_paths`)."""
+    return overrides.replace_paths(obj, values)
 
 
 @dataclass(frozen=True)

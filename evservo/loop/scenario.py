@@ -21,6 +21,7 @@ from ..world.assets import ROBOT_TOPS, TABLE_CENTER_XY_M, TABLE_SIZE_XY_M
 from ..world.frame_camera import FrameCameraConfig
 from ..world.paths import RobotPath
 from ..world.renderers import RENDERERS
+from .overrides import SPEED_KEY, override_scenario
 from .settings import LoopSettings
 
 DVS_PACKET_RATE_HZ = 1000.0
@@ -163,7 +164,7 @@ class Scenario:
 
     def with_settings(self, **changes) -> Scenario:
         """A copy whose starting :class:`LoopSettings` have ``changes`` (field names of LoopSettings)."""
-        return replace(self, settings=replace(self.settings, **changes))
+        return override_scenario(self, {f"settings.{k}": v for k, v in changes.items()})
 
     def with_overrides(
         self,
@@ -181,39 +182,37 @@ class Scenario:
         frame_delay_s: float | None = None,
         renderer: str | None = None,
     ) -> Scenario:
-        """A copy with the command line's overrides (None: unchanged). ``speed_m_s`` sets the target
-        robot's top speed; every robot's speeds scale by the same factor (their ratio is kept).
-        ``frame_rate_hz`` and ``frame_delay_s`` change the frame camera's pipeline (the exposure is
-        kept, shortened to one frame period when the new rate needs it)."""
-        pairs = (("seed", seed), ("duration_s", duration_s), ("dvs_rate_hz", dvs_rate_hz), ("renderer", renderer))
-        changes: dict = {k: v for k, v in pairs if v is not None}
-        tunables = {
-            k: v
-            for k, v in (
-                ("mode", mode),
-                ("source", source),
-                ("lambda_per_s", lambda_per_s),
-                ("lambda_classical_per_s", lambda_classical_per_s),
-                ("feedforward", feedforward),
-            )
-            if v is not None
+        """A copy with the command line's overrides (None: unchanged), through
+        :func:`evservo.loop.overrides.override_scenario` like every other override. ``speed_m_s``: see
+        :meth:`with_speed`. ``frame_rate_hz`` and ``frame_delay_s`` change the frame camera's pipeline
+        (the exposure is kept, shortened to one frame period when the new rate needs it)."""
+        given = {
+            "seed": seed,
+            "duration_s": duration_s,
+            "dvs_rate_hz": dvs_rate_hz,
+            "renderer": renderer,
+            "mode": mode,
+            "source": source,
+            "lambda_per_s": lambda_per_s,
+            "lambda_classical_per_s": lambda_classical_per_s,
+            "feedforward": feedforward,
+            "frame_camera.delay_s": frame_delay_s,
+            SPEED_KEY: speed_m_s,
         }
-        if tunables:
-            changes["settings"] = replace(self.settings, **tunables)
-        if frame_rate_hz is not None or frame_delay_s is not None:
-            cam = self.frame_camera
-            if frame_rate_hz is not None:
-                if not (_num(frame_rate_hz) and frame_rate_hz > 0):
-                    raise ValueError(f"frame_rate_hz must be > 0 (Hz), got {frame_rate_hz!r}")
-                cam = replace(cam, frame_rate_hz=frame_rate_hz, exposure_s=min(cam.exposure_s, 1.0 / frame_rate_hz))
-            if frame_delay_s is not None:
-                cam = replace(cam, delay_s=frame_delay_s)
-            changes["frame_camera"] = cam
-        if speed_m_s is not None:
-            top = self.target.max_speed_m_s
-            if not (_num(speed_m_s) and speed_m_s > 0):
-                raise ValueError(f"speed_m_s must be > 0 (m/s), got {speed_m_s!r}")
-            if top <= 0:
-                raise ValueError(f"scenario {self.name!r}: the target robot never moves, so its speed cannot be set")
-            changes["robots"] = tuple(r.with_speed_scale(speed_m_s / top) for r in self.robots)
-        return replace(self, **changes)
+        changes = {k: v for k, v in given.items() if v is not None}
+        if frame_rate_hz is not None:
+            if not (_num(frame_rate_hz) and frame_rate_hz > 0):
+                raise ValueError(f"frame_rate_hz must be > 0 (Hz), got {frame_rate_hz!r}")
+            changes["frame_camera.frame_rate_hz"] = frame_rate_hz
+            changes["frame_camera.exposure_s"] = min(self.frame_camera.exposure_s, 1.0 / frame_rate_hz)
+        return override_scenario(self, changes)
+
+    def with_speed(self, speed_m_s: float) -> Scenario:
+        """A copy whose tracked robot's top speed is ``speed_m_s`` (m/s); every robot's speeds scale by
+        the same factor (their ratio is kept)."""
+        top = self.target.max_speed_m_s
+        if not (_num(speed_m_s) and speed_m_s > 0):
+            raise ValueError(f"speed_m_s must be > 0 (m/s), got {speed_m_s!r}")
+        if top <= 0:
+            raise ValueError(f"scenario {self.name!r}: the target robot never moves, so its speed cannot be set")
+        return replace(self, robots=tuple(r.with_speed_scale(speed_m_s / top) for r in self.robots))

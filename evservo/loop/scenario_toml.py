@@ -1,5 +1,7 @@
 """Scenario files in TOML (schema: ``docs/scenarios.md``), read with the standard ``tomllib``.
 
+A file's keys and tables change the defaults (or the built-in it ``extends``) through
+:func:`evservo.loop.overrides.replace_paths`, the one way a scenario is changed from outside.
 Every key is checked: an unknown key, a wrong type or an impossible value is a ``ValueError``
 naming the key by its path in the file, e.g.
 ``scenario.robots[0].segments[2].speed_m_s must be >= 0 (m/s), got -0.1``.
@@ -19,6 +21,7 @@ from ..pipeline.config import PipelineConfig
 from ..pipeline.tracker_config import TrackerConfig
 from ..world.paths import SEGMENT_KINDS, RobotPath
 from .builtin_scenarios import BUILTIN, builtin
+from .overrides import replace_paths
 from .scenario import Scenario
 from .settings import LoopSettings
 
@@ -88,13 +91,13 @@ def _coerce(value, like, where: str):
 
 
 def _config(base, table, where: str, exclude=()):
-    """``dataclasses.replace(base, **table)`` with every key checked and errors located."""
+    """``base`` with the keys of ``table`` set (:func:`replace_paths`), every key checked and errors located."""
     if not isinstance(table, dict):
         raise ValueError(f"{where} must be a table, got {table!r}")
     names = [f.name for f in dataclasses.fields(base) if f.name not in exclude]
     _unknown(table, names, where)
     kwargs = {k: _coerce(v, getattr(base, k), f"{where}.{k}") for k, v in table.items()}
-    return _located(where, type(base).__name__, dataclasses.replace, base, **kwargs)
+    return _located(where, type(base).__name__, replace_paths, base, kwargs)
 
 
 def _segment(table, where: str):
@@ -137,7 +140,7 @@ def _pipeline(base: PipelineConfig, table, where: str) -> PipelineConfig:
         raise ValueError(f"{where} must be a table, got {table!r}")
     _unknown(table, PIPELINE_PARTS, where)
     parts = {k: _config(getattr(base, k) or _PART_DEFAULTS[k](), v, f"{where}.{k}") for k, v in table.items()}
-    return _located(where, "PipelineConfig", dataclasses.replace, base, **parts)
+    return _located(where, "PipelineConfig", replace_paths, base, parts)
 
 
 _PART_DEFAULTS = {"tracker": TrackerConfig}
@@ -204,9 +207,9 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
             raise ValueError(f"{ROOT}.stages.mode is not a key: set {ROOT}.mode instead")
         tunables["stages"] = _config(settings.stages, table["stages"], f"{ROOT}.stages")
     if tunables:
-        changes["settings"] = _located(ROOT, "LoopSettings", dataclasses.replace, settings, **tunables)
+        changes["settings"] = _located(ROOT, "LoopSettings", replace_paths, settings, tunables)
     if base is not None:
-        return _located(ROOT, "Scenario", dataclasses.replace, base, **changes)
+        return _located(ROOT, "Scenario", replace_paths, base, changes)
     return _located(ROOT, "Scenario", Scenario, **changes)
 
 

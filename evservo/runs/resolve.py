@@ -2,18 +2,20 @@
 
 A key resolves, first match wins:
 
-1. ``speed_m_s``: :meth:`Scenario.with_overrides` (the tracked robot's top speed, m/s; every robot's
-   speeds scale alike), applied last; the run's summary reports it as given.
+1. ``speed_m_s``: :meth:`Scenario.with_speed <evservo.loop.Scenario.with_speed>` (the tracked robot's
+   top speed, m/s; every robot's speeds scale alike), applied last; the run's summary reports it as given.
 2. An argument of the built-in scenario's factory other than ``speed_m_s`` (e.g. ``accel_m_s2`` of
    :func:`evservo.loop.sudden_start`): the factory is called with it.
 3. ``scenario.PATH`` or ``settings.PATH``: a path from the Scenario or from its LoopSettings.
 4. A :class:`Scenario` field or a dotted path from one (``sensor.threshold_on``, ``dvs_rate_hz``,
    ``robots.0.start_x_m``: a number indexes a tuple).
-5. A :class:`LoopSettings` field or a dotted path from one (``mode``, ``lambda_per_s``,
+5. A :class:`~evservo.loop.LoopSettings` field or a dotted path from one (``mode``, ``lambda_per_s``,
    ``pipeline.classify.tau1_us``, ``stages.lost_hold_s``).
 
-A name that is a field of both the Scenario and its settings is refused as ambiguous (say
-``scenario.`` or ``settings.``). Nothing here names a particular field: new fields of these
+Keys 3–5 are scenario keys as every override names them (:func:`evservo.loop.overrides.scenario_path`;
+a name that is a field of both the Scenario and its settings is refused as ambiguous: say
+``scenario.`` or ``settings.``), applied by :func:`evservo.loop.overrides.replace_paths`, the one
+way a scenario is changed from outside. Nothing here names a particular field: new fields of these
 dataclasses are grid keys as soon as they exist. Values are checked by the dataclasses' own
 ``__post_init__``: all changes to one dataclass go into one ``dataclasses.replace`` (so ``tau1_us``
 and ``tau2_us`` may move together), and an error names the grid keys it came from.
@@ -24,50 +26,10 @@ from __future__ import annotations
 import difflib
 import inspect
 import json
-from dataclasses import fields, is_dataclass, replace
+from dataclasses import fields, is_dataclass
 
-from ..loop import BUILTIN, LoopSettings, Scenario, load_scenario
-
-SPEED_KEY = "speed_m_s"
-ROOTS = {"scenario": (), "settings": ("settings",)}
-"""Explicit prefixes and the path they stand for."""
-
-
-class _Leaf:
-    """A value at the end of a path, with the grid key it came from."""
-
-    def __init__(self, key: str, value) -> None:
-        self.key, self.value = key, value
-
-
-def _coerce(value, old):
-    """TOML's lists become tuples; an integer for a float field becomes a float (20 → 20.0)."""
-    if isinstance(value, list):
-        value = tuple(_coerce(v, None) for v in value)
-    if isinstance(old, float) and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    return value
-
-
-def _leaves(node) -> list[_Leaf]:
-    if isinstance(node, _Leaf):
-        return [node]
-    return [leaf for sub in node.values() for leaf in _leaves(sub)]
-
-
-def _apply(obj, tree: dict):
-    """``obj`` with the changes of ``tree`` (part → subtree or :class:`_Leaf`), one replace per object."""
-    changes = {}
-    for part, node in tree.items():
-        old = obj[int(part)] if isinstance(obj, tuple) else getattr(obj, part)
-        changes[part] = _coerce(node.value, old) if isinstance(node, _Leaf) else _apply(old, node)
-    if isinstance(obj, tuple):
-        return tuple(changes.get(str(i), v) for i, v in enumerate(obj))
-    try:
-        return replace(obj, **changes)
-    except (ValueError, TypeError) as exc:
-        given = ", ".join(f"{leaf.key} = {leaf.value!r}" for leaf in _leaves(tree))
-        raise ValueError(f"grid key {given}: {exc}") from None
+from ..loop import BUILTIN, Scenario, load_scenario
+from ..loop.overrides import SPEED_KEY, coerce, replace_paths, scenario_path
 
 
 def _walk(obj, path: tuple[str, ...], key: str) -> None:
@@ -131,18 +93,11 @@ class ScenarioSource:
             return "speed", ()
         if key in self.factory_args:
             return "factory", ()
-        parts = tuple(key.split("."))
-        scenario_names = {f.name for f in fields(Scenario)} - {"settings"}
-        settings_names = {f.name for f in fields(LoopSettings)}
-        if parts[0] in ROOTS and len(parts) > 1:
-            path = ROOTS[parts[0]] + parts[1:]
-        elif parts[0] in scenario_names and parts[0] in settings_names:
-            raise ValueError(f"grid key {key!r} is ambiguous: say scenario.{key} or settings.{key}")
-        elif parts[0] in scenario_names:
-            path = parts
-        elif parts[0] in settings_names:
-            path = ("settings",) + parts
-        else:
+        try:
+            path = scenario_path(self.default, key)
+        except ValueError as exc:
+            raise ValueError(f"grid {exc}") from None
+        if path is None:
             near = difflib.get_close_matches(key, self.known_keys(), n=1)
             hint = f"; did you mean {near[0]!r}?" if near else ""
             args = f", the factory's arguments {list(self.factory_args)}" if self.factory_args else ""
@@ -168,29 +123,22 @@ class ScenarioSource:
     def build(self, values: dict, duration_s: float | None = None, seed: int | None = None):
         """The resolved Scenario for one grid point (``values``: key → value) and the speed label
         (m/s, None without ``speed_m_s``) that :func:`evservo.runs.run_scenario` reports."""
-        factory_kwargs, tree, speed = {}, {}, None
+        factory_kwargs, paths, names, speed = {}, {}, {}, None
         for key, value in values.items():
             kind, path = self.resolve(key)
             if kind == "speed":
                 speed = value
             elif kind == "factory":
-                factory_kwargs[key] = _coerce(value, self._factory_defaults[key])
+                factory_kwargs[key] = coerce(value, self._factory_defaults[key])
             else:
-                node = tree
-                for part in path[:-1]:
-                    node = node.setdefault(part, {})
-                    if isinstance(node, _Leaf):
-                        raise ValueError(f"grid keys {node.key!r} and {key!r} overlap; keep one")
-                if path[-1] in node:
-                    raise ValueError(f"grid keys {key!r} and {_leaves(node[path[-1]])[0].key!r} overlap; keep one")
-                node[path[-1]] = _Leaf(key, value)
+                paths[".".join(path)], names[".".join(path)] = value, key
         for name, value in (("duration_s", duration_s), ("seed", seed)):
             if value is not None:
-                tree[name] = _Leaf(name, value)
-        scenario = _apply(self._base(factory_kwargs), tree) if tree else self._base(factory_kwargs)
+                paths[name] = value
+        scenario = replace_paths(self._base(factory_kwargs), paths, what="grid key", names=names)
         if speed is not None:
             try:
-                scenario = scenario.with_overrides(speed_m_s=_coerce(speed, 0.0))
+                scenario = scenario.with_speed(coerce(speed, 0.0))
             except ValueError as exc:
                 raise ValueError(f"grid key {SPEED_KEY} = {speed!r}: {exc}") from None
             speed = float(speed)
