@@ -209,7 +209,7 @@ class ClosedLoop:
         s, dt = self.settings, self.dt_s
         timer = StepTimer()
 
-        with timer.part("physics"):
+        with timer.part("physics"):  # 1. the arm under the drive's command, the robots on their paths
             t0 = self._k * dt
             poses0, T0 = self._poses, self._T[DVS]
             self._k += 1
@@ -220,14 +220,14 @@ class ClosedLoop:
             self._q = self._arm.advance_to(t1)
             self._T = self._kin.camera_poses(self._q)
 
-        events, n_samples = self._sample_dvs(t0, t1, path_t0, poses0, T0, timer)
+        events, n_samples = self._sample_dvs(t0, t1, path_t0, poses0, T0, timer)  # 2. the DVS's packet
         with timer.part("pipeline"):
             self._result = self._pipeline.process(
                 events, seconds_to_us(t1) + self.scenario.sensor.latency_us, validated=True
             )
 
-        self._frame_camera(t1, timer)
-        with timer.part("control"):
+        self._frame_camera(t1, timer)  # 3. the frame camera, when its features are wanted
+        with timer.part("control"):  # 4. the stage and the band; the stage's features → IBVS → q̇
             frames = self._frames
             decision = self._machine.update(
                 t1, self._result, frames.current is not None and frames.current.features is not None
