@@ -132,7 +132,7 @@ class ReplaySnapshot:
     q: np.ndarray | None = None
     robot_poses: np.ndarray | None = None
     camera_poses: dict[str, np.ndarray] | None = None
-    sd_px: dict = field(default_factory=dict)
+    s_d_px_by_source: dict = field(default_factory=dict)
     stage: int | None = None
     stage_reason: str = "replaying a recording; the arm is idle"
     mode: str = "replay"

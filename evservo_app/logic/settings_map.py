@@ -3,7 +3,7 @@
 Each slider is a :class:`SliderSpec` (the one way to declare a slider, also for the latency budget's:
 :data:`evservo_app.race.budget.BUDGET_SLIDERS`) that reads its value out of a
 :class:`evservo.loop.LoopSettings` and writes a value back by building a *new* settings
-object with :func:`dataclasses.replace` along a dotted path. A value outside the
+object along a dotted path (:mod:`evservo.loop.overrides`, as every override of the core). A value outside the
 control's range raises ``ValueError`` naming the control, the range and the fix; the
 core's own checks (``__post_init__`` of the frozen configs) raise theirs. Either way
 the caller keeps the old settings: nothing else changes.
@@ -16,6 +16,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
+
+from evservo.loop import overrides
 
 if TYPE_CHECKING:
     from evservo.loop import LoopSettings
@@ -38,26 +40,15 @@ def get_path(obj: object, path: str) -> Any:
 
 
 def replace_path(obj: T, path: str, value: object) -> T:
-    """A copy of the frozen dataclass ``obj`` with the field at ``path`` set to ``value``."""
-    head, _, rest = path.partition(".")
-    if not rest:
-        return dataclasses.replace(obj, **{head: value})
-    return dataclasses.replace(obj, **{head: replace_path(getattr(obj, head), rest, value)})
+    """A copy of the frozen dataclass ``obj`` with the field at ``path`` set to ``value`` (the core's
+    :func:`evservo.loop.overrides.replace_path`, the one way settings change from outside)."""
+    return overrides.replace_path(obj, path, value)
 
 
 def replace_paths(obj: T, values: dict[str, object]) -> T:
-    """Several :func:`replace_path` at once; the checks run once per replaced object, on the final values."""
-    groups: dict[str, dict[str, object]] = {}
-    for path, value in values.items():
-        head, _, rest = path.partition(".")
-        groups.setdefault(head, {})[rest] = value
-    changes = {}
-    for head, sub in groups.items():
-        if "" in sub:
-            changes[head] = sub[""]
-        else:
-            changes[head] = replace_paths(getattr(obj, head), sub)
-    return dataclasses.replace(obj, **changes)
+    """Several :func:`replace_path` at once; the checks run once per replaced object, on the final values
+    (:func:`evservo.loop.overrides.replace_paths`)."""
+    return overrides.replace_paths(obj, values)
 
 
 @dataclass(frozen=True)
