@@ -4,12 +4,14 @@ The app runs as ``evservo app --port 0`` in its own process (so its memory is it
 chromium drives it through playwright: a Capture s_d that must fail shows its notification; a
 server path outside the data folder gets the one refusal; text typed into a number box gets a
 hint; a 200 MB upload is refused on its declared size while the server's peak memory (VmHWM)
-stays far below what buffering it would take; an upload within the limit still replays.
+stays far below what buffering it would take; an upload within the limit still replays; upload
+names carrying HTML or markdown are shown as text in the uploading tab and in a watching one.
 Screenshots go to test-artifacts/ (look at them).
 """
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import subprocess
 import sys
@@ -162,3 +164,59 @@ def test_an_upload_within_the_limit_still_replays(page, server):
     page.get_by_text(f"Replaying {SHORT_RECORDING.name}").wait_for(timeout=60_000)
     page.get_by_role("button", name="Back to simulation").click()
     page.get_by_text("Real-time factor").first.wait_for(timeout=10_000)
+
+
+# Upload names that ran script or changed the page in every tab before file names were escaped
+# (issue "Nothing a name can inject"); no '/' in them, since a name is cut to its base name.
+HOSTILE_NAMES = [
+    '<iframe srcdoc="<script>parent.alert(1)&lt;&#47;script>" id="pwn-iframe">.aedat',
+    '<img id="pwn-img" src="x" onerror="alert(2)">.aedat',
+    '<a id="pwn-a" href="javascript:alert(3)">click me<a>.aedat',
+    '<style id="pwn-style">.mantine-AppShell-root, body{display:none !important}<style>.aedat',
+    '<meta id="pwn-meta" http-equiv="refresh" content="0;url=about:blank">.aedat',
+    "[pwn link](javascript:alert(4)).aedat",
+    "![pwn image](pwn.png).aedat",
+]
+
+INJECTED_JS = """() => ({
+    ids: [...document.querySelectorAll('[id^="pwn-"]')].map(e => e.id),
+    js_links: document.querySelectorAll('a[href^="javascript"]').length,
+    pwn_images: document.querySelectorAll('img[src*="pwn"], img[src="x"]').length,
+    meta: document.querySelectorAll('meta[http-equiv]').length,
+    hidden: getComputedStyle(document.body).display === 'none',
+    url: location.href,
+})"""
+
+
+def test_upload_names_are_shown_as_text_in_the_uploading_and_a_watching_tab(page, server):
+    from conftest import SHORT_RECORDING
+
+    if not SHORT_RECORDING.is_file():
+        pytest.skip("the real recording is absent")
+    content = SHORT_RECORDING.read_bytes()
+    watcher = page.context.browser.new_page()  # a second tab, its own session
+    dialogs: list[str] = []
+    for tab in (page, watcher):
+        tab.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+    watcher.goto(server["url"])
+    watcher.get_by_text("Real-time factor").first.wait_for(timeout=120_000)
+    try:
+        for name in HOSTILE_NAMES:
+            open_replay_folder(page)
+            page.locator('input[type="file"]').first.set_input_files(
+                files=[{"name": name, "mimeType": "application/octet-stream", "buffer": content}]
+            )
+            for tab in (page, watcher):  # the name reads as itself in both tabs, and nothing else happened
+                tab.get_by_text(f"Replaying {name}").first.wait_for(timeout=120_000)
+                found = tab.evaluate(INJECTED_JS)
+                assert found["ids"] == [] and found["js_links"] == 0 and found["pwn_images"] == 0, (name, found)
+                assert found["meta"] == 0 and not found["hidden"] and found["url"].startswith(server["url"]), found
+            page.get_by_role("button", name="Back to simulation").click()
+            page.get_by_text("Real-time factor").first.wait_for(timeout=10_000)
+        page.wait_for_timeout(500)  # a dialog raised by the last one would have arrived by now
+        assert dialogs == [], f"script ran in a tab: {dialogs}"
+    finally:  # screenshots to look at; one that fails must not hide the failure that got us here
+        with contextlib.suppress(Exception):
+            page.screenshot(path=str(ARTIFACTS / "app_hostile_name_uploader.png"))
+            watcher.screenshot(path=str(ARTIFACTS / "app_hostile_name_watcher.png"))
+        watcher.close()
