@@ -201,8 +201,8 @@ def test_upload_names_are_shown_as_text_in_the_uploading_and_a_watching_tab(page
     watcher.goto(server["url"])
     watcher.get_by_text("Real-time factor").first.wait_for(timeout=120_000)
     try:
+        open_replay_folder(page)  # once: its title toggles, and the folder stays open between uploads
         for name in HOSTILE_NAMES:
-            open_replay_folder(page)
             page.locator('input[type="file"]').first.set_input_files(
                 files=[{"name": name, "mimeType": "application/octet-stream", "buffer": content}]
             )
