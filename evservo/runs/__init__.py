@@ -1,6 +1,7 @@
 """Headless runs: a scenario stepped to its end (trace, summary, plots), comparisons, sweeps of many
-runs on Dask (grid, resolution of its keys, run keys, the results store, plots), and the replay of
-event files through the pipeline."""
+runs on Dask (grid, resolution of its keys, run keys, the results store, plots; plans of dependent
+batches of runs, the one place work goes to the workers), and the replay of event files through the
+pipeline."""
 
 from .._lazy import lazy_exports
 
@@ -22,7 +23,10 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "run_key": ".fingerprint",
         "ScenarioSource": ".resolve",
         "read_table": ".store",
+        "Task": ".plans",
+        "run_plans": ".plans",
         "RunSpec": ".sweep",
+        "run_spec": ".sweep",
         "SweepResult": ".sweep",
         "TIMING_KEYS": ".sweep",
         "execute_run": ".sweep",

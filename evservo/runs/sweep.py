@@ -2,9 +2,10 @@
 
 :func:`plan_runs` expands a :class:`~evservo.runs.grid.Grid` into :class:`RunSpec` s: each grid point
 and seed resolved into a Scenario (:mod:`evservo.runs.resolve`; every value is checked here, before
-any run starts) and keyed by :func:`evservo.runs.fingerprint.run_key`. :func:`run_sweep` skips the
-runs whose record says they finished, submits the others as Dask tasks calling :func:`execute_run`
-(the same :func:`evservo.runs.run_scenario` that ``evservo run`` calls), and writes each run's
+any run starts) and keyed by :func:`evservo.runs.fingerprint.run_key` (:func:`run_spec`, which the
+report's sections call too). :func:`run_sweep` skips the runs whose record says they finished,
+submits the others as Dask tasks calling :func:`execute_run` (the same :func:`evservo.runs.run_scenario`
+that ``evservo run`` calls) through :func:`evservo.runs.plans.run_plans`, and writes each run's
 record as its result arrives (:class:`~evservo.runs.store.SweepStore`). A run that raises is a row
 with its error; a worker that dies has its tasks run again on another by the Dask scheduler (its
 ``allowed-failures``); only a task Dask gives up on becomes a failed row too.
@@ -34,7 +35,8 @@ TABLE_EVERY_S = 30.0
 class RunSpec:
     """One run: its ``key``, ``params`` (grid key → value, and ``seed``), the resolved ``scenario``,
     the ``speed_m_s`` label the summary reports (None: from the path), the planning evservo
-    ``version`` and whether to keep the trace."""
+    ``version``, whether to keep the trace and which of its arrays (``trace_keys``, None: all).
+    Made by :func:`run_spec`, the one place a run gets its key."""
 
     key: str
     params: dict
@@ -42,6 +44,7 @@ class RunSpec:
     speed_m_s: float | None
     version: str
     traces: bool = False
+    trace_keys: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -64,6 +67,22 @@ class SweepResult:
         return self.ran - self.failed
 
 
+def run_spec(
+    scenario,
+    params: dict,
+    speed_m_s: float | None = None,
+    *,
+    traces: bool = False,
+    trace_keys: tuple[str, ...] | None = None,
+    version: str | None = None,
+) -> RunSpec:
+    """The run of a resolved ``scenario`` (its duration and seed are the scenario's), keyed by
+    :func:`~evservo.runs.fingerprint.run_key`; ``params`` label it in the results table."""
+    version = package_version() if version is None else version
+    key = run_key(scenario, scenario.duration_s, scenario.seed, speed_m_s, version)
+    return RunSpec(key, params, scenario, speed_m_s, version, traces, None if trace_keys is None else tuple(trace_keys))
+
+
 def plan_runs(grid: Grid, traces: bool = False) -> list[RunSpec]:
     """Every run of ``grid``, resolved and keyed; ``ValueError`` naming the key for any bad value."""
     version = package_version()
@@ -76,11 +95,11 @@ def plan_runs(grid: Grid, traces: bool = False) -> list[RunSpec]:
         for seed in grid.seeds or (None,):
             scenario, speed = source.build(point, grid.duration_s, seed)
             params = {**point, "seed": scenario.seed}
-            key = run_key(scenario, scenario.duration_s, scenario.seed, speed, version)
-            if key in seen:
-                raise ValueError(f"grid points {seen[key]} and {params} resolve to the same run; remove one")
-            seen[key] = params
-            specs.append(RunSpec(key, params, scenario, speed, version, traces))
+            spec = run_spec(scenario, params, speed, traces=traces, version=version)
+            if spec.key in seen:
+                raise ValueError(f"grid points {seen[spec.key]} and {params} resolve to the same run; remove one")
+            seen[spec.key] = params
+            specs.append(spec)
     return specs
 
 
@@ -120,36 +139,40 @@ def execute_run(spec: RunSpec) -> tuple[dict, dict | None]:
         return _failed(spec, exc, worker), None
     record = {"key": spec.key, "params": spec.params, "status": "ok", "error": None, "summary": result.summary}
     record.update(worker=worker, version=version)
-    return record, (result.trace.arrays if spec.traces else None)
+    if not spec.traces:
+        return record, None
+    arrays = result.trace.arrays
+    return record, arrays if spec.trace_keys is None else {k: arrays[k] for k in spec.trace_keys}
 
 
 def _execute(client, specs, todo, store, rows, progress: bool, table_every_s: float) -> int:
-    """Submit ``todo`` (indices into ``specs``), store each result as it arrives; the failed count."""
-    from distributed import as_completed
+    """Run ``todo`` (indices into ``specs``) on ``client`` as one plan of :func:`evservo.runs.plans.run_plans`
+    (every one of them: the caller has left out the cached ones), each record stored and its row
+    made as it arrives; the failed count."""
     from tqdm import tqdm
 
-    index = {}
-    for i in todo:
-        fut = client.submit(execute_run, specs[i], key=f"evservo-run-{specs[i].key}")
-        index[fut.key] = (i, fut)
-    failed, last = 0, time.monotonic()
+    from .plans import run_plans
+
+    index = {specs[i].key: i for i in todo}
+    count = {"failed": 0, "last": time.monotonic()}
+
+    def plan():
+        yield [specs[i] for i in todo]
+
     with tqdm(total=len(todo), unit="run", desc="sweep", disable=not progress, dynamic_ncols=True) as bar:
-        for fut in as_completed([f for _, f in index.values()]):
-            i, _ = index.pop(fut.key)
-            try:
-                record, trace = fut.result()
-            except Exception as exc:  # noqa: BLE001 (a task Dask gave up on, e.g. KilledWorker)
-                record, trace = _failed(specs[i], exc, None), None
-            store.save(record, trace)
-            rows[i] = make_row(specs[i].params, record)
-            failed += record["status"] != "ok"
-            bar.set_postfix_str(f"failed {failed}", refresh=False)
+
+        def done(_plan, spec, record, _stored, _wall_s) -> None:
+            i = index[spec.key]
+            rows[i] = make_row(spec.params, record)
+            count["failed"] += record["status"] != "ok"
+            bar.set_postfix_str(f"failed {count['failed']}", refresh=False)
             bar.update()
-            fut.release()
-            if time.monotonic() - last > table_every_s:
+            if time.monotonic() - count["last"] > table_every_s:
                 store.write_table([rows[k] for k in sorted(rows)])
-                last = time.monotonic()
-    return failed
+                count["last"] = time.monotonic()
+
+        run_plans({"sweep": plan()}, store, client=client, force=True, failures="record", on_done=done)
+    return count["failed"]
 
 
 def run_sweep(
