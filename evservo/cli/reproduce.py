@@ -3,7 +3,9 @@
     evservo reproduce [--out report/] [--quick] [--jobs N] [--only figs45,fig8,...] [--no-progress]
 
 Writes OUT/index.md (figures and tables, each captioned with what it shows and the command),
-OUT/results.json (every number of the tables), the PNGs and OUT/traces/. ``--quick`` runs short
+OUT/results.json (every number of the tables), the PNGs and OUT/traces/; the closed-loop runs go to
+the result store OUT/runs/ (a sweep folder, keyed by fingerprint), so that the same command again
+reuses every finished run and runs only those a changed parameter changes. ``--quick`` runs short
 versions (about a minute; what the tests run). Bad options print one line
 ``evservo reproduce: error: ...`` on stderr and return 2. Importing this module is cheap.
 """
@@ -57,6 +59,9 @@ def main_reproduce(args) -> int:
         return 2
     meta = res["meta"]
     print(f"wrote {args.out / 'index.md'} and {args.out / 'results.json'} in {meta['wall_time_s']:.0f} s")
+    r = meta["runs"]
+    if r["runs"]:
+        print(f"  {r['runs']} runs: {r['reused']} reused from {r['store']}, {r['ran']} run now")
     for t in res.get("targets", []):
         measured = "–" if t["measured"] is None else f"{t['measured']:.2f}"
         print(f"  {'met    ' if t['met'] else 'NOT met'}  {t['target']}: {measured} (required {t['required']:g})")

@@ -1,6 +1,7 @@
 """Small helpers the experiments share: ground truth in the image, figures, tables, JSON.
 
 - :func:`robot_centres_px`: every mobile robot's true centre (its top's centre) in the DVS image;
+- :data:`TRACE_KEYS`, :func:`load_trace`: the trace the report's sweep-engine runs keep, read back;
 - :func:`save_figure`: a matplotlib figure → PNG, written atomically (the project's one saver);
 - :func:`cell`, :func:`md_table`: table cells are numbers formatted from the results, so every
   figure in a table can be found again in ``results.json`` (``tests/test_reproduce.py`` checks it);
@@ -26,6 +27,9 @@ from ..world import assets  # noqa: E402
 from ..world.cameras import project_points  # noqa: E402
 
 DASH = "–"
+TRACE_KEYS = ("time_s", "error_px", "lost", "camera_xyz_m", "stage", "command_speed_m_s")
+"""The trace arrays the report's runs keep in its result store (``OUT/runs/traces/``): what the
+sections' compact traces and figures are made from."""
 
 
 def save_figure(fig, path: Path) -> Path:
@@ -42,6 +46,13 @@ def save_run_record(key: str, run: dict, out_dir: Path, trace_dir: Path) -> dict
     rec = {k: v for k, v in run.items() if k != "trace"}
     rec["key"], rec["trace_file"] = key, str(path)
     return rec
+
+
+def load_trace(record: dict) -> dict[str, np.ndarray]:
+    """The stored trace of a sweep-engine run (its record's ``trace_path``, given by
+    :func:`evservo.runs.plans.run_plans`), read whole."""
+    with np.load(record["trace_path"]) as tr:
+        return {k: tr[k] for k in tr.files}
 
 
 def robot_top_z_m(loop) -> np.ndarray:

@@ -7,8 +7,10 @@ pipeline of :attr:`CrossoverParams.frame_configs` (rate, delay from exposure mid
 The event sources do not depend on the frame pipeline; the frame camera segments both tops alike
 (tests/loop/test_textured.py), so its runs are made on the two-tone top and stand for both.
 
-Plan: (1) each configuration's λ sweep at ``sweep_speed_m_s`` over ``gains_per_s`` and the seeds,
-the gain picked by :func:`evservo.runs.gains.highest_stable`; (2) the map's runs at those gains.
+Plan, in runs of the sweep engine (:func:`evservo.runs.sweep.run_spec`: fingerprint identity, kept in
+the report's result store ``OUT/runs/`` and reused by the next report): (1) each configuration's λ
+sweep at ``sweep_speed_m_s`` over ``gains_per_s`` and the seeds, the gain picked by
+:func:`evservo.runs.gains.highest_stable`; (2) the map's runs at those gains.
 Each run keeps a compact trace (time, lost, error, camera position, commanded camera speed) from which
 its figures are recomputed (tests/reproduce/test_reproduce.py). Analysis: :mod:`.crossover_report`.
 """
@@ -17,11 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..control.stages import EVENT_SOURCES
 from ..runs.gains import highest_stable
+from ..runs.sweep import RunSpec, run_spec
+from .common import TRACE_KEYS, load_trace
 from .params import CrossoverParams
-from .scheduler import Job
 
-EVENT_SOURCES = ("avf", "tracker")
 TOP_SCENARIOS = {"two_tone": "sudden-start", "textured": "sudden-start-textured"}
 SUMMARY_KEYS = (
     "lost",
@@ -69,40 +72,49 @@ def configs(p: CrossoverParams) -> list[dict]:
     return out
 
 
-def run_key(cfg: dict, speed: float, accel: float, seed: int, lam: float) -> str:
-    """A file-name-safe key naming one run (identical runs share it)."""
-    return f"{cfg['name'].replace('/', '_')}_v{speed:.2f}_a{accel:g}_s{seed}_l{lam:g}"
+def config_of(run: dict) -> tuple:
+    """What tells the runs of the section apart: (configuration name, speed, acceleration, seed, gain)."""
+    return (run["config"], run["speed_m_s"], run["accel_m_s2"], run["seed"], run["gain_per_s"])
 
 
-def run_one(cfg: dict, speed_m_s: float, accel_m_s2: float, seed: int, gain_per_s: float, duration_s: float) -> dict:
-    """One headless sudden start of configuration ``cfg``; its figures and a compact trace."""
+def scenario(cfg: dict, speed_m_s: float, accel_m_s2: float, seed: int, gain_per_s: float, duration_s: float):
+    """The resolved sudden start of configuration ``cfg``, lasting ``duration_s`` past the onset."""
     from ..loop import BUILTIN
-    from ..runs.run import run_scenario
 
     sc = BUILTIN[TOP_SCENARIOS[cfg["top"]]](speed_m_s, accel_m_s2)
     gain = {"lambda_classical_per_s": gain_per_s} if cfg["mode"] == "classical" else {"lambda_per_s": gain_per_s}
-    sc = sc.with_overrides(
+    return sc.with_overrides(
         mode=cfg["mode"],
         source=cfg["source"],
         seed=seed,
         frame_rate_hz=cfg["rate_hz"],
         frame_delay_s=cfg["delay_s"],
+        duration_s=sc.target.motion_onset_s + duration_s,
         **gain,
     )
-    onset = sc.target.motion_onset_s
-    res = run_scenario(sc, duration_s=onset + duration_s, speed_m_s=speed_m_s)
-    s, tr = res.summary, res.trace.arrays
-    out = {k: s[k] for k in SUMMARY_KEYS}
+
+
+def _spec(cfg: dict, speed: float, accel: float, seed: int, lam: float, duration: float) -> RunSpec:
+    sc = scenario(cfg, speed, accel, seed, lam, duration)
+    params = dict(section="crossover", config=cfg["name"], speed_m_s=speed, accel_m_s2=accel, gain_per_s=lam, seed=seed)
+    return run_spec(sc, params, speed, traces=True, trace_keys=TRACE_KEYS)
+
+
+def run_of(spec: RunSpec, record: dict) -> dict:
+    """One run of the section from its sweep-engine record: its figures and a compact trace."""
+    s, q = record["summary"], spec.params
+    out = {"key": spec.key, **{k: s[k] for k in SUMMARY_KEYS}}
     out.update(
-        config=cfg["name"],
-        speed_m_s=speed_m_s,
-        accel_m_s2=accel_m_s2,
-        seed=seed,
-        gain_per_s=gain_per_s,
+        config=q["config"],
+        speed_m_s=q["speed_m_s"],
+        accel_m_s2=q["accel_m_s2"],
+        seed=q["seed"],
+        gain_per_s=q["gain_per_s"],
         frame_rate_hz=s["frame_rate_hz"],
         frame_delay_ms=s["frame_delay_ms"],
         dvs_rate_hz=s["dvs_rate_hz"],
     )
+    tr = load_trace(record)
     out["trace"] = {
         "time_s": tr["time_s"],
         "lost": tr["lost"].astype(bool),
@@ -114,36 +126,30 @@ def run_one(cfg: dict, speed_m_s: float, accel_m_s2: float, seed: int, gain_per_
     return out
 
 
-def _job(p: CrossoverParams, cfg: dict, speed: float, accel: float, seed: int, lam: float, duration: float) -> Job:
-    return Job(
-        run_key(cfg, speed, accel, seed, lam),
-        "evservo.reproduce.crossover:run_one",
-        dict(cfg=cfg, speed_m_s=speed, accel_m_s2=accel, seed=seed, gain_per_s=lam, duration_s=duration),
-    )
-
-
 def plan(p: CrossoverParams):
-    """The section's plan (see :mod:`evservo.reproduce.scheduler`); returns the sweep, gains and runs."""
+    """The section's plan (:func:`evservo.runs.plans.run_plans`): sweep-engine runs; returns the sweep,
+    gains and runs."""
     cfgs = configs(p)
-    sweep_jobs = {
+    sweep_specs = {
         c["name"]: [
-            _job(p, c, p.sweep_speed_m_s, p.sweep_accel_m_s2, seed, lam, p.sweep_duration_s)
+            _spec(c, p.sweep_speed_m_s, p.sweep_accel_m_s2, seed, lam, p.sweep_duration_s)
             for lam in p.gains_per_s
             for seed in p.seeds
         ]
         for c in cfgs
     }
-    res = yield [j for jobs in sweep_jobs.values() for j in jobs]
-    sweep = {name: [res[j.key] for j in jobs] for name, jobs in sweep_jobs.items()}
+    res = yield [s for specs in sweep_specs.values() for s in specs]
+    sweep = {name: [run_of(s, res[s.key]) for s in specs] for name, specs in sweep_specs.items()}
     picked = {name: highest_stable(rows, "gain_per_s", p.max_reversals) for name, rows in sweep.items()}
     no_stable_gain = sorted(name for name, g in picked.items() if g is None)
     gains = {name: min(p.gains_per_s) if g is None else g for name, g in picked.items()}
-    grid = {}
+    grid: dict[str, RunSpec] = {}
     for c in cfgs:
         for accel in p.accels_m_s2:
             for speed in p.speeds_m_s:
                 for seed in p.seeds:
-                    job = _job(p, c, speed, accel, seed, gains[c["name"]], p.duration_s)
-                    grid[job.key] = job
+                    spec = _spec(c, speed, accel, seed, gains[c["name"]], p.duration_s)
+                    grid[spec.key] = spec
     res = yield list(grid.values())
-    return {"configs": cfgs, "sweep": sweep, "gains": gains, "no_stable_gain": no_stable_gain, "runs": res}
+    runs = {k: run_of(spec, res[k]) for k, spec in grid.items()}
+    return {"configs": cfgs, "sweep": sweep, "gains": gains, "no_stable_gain": no_stable_gain, "runs": runs}

@@ -14,8 +14,9 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ..control.stages import EVENT_SOURCES
 from .common import cell, md_table, save_figure, save_run_record
-from .crossover import EVENT_SOURCES, configs, run_key
+from .crossover import config_of, configs
 from .params import CrossoverParams
 
 TRACE_DIR = Path("traces") / "crossover"
@@ -49,6 +50,7 @@ def _source_cell(runs: list[dict]) -> dict:
 def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
     """Results of the section (JSON-ready): gains, sweep, every run and the map's cells."""
     records = {k: save_run_record(k, r, out_dir, TRACE_DIR) for k, r in value["runs"].items()}
+    by_config = {config_of(r): r for r in records.values()}
     gains = value["gains"]
     cfgs = {c["name"]: c for c in configs(p)}
     cells = []
@@ -59,7 +61,7 @@ def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
                     per = {}
                     for kind, cname in [(s, f"{s}/{top}") for s in EVENT_SOURCES] + [("frames", frame["name"])]:
                         lam = gains[cname]
-                        runs = [records[run_key(cfgs[cname], speed, accel, seed, lam)] for seed in p.seeds]
+                        runs = [by_config[(cname, speed, accel, seed, lam)] for seed in p.seeds]
                         per[kind] = _source_cell(runs)
                     ok = {k: v["command_latency_ms"]["median"] for k, v in per.items() if v["responded_every_seed"]}
                     first = min(ok, key=ok.get) if ok else None

@@ -16,10 +16,10 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ..runs.plans import Task
 from .common import POINT_NAMES, cell, md_table, mean_std, robot_centres_px, robot_top_z_m, save_figure
 from .figs45 import TOP_HALF_M
 from .params import Fig10Params
-from .scheduler import Job
 
 TRACE = Path("traces") / "fig10.npz"
 POINT_COLOURS = ("#d62728", "#1f77b4", "#ff7f0e", "#2ca02c")
@@ -88,7 +88,7 @@ def run(duration_s: float, frames: int, frame_window_us: int) -> dict:
 
 def plan(p: Fig10Params):
     res = yield [
-        Job(
+        Task(
             "arm-still",
             "evservo.reproduce.fig10:run",
             dict(duration_s=p.duration_s, frames=p.frames, frame_window_us=p.frame_window_us),

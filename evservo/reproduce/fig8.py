@@ -22,9 +22,9 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ..runs.plans import Task
 from .common import cell, md_table, save_figure, shade_stages
 from .params import Fig8Params
-from .scheduler import Job
 
 PHASES = ("a", "b", "c")
 PHASE_NAMES = {"a": "robot moving, arm still", "b": "arm following", "c": "arm caught up"}
@@ -86,7 +86,7 @@ def run(speed_m_s: float, duration_s: float) -> dict:
 
 def plan(p: Fig8Params):
     res = yield [
-        Job("sudden-start-auto", "evservo.reproduce.fig8:run", dict(speed_m_s=p.speed_m_s, duration_s=p.duration_s))
+        Task("sudden-start-auto", "evservo.reproduce.fig8:run", dict(speed_m_s=p.speed_m_s, duration_s=p.duration_s))
     ]
     return res["sudden-start-auto"]
 

@@ -18,9 +18,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..pipeline.classify import CLASS_NAMES
+from ..runs.plans import Task
 from .common import cell, md_table, mean_std, robot_centres_px, robot_top_z_m, save_figure
 from .params import Figs45Params
-from .scheduler import Job
 
 TOP_HALF_M = 0.09
 """Length of a uniform half of the robots' two-tone top (m; ``assets/urdf/make_urdf.py``)."""
@@ -145,7 +145,7 @@ def run(duration_s: float, window_us: int, image_window_us: int) -> dict:
 
 def plan(p: Figs45Params):
     res = yield [
-        Job(
+        Task(
             "two-robots",
             "evservo.reproduce.figs45:run",
             dict(duration_s=p.duration_s, window_us=p.window_us, image_window_us=p.image_window_us),

@@ -1,8 +1,11 @@
 """Run every experiment, then the benchmarks, then write the report.
 
-1. The experiments' plans run together on a Dask LocalCluster of ``jobs`` worker processes, the
-   sweep engine's (:mod:`.scheduler`):
-   the sudden start's λ sweep and grid, figures 4–5, 8 and 10 and the real recordings.
+1. The experiments' plans run together on the sweep engine (:func:`evservo.runs.plans.run_plans`, a
+   Dask LocalCluster of ``jobs`` worker processes, opened only when something must run): the sudden
+   start's and the map's λ sweeps and grids as sweep-engine runs, kept in the result store
+   ``OUT/runs/`` (records, traces, ``results.parquet``) under their fingerprint and reused by the next
+   report over the same ``OUT``, so that a repeated report runs only what changed; figures 4–5, 8
+   and 10 and the real recordings as tasks, run every time.
 2. The benchmarks run alone afterwards, one step at a time, so none of our own processes competes
    with what they time.
 3. Each section turns its raw results into figures, tables and a results dict; :mod:`.report`
@@ -16,6 +19,9 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from ..runs.plans import run_plans
+from ..runs.store import SweepStore, make_row
+from ..runs.sweep import RunSpec
 from . import (
     benchmarks_report,
     crossover,
@@ -29,11 +35,12 @@ from . import (
     sudden_start_report,
 )
 from .params import params_for
-from .scheduler import run_plans
 from .sections import SECTION_NAMES
 
 SECTIONS = SECTION_NAMES
 """Section names, in the report's order (``--only`` takes a comma-separated subset)."""
+STORE_DIR = "runs"
+"""The report's result store, under its ``OUT``: a sweep folder (:mod:`evservo.runs.store`)."""
 
 
 def command_line(out: Path, quick: bool, jobs: int, only: tuple[str, ...] | None) -> str:
@@ -95,6 +102,9 @@ def reproduce(
         plans["real_recording"] = real_recording.plan(p.real_recording, out)
     bench_steps = benchmarks_report.STEPS if "benchmarks" in chosen else ()
     job_wall: dict[str, float] = {}
+    store = SweepStore(out / STORE_DIR)
+    rows: dict[str, dict] = {}
+    fresh, reused, tasks = set(), set(), []
     with tqdm(
         total=len(bench_steps), unit="job", desc="evservo reproduce", disable=not progress, dynamic_ncols=True
     ) as bar:
@@ -103,12 +113,25 @@ def reproduce(
             bar.total += n
             bar.refresh()
 
-        def done(plan: str, key: str, wall_s: float) -> None:
+        def done(plan: str, item, result, stored: bool, wall_s: float) -> None:
+            if isinstance(item, RunSpec):
+                rows.setdefault(item.key, make_row(item.params, result))
+                if stored:
+                    if item.key not in fresh:
+                        reused.add(item.key)
+                    return
+                if item.key in fresh:
+                    return  # a run that two plans asked for at once: it ran once
+                fresh.add(item.key)
+            else:
+                tasks.append(item.key)
             job_wall[plan] = job_wall.get(plan, 0.0) + wall_s
-            bar.set_postfix_str(f"{plan}: {key}"[:48])
+            bar.set_postfix_str(f"{plan}: {item.key}"[:48])
             bar.update()
 
-        raw = run_plans(plans, jobs=jobs, on_submit=submitted, on_done=done)
+        raw = run_plans(plans, store, workers=jobs, on_submit=submitted, on_done=done)
+        if rows:
+            store.write_table(list(rows.values()))
         measured = {}
         for step in bench_steps:
             bar.set_postfix_str(f"benchmark: {step}")
@@ -136,5 +159,12 @@ def reproduce(
         results["benchmarks"]["headline"] = benchmarks_report.headline(results["benchmarks"])
     meta["wall_time_s"] = time.perf_counter() - t0
     meta["section_wall_s"] = job_wall
+    meta["runs"] = {
+        "store": str(store.dir),
+        "runs": len(rows),
+        "reused": len(reused),
+        "ran": len(fresh),
+        "tasks": len(tasks),
+    }
     report.write(out, meta, sections, results)
     return results

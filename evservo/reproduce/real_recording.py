@@ -14,9 +14,9 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ..runs.plans import Task
 from .common import POINT_NAMES, cell, md_table, save_figure
 from .params import RealRecordingParams
-from .scheduler import Job
 
 DATA_DIR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "dvs128"
 """``../shared/data/dvs128`` from the checkout's root, as the benchmarks and tests look for it."""
@@ -44,7 +44,7 @@ def run(path: str, tau1_us: int, tau2_us: int, window_us: int, out_dir: str) -> 
 def plan(p: RealRecordingParams, out_dir: Path):
     present = [DATA_DIR / f for f in p.files if (DATA_DIR / f).is_file()]
     jobs = [
-        Job(
+        Task(
             f.name,
             "evservo.reproduce.real_recording:run",
             dict(

@@ -1,30 +1,33 @@
 """Section 4: the sudden start over speeds × accelerations × modes, at the same gain and at each
 mode's own highest stable gain, with and without the event feed-forward.
 
-The plan runs in three steps on the pool: (1) the λ sweep of ``classical`` and ``events`` at the
-sweep speed, (2) the sweep of ``auto`` (its classical stage at the classical mode's best gain),
-(3) the grid. Stable = never lost and at most ``max_reversals`` reversals of the camera's
-velocity (as ``scripts/sweep_lambda.py``); a mode's gain is the highest stable grid value whose
-lower neighbour is stable too (:func:`highest_stable`). Gain sets of the grid:
+Every run is a run of the sweep engine (:func:`evservo.runs.sweep.run_spec`: the resolved scenario's
+fingerprint is its identity, its record and trace are kept in the report's result store, ``OUT/runs/``,
+so a repeated report reuses it). The plan has three steps: (1) the λ sweep of ``classical`` and
+``events`` at the sweep speed, (2) the sweep of ``auto`` (its classical stage at the classical mode's
+best gain), (3) the grid. A mode's gain follows the rule of :mod:`evservo.runs.gains` (stable = never
+lost and at most ``max_reversals`` reversals of the camera's velocity; the highest stable grid value
+whose lower neighbour is stable too). Gain sets of the grid:
 
 - ``same``: every mode and stage at the classical mode's highest stable λ;
 - ``own``: each mode at its own highest stable λ (auto's classical stage at the classical one);
 - ``own+ff``: as ``own`` with the AVF feed-forward (``LoopSettings.feedforward``; events and auto).
 
-Each run keeps a compact trace (``traces/sudden_start/<key>.npz``: time, error, lost, camera
-position, stage) from which its summary can be recomputed. The analysis and the report are in
+Each run keeps a compact trace (``traces/sudden_start/<key>.npz``, ``key`` its fingerprint: time,
+error, lost, camera position, stage) from which its summary can be recomputed. The analysis and the report are in
 :mod:`evservo.reproduce.sudden_start_report`.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ..runs.gains import highest_stable
+from ..runs.sweep import RunSpec, run_spec
+from .common import TRACE_KEYS, load_trace
 from .params import SuddenStartParams
-from .scheduler import Job
 
 GAIN_SETS = ("same", "own", "own+ff")
 SERIES = (
@@ -57,46 +60,63 @@ SUMMARY_KEYS = (
 )
 
 
-def run_key(mode: str, speed: float, accel: float, lam: float, lam_c: float, ff: bool) -> str:
-    """A file-name-safe key naming one run's configuration (identical runs share it)."""
-    return f"{mode}_v{speed:.2f}_a{accel:g}_l{lam:g}_lc{lam_c:g}_ff{int(ff)}"
-
-
-def run_one(
-    mode: str,
-    speed_m_s: float,
-    accel_m_s2: float,
-    lambda_per_s: float,
-    lambda_classical_per_s: float,
-    feedforward: bool,
-    duration_s: float,
-) -> dict:
-    """One headless sudden start; its summary's figures, the settings it ran with and a compact trace."""
-    from ..loop import sudden_start
-    from ..runs.run import run_scenario
-
-    sc = sudden_start(speed_m_s, accel_m_s2).with_overrides(
-        mode=mode, duration_s=duration_s, lambda_per_s=lambda_per_s, lambda_classical_per_s=lambda_classical_per_s
+def config_of(run: dict) -> tuple:
+    """What tells the runs of the section apart: (mode, speed, acceleration, λ, λ_classical, feed-forward)."""
+    return (
+        run["mode"],
+        run["speed_m_s"],
+        run["accel_m_s2"],
+        run["lambda_per_s"],
+        run["lambda_classical_per_s"],
+        run["feedforward"],
     )
-    settings = replace(sc.settings, feedforward=feedforward)
-    res = run_scenario(sc, settings, speed_m_s=speed_m_s)
-    s, tr = res.summary, res.trace.arrays
-    out = {k: s[k] for k in SUMMARY_KEYS}
-    out.update(
+
+
+def scenario(mode: str, speed_m_s: float, accel_m_s2: float, lam: float, lam_c: float, ff: bool, duration_s: float):
+    """The resolved sudden start of one run."""
+    from ..loop import sudden_start
+
+    return sudden_start(speed_m_s, accel_m_s2).with_overrides(
+        mode=mode, duration_s=duration_s, lambda_per_s=lam, lambda_classical_per_s=lam_c, feedforward=ff
+    )
+
+
+def _spec(p: SuddenStartParams, mode: str, speed: float, accel: float, lam: float, lam_c: float, ff: bool) -> RunSpec:
+    sc = scenario(mode, speed, accel, lam, lam_c, ff, p.duration_s)
+    params = dict(
+        section="sudden_start",
         mode=mode,
-        speed_m_s=speed_m_s,
-        accel_m_s2=accel_m_s2,
-        lambda_per_s=lambda_per_s,
-        lambda_classical_per_s=lambda_classical_per_s,
-        feedforward=feedforward,
-        duration_s=duration_s,
-        frame_rate_hz=sc.frame_camera.frame_rate_hz,
-        frame_delay_ms=1e3 * sc.frame_camera.delay_s,
-        frame_exposure_ms=1e3 * sc.frame_camera.exposure_s,
-        arm_command_period_ms=1e3 * sc.arm_drive.command_period_s,
-        lost_hold_s=settings.stages.lost_hold_s,
+        speed_m_s=speed,
+        accel_m_s2=accel,
+        lambda_per_s=lam,
+        lambda_classical_per_s=lam_c,
+        feedforward=ff,
+        seed=sc.seed,
+    )
+    return run_spec(sc, params, speed, traces=True, trace_keys=TRACE_KEYS)
+
+
+def run_of(spec: RunSpec, record: dict) -> dict:
+    """One run of the section from its sweep-engine record: its summary's figures, the settings it ran
+    with and a compact trace."""
+    s, sc = record["summary"], spec.scenario
+    out = {"key": spec.key, **{k: s[k] for k in SUMMARY_KEYS}}
+    out.update(
+        mode=s["mode"],
+        speed_m_s=spec.params["speed_m_s"],
+        accel_m_s2=spec.params["accel_m_s2"],
+        lambda_per_s=s["lambda_per_s"],
+        lambda_classical_per_s=s["lambda_classical_per_s"],
+        feedforward=s["feedforward"],
+        duration_s=sc.duration_s,
+        frame_rate_hz=s["frame_rate_hz"],
+        frame_delay_ms=s["frame_delay_ms"],
+        frame_exposure_ms=s["frame_exposure_ms"],
+        arm_command_period_ms=s["arm_command_period_ms"],
+        lost_hold_s=sc.settings.stages.lost_hold_s,
     )
     out["response_latency_ms"] = None if s["response_latency_s"] is None else 1000.0 * s["response_latency_s"]
+    tr = load_trace(record)
     out["trace"] = {
         "time_s": tr["time_s"],
         "error_px": tr["error_px"],
@@ -105,44 +125,6 @@ def run_one(
         "stage": tr["stage"].astype(np.int8),
     }
     return out
-
-
-def _job(p: SuddenStartParams, mode: str, speed: float, accel: float, lam: float, lam_c: float, ff: bool) -> Job:
-    return Job(
-        run_key(mode, speed, accel, lam, lam_c, ff),
-        "evservo.reproduce.sudden_start:run_one",
-        dict(
-            mode=mode,
-            speed_m_s=speed,
-            accel_m_s2=accel,
-            lambda_per_s=lam,
-            lambda_classical_per_s=lam_c,
-            feedforward=ff,
-            duration_s=p.duration_s,
-        ),
-    )
-
-
-def stable(run: dict, max_reversals: int) -> bool:
-    return (not run["lost"]) and run["camera_reversals"] <= max_reversals
-
-
-def highest_stable(rows: list[dict], gain_key: str, max_reversals: int) -> float | None:
-    """The highest gain of ``rows`` that is stable and whose next lower grid gain is stable too (the
-    lowest needs only itself); None when there is none.
-
-    Not "below the first unstable one" (``scripts/sweep_lambda.py``): the reversal count of one run
-    is noisy near the stick-slip of the AVF servo (no features → zero command), and a single
-    unstable low gain under a stable range above it was seen (events: unstable at 8 /s, stable
-    from 12 to 90 /s); two stable neighbours in a row keep one lucky run from being chosen.
-    """
-    ordered = sorted(rows, key=lambda r: r[gain_key])
-    ok = [stable(r, max_reversals) for r in ordered]
-    best = None
-    for i, r in enumerate(ordered):
-        if ok[i] and (i == 0 or ok[i - 1]):
-            best = r[gain_key]
-    return best
 
 
 def gain_configs(gains: dict) -> dict:
@@ -161,18 +143,18 @@ def gain_configs(gains: dict) -> dict:
 
 
 def plan(p: SuddenStartParams):
-    """The section's plan (see :mod:`evservo.reproduce.scheduler`); returns the raw runs."""
+    """The section's plan (:func:`evservo.runs.plans.run_plans`): sweep-engine runs; returns the raw runs."""
     v, a = p.sweep_speed_m_s, p.sweep_accel_m_s2
-    first = [_job(p, "classical", v, a, lam, lam, False) for lam in p.sweep_lambdas_per_s]
-    first += [_job(p, "events", v, a, lam, 20.0, False) for lam in p.sweep_lambdas_per_s]
-    res = yield first
-    classical = [res[j.key] for j in first[: len(p.sweep_lambdas_per_s)]]
-    events = [res[j.key] for j in first[len(p.sweep_lambdas_per_s) :]]
+    classical = [_spec(p, "classical", v, a, lam, lam, False) for lam in p.sweep_lambdas_per_s]
+    events = [_spec(p, "events", v, a, lam, 20.0, False) for lam in p.sweep_lambdas_per_s]
+    res = yield classical + events
+    classical = [run_of(s, res[s.key]) for s in classical]
+    events = [run_of(s, res[s.key]) for s in events]
     fallback = min(p.sweep_lambdas_per_s)
     lam_c = highest_stable(classical, "lambda_classical_per_s", p.max_reversals) or fallback
-    auto_jobs = [_job(p, "auto", v, a, lam, lam_c, False) for lam in p.sweep_lambdas_per_s]
-    res = yield auto_jobs
-    auto = [res[j.key] for j in auto_jobs]
+    auto = [_spec(p, "auto", v, a, lam, lam_c, False) for lam in p.sweep_lambdas_per_s]
+    res = yield auto
+    auto = [run_of(s, res[s.key]) for s in auto]
     gains = {
         "classical": lam_c,
         "events": highest_stable(events, "lambda_per_s", p.max_reversals) or fallback,
@@ -180,11 +162,11 @@ def plan(p: SuddenStartParams):
     }
     sweep = {"classical": classical, "events": events, "auto": auto}
     configs = gain_configs(gains)
-    grid: dict[str, Job] = {}
+    grid: dict[str, RunSpec] = {}
     for accel in p.accels_m_s2:
         for speed in p.speeds_m_s:
             for (_gset, mode), (lam, lc, ff) in configs.items():
-                job = _job(p, mode, speed, accel, lam, lc, ff)
-                grid[job.key] = job
+                spec = _spec(p, mode, speed, accel, lam, lc, ff)
+                grid[spec.key] = spec
     res = yield list(grid.values())
-    return {"sweep": sweep, "gains": gains, "runs": res}
+    return {"sweep": sweep, "gains": gains, "runs": {k: run_of(spec, res[k]) for k, spec in grid.items()}}

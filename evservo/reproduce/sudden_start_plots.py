@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .common import save_figure, shade_stages
-from .sudden_start import SERIES, gain_configs, run_key
+from .sudden_start import SERIES, config_of, gain_configs
 
 MODE_COLOURS = {"auto": "#1f77b4", "events": "#2ca02c", "classical": "#d62728"}
 SET_STYLES = {"own": "-", "own+ff": ":", "same": "--"}
@@ -94,8 +94,8 @@ def plot_example(res: dict, out_dir: Path, path: Path) -> Path:
     configs = gain_configs(res["gains"])
     fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
     for ax, mode in zip(axes, ("auto", "events", "classical")):
-        key = run_key(mode, speed, accel, *configs[("own", mode)])
-        rec = next(r for r in res["runs"] if r["key"] == key)
+        config = (mode, speed, accel, *configs[("own", mode)])
+        rec = next(r for r in res["runs"] if config_of(r) == config)
         tr = np.load(out_dir / rec["trace_file"])
         shade_stages(ax, tr["time_s"], tr["stage"])
         ax.plot(tr["time_s"], tr["error_px"], "k-", lw=1.2, label="error of the true centre")

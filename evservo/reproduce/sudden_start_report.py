@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..runs.gains import stable
 from .common import cell, cells, md_table, save_run_record
 from .figs45 import TOP_HALF_M
 from .params import SuddenStartParams
-from .sudden_start import SERIES, TRACE_DIR, gain_configs, run_key, stable
+from .sudden_start import SERIES, TRACE_DIR, config_of, gain_configs
 from .sudden_start_plots import example_speed, plot_envelope, plot_error_latency, plot_example
 
 
@@ -30,9 +31,9 @@ def envelope(runs_by_speed: list[dict]) -> tuple[float | None, float | None]:
     return best, first_lost
 
 
-def _series_runs(records: dict, configs: dict, p: SuddenStartParams, gset: str, mode: str, accel: float) -> list[dict]:
+def _series_runs(by_config: dict, configs: dict, p: SuddenStartParams, gset: str, mode: str, accel: float) -> list:
     lam, lc, ff = configs[(gset, mode)]
-    return [records[run_key(mode, v, accel, lam, lc, ff)] for v in p.speeds_m_s]
+    return [by_config[(mode, v, accel, lam, lc, ff)] for v in p.speeds_m_s]
 
 
 def analyse(p: SuddenStartParams, value: dict, out_dir: Path) -> dict:
@@ -40,17 +41,18 @@ def analyse(p: SuddenStartParams, value: dict, out_dir: Path) -> dict:
     gains = value["gains"]
     configs = gain_configs(gains)
     records = {k: save_run_record(k, r, out_dir, TRACE_DIR) for k, r in value["runs"].items()}
+    by_config = {config_of(r): r for r in records.values()}
 
     def sweep_record(r):
-        key = run_key(r["mode"], r["speed_m_s"], r["accel_m_s2"], r["lambda_per_s"], r["lambda_classical_per_s"], False)
-        return save_run_record(key + "_sweep", r, out_dir, TRACE_DIR) | {"stable": stable(r, p.max_reversals)}
+        key = r["key"]  # the run's fingerprint; a sweep run that is also a grid run shares its trace
+        return save_run_record(key, r, out_dir, TRACE_DIR) | {"stable": stable(r, p.max_reversals)}
 
     sweep = {m: [sweep_record(r) for r in rows] for m, rows in value["sweep"].items()}
     top = max(p.sweep_lambdas_per_s)
     envelopes, ratios = [], []
     for accel in p.accels_m_s2:
         for gset, mode in SERIES:
-            best, lost = envelope(_series_runs(records, configs, p, gset, mode, accel))
+            best, lost = envelope(_series_runs(by_config, configs, p, gset, mode, accel))
             lam, lc, ff = configs[(gset, mode)]
             envelopes.append(
                 {
@@ -73,7 +75,7 @@ def analyse(p: SuddenStartParams, value: dict, out_dir: Path) -> dict:
             per_speed = []
             for v in p.speeds_m_s:
                 lat = {
-                    m: records[run_key(m, v, accel, *configs[(gset, m)])]["response_latency_ms"]
+                    m: by_config[(m, v, accel, *configs[(gset, m)])]["response_latency_ms"]
                     for m in ("auto", "events", "classical")
                 }
                 per_speed.append(
@@ -150,13 +152,13 @@ def _median(values):
 # ------------------------------------------------------------------------------------ markdown
 def _detail_rows(res: dict, gset_list, accel: float) -> list[list[str]]:
     configs = gain_configs(res["gains"])
-    by_key = {r["key"]: r for r in res["runs"]}
+    by_config = {config_of(r): r for r in res["runs"]}
     rows = []
     for v in res["params"]["speeds_m_s"]:
         for gset, mode in SERIES:
             if gset not in gset_list:
                 continue
-            r = by_key[run_key(mode, v, accel, *configs[(gset, mode)])]
+            r = by_config[(mode, v, accel, *configs[(gset, mode)])]
             rows.append(
                 [
                     cell(v, 2),
