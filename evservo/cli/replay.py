@@ -21,8 +21,11 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from ..control.stages import EVENT_SOURCES
+
 FILTER_CHOICES = ("background_activity", "median", "none")
-SOURCE_CHOICES = ("avf", "tracker")
+SOURCE_CHOICES = EVENT_SOURCES
+"""The event feature sources (:data:`evservo.control.stages.EVENT_SOURCES`)."""
 DESCRIPTION = (
     "Run the event pipeline over a recording at full speed, in packets of --packet-us, and write "
     "DIR/summary.json (events read and kept, transitions per class, clusters and AVF per window) and "
