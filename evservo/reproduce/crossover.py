@@ -7,7 +7,7 @@ pipeline of :attr:`CrossoverParams.frame_configs` (rate, delay from exposure mid
 The event sources do not depend on the frame pipeline; the frame camera segments both tops alike
 (tests/loop/test_textured.py), so its runs are made on the two-tone top and stand for both.
 
-Plan, in runs of the sweep engine (:func:`evservo.runs.sweep.run_spec`: fingerprint identity, kept in
+Plan, in runs of the sweep engine (:func:`evservo.runs.spec.run_spec`: fingerprint identity, kept in
 the report's result store ``OUT/runs/`` and reused by the next report): (1) each configuration's λ
 sweep at ``sweep_speed_m_s`` over ``gains_per_s`` and the seeds, the gain picked by
 :func:`evservo.runs.gains.highest_stable`; (2) the map's runs at those gains.
@@ -21,7 +21,7 @@ import numpy as np
 
 from ..control.stages import EVENT_SOURCES
 from ..runs.gains import highest_stable
-from ..runs.sweep import RunSpec, run_spec
+from ..runs.spec import RunSpec, run_spec
 from .common import TRACE_KEYS, load_trace
 from .params import CrossoverParams
 

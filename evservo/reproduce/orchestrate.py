@@ -20,8 +20,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ..runs.plans import run_plans
+from ..runs.spec import RunSpec
 from ..runs.store import SweepStore, make_row
-from ..runs.sweep import RunSpec
 from . import (
     benchmarks_report,
     crossover,

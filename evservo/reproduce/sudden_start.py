@@ -1,7 +1,7 @@
 """Section 4: the sudden start over speeds × accelerations × modes, at the same gain and at each
 mode's own highest stable gain, with and without the event feed-forward.
 
-Every run is a run of the sweep engine (:func:`evservo.runs.sweep.run_spec`: the resolved scenario's
+Every run is a run of the sweep engine (:func:`evservo.runs.spec.run_spec`: the resolved scenario's
 fingerprint is its identity, its record and trace are kept in the report's result store, ``OUT/runs/``,
 so a repeated report reuses it). The plan has three steps: (1) the λ sweep of ``classical`` and
 ``events`` at the sweep speed, (2) the sweep of ``auto`` (its classical stage at the classical mode's
@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..runs.gains import highest_stable
-from ..runs.sweep import RunSpec, run_spec
+from ..runs.spec import RunSpec, run_spec
 from .common import TRACE_KEYS, load_trace
 from .params import SuddenStartParams
 

@@ -8,9 +8,9 @@ A *plan* is a generator: it yields a list of items (a batch) and receives, for t
 report's sudden start picks its gains from a λ sweep, then runs its grid at them); what it returns
 (``StopIteration.value``) is the plan's result. Items are:
 
-- :class:`~evservo.runs.sweep.RunSpec`: a closed-loop run of the sweep engine, identified by its
+- :class:`~evservo.runs.spec.RunSpec`: a closed-loop run of the sweep engine, identified by its
   fingerprint (:func:`evservo.runs.fingerprint.run_key`), run by
-  :func:`~evservo.runs.sweep.execute_run` and kept in the :class:`~evservo.runs.store.SweepStore`.
+  :func:`~evservo.runs.spec.execute_run` and kept in the :class:`~evservo.runs.store.SweepStore`.
   A run whose record says it finished (and whose trace is there when it keeps one) is not run
   again. Its result is its record, with ``trace_path`` (the stored trace) when it keeps a trace.
   A run that several plans ask for at once runs once.
@@ -37,8 +37,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .engine import CONNECT_TIMEOUT_S, dask_client
+from .spec import RunSpec, execute_run, failed_record
 from .store import SweepStore
-from .sweep import RunSpec, _failed, execute_run
 
 Plan = Generator[list, dict, Any]
 FAILURES = ("raise", "record")
@@ -168,7 +168,7 @@ class _Driver:
                 try:
                     record, trace = fut.result()
                 except Exception as exc:  # noqa: BLE001 (a task Dask gave up on, e.g. KilledWorker)
-                    record, trace = _failed(item, exc, None), None
+                    record, trace = failed_record(item, exc, None), None
                 self.store.save(record, trace)
                 wall = (record.get("summary") or {}).get("wall_time_s") or 0.0
             else:

@@ -2,7 +2,7 @@
 
 :func:`plan_runs` expands a :class:`~evservo.runs.grid.Grid` into :class:`RunSpec` s: each grid point
 and seed resolved into a Scenario (:mod:`evservo.runs.resolve`; every value is checked here, before
-any run starts) and keyed by :func:`evservo.runs.fingerprint.run_key` (:func:`run_spec`, which the
+any run starts) and keyed by :func:`evservo.runs.fingerprint.run_key` (:func:`evservo.runs.spec.run_spec`, which the
 report's sections call too). :func:`run_sweep` skips the runs whose record says they finished,
 submits the others as Dask tasks calling :func:`execute_run` (the same :func:`evservo.runs.run_scenario`
 that ``evservo run`` calls) through :func:`evservo.runs.plans.run_plans`, and writes each run's
@@ -14,37 +14,24 @@ with its error; a worker that dies has its tasks run again on another by the Das
 from __future__ import annotations
 
 import time
-import traceback
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .engine import CONNECT_TIMEOUT_S, check_workers, dashboard_link, dask_client
-from .fingerprint import package_version, run_key
+from .fingerprint import package_version
 from .grid import Grid
+from .plans import run_plans
 from .resolve import ScenarioSource
+from .spec import RunSpec, execute_run, run_spec
 from .store import SweepStore, make_row
+
+__all__ = ["TIMING_KEYS", "RunSpec", "SweepResult", "execute_run", "plan_runs", "run_spec", "run_sweep"]
 
 TIMING_KEYS = ("wall_time_s", "rtf", "rtf_steps_only", "timing_s", "wall_in_steps_s")
 """Summary keys that measure wall-clock time: they differ between any two runs of one configuration."""
 TABLE_EVERY_S = 30.0
 """How often (s) the results table is rebuilt while a sweep runs; the records are written at once."""
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One run: its ``key``, ``params`` (grid key → value, and ``seed``), the resolved ``scenario``,
-    the ``speed_m_s`` label the summary reports (None: from the path), the planning evservo
-    ``version``, whether to keep the trace and which of its arrays (``trace_keys``, None: all).
-    Made by :func:`run_spec`, the one place a run gets its key."""
-
-    key: str
-    params: dict
-    scenario: object
-    speed_m_s: float | None
-    version: str
-    traces: bool = False
-    trace_keys: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -67,22 +54,6 @@ class SweepResult:
         return self.ran - self.failed
 
 
-def run_spec(
-    scenario,
-    params: dict,
-    speed_m_s: float | None = None,
-    *,
-    traces: bool = False,
-    trace_keys: tuple[str, ...] | None = None,
-    version: str | None = None,
-) -> RunSpec:
-    """The run of a resolved ``scenario`` (its duration and seed are the scenario's), keyed by
-    :func:`~evservo.runs.fingerprint.run_key`; ``params`` label it in the results table."""
-    version = package_version() if version is None else version
-    key = run_key(scenario, scenario.duration_s, scenario.seed, speed_m_s, version)
-    return RunSpec(key, params, scenario, speed_m_s, version, traces, None if trace_keys is None else tuple(trace_keys))
-
-
 def plan_runs(grid: Grid, traces: bool = False) -> list[RunSpec]:
     """Every run of ``grid``, resolved and keyed; ``ValueError`` naming the key for any bad value."""
     version = package_version()
@@ -103,55 +74,11 @@ def plan_runs(grid: Grid, traces: bool = False) -> list[RunSpec]:
     return specs
 
 
-def _worker_address() -> str | None:
-    try:
-        from distributed import get_worker
-
-        return get_worker().address
-    except (ImportError, ValueError):
-        return None
-
-
-def _failed(spec: RunSpec, exc: BaseException, worker: str | None) -> dict:
-    return {
-        "key": spec.key,
-        "params": spec.params,
-        "status": "failed",
-        "error": f"{type(exc).__name__}: {exc}".splitlines()[0],
-        "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)),
-        "summary": None,
-        "worker": worker,
-        "version": spec.version,
-    }
-
-
-def execute_run(spec: RunSpec) -> tuple[dict, dict | None]:
-    """The Dask task: run ``spec`` headless and return ``(record, trace arrays or None)``; an
-    exception becomes a failed record (the sweep goes on)."""
-    from .run import run_scenario
-
-    worker, version = _worker_address(), package_version()
-    try:
-        if version != spec.version:
-            raise RuntimeError(f"this worker has evservo {version}, the sweep was planned on {spec.version}")
-        result = run_scenario(spec.scenario, speed_m_s=spec.speed_m_s)
-    except Exception as exc:  # noqa: BLE001 (failures are data: the record says what was raised)
-        return _failed(spec, exc, worker), None
-    record = {"key": spec.key, "params": spec.params, "status": "ok", "error": None, "summary": result.summary}
-    record.update(worker=worker, version=version)
-    if not spec.traces:
-        return record, None
-    arrays = result.trace.arrays
-    return record, arrays if spec.trace_keys is None else {k: arrays[k] for k in spec.trace_keys}
-
-
 def _execute(client, specs, todo, store, rows, progress: bool, table_every_s: float) -> int:
     """Run ``todo`` (indices into ``specs``) on ``client`` as one plan of :func:`evservo.runs.plans.run_plans`
     (every one of them: the caller has left out the cached ones), each record stored and its row
     made as it arrives; the failed count."""
     from tqdm import tqdm
-
-    from .plans import run_plans
 
     index = {specs[i].key: i for i in todo}
     count = {"failed": 0, "last": time.monotonic()}
