@@ -15,10 +15,11 @@ Layers, lowest first (a package may import only what it lists)::
 
 from __future__ import annotations
 
-import ast
 import subprocess
 import sys
 from pathlib import Path
+
+from import_graph import imports_of, module_name
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "evservo"
@@ -44,31 +45,12 @@ GUI = ("viser", "evservo_app")
 
 
 def _module_name(path: Path) -> str:
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
-    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+    return module_name(path, ROOT)
 
 
 def _imports(path: Path) -> set[str]:
     """Every module ``path`` imports, at any depth of its code (functions included), resolved."""
-    name = _module_name(path)
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")[: len(package.split(".")) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module
-            for a in node.names:  # `from pkg import submodule` imports the submodule
-                sub = f"{mod}.{a.name}"
-                is_module = (ROOT / Path(*sub.split("."))).with_suffix(".py").is_file() or (
-                    ROOT / Path(*sub.split(".")) / "__init__.py"
-                ).is_file()
-                out.add(sub if is_module else mod)
-    return out
+    return imports_of(path, ROOT)
 
 
 def _graph() -> dict[str, set[str]]:

@@ -5,11 +5,12 @@ is race mode's viser module)."""
 
 from __future__ import annotations
 
-import ast
 import re
 import subprocess
 import sys
 from pathlib import Path
+
+from import_graph import imports_of, module_name
 
 import evservo_app
 
@@ -29,8 +30,7 @@ ALLOWED = {  # package → the app's packages its modules may import
 
 
 def _name(path: Path) -> str:
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
-    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+    return module_name(path, ROOT)
 
 
 MODULES = sorted(_name(p) for p in APP.rglob("*.py"))
@@ -44,37 +44,10 @@ def _is_plain(name: str) -> bool:
     return any(_within(name, p) for p in PLAIN) and not any(_within(name, g) for g in GUI_MODULES)
 
 
-def _type_only(tree: ast.Module) -> set[ast.AST]:
-    """The nodes inside ``if TYPE_CHECKING:`` blocks (annotations only, never run)."""
-    out: set[ast.AST] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
-            out.update(n for stmt in node.body for n in ast.walk(stmt))
-    return out
-
-
 def _imports(path: Path, *, type_only: bool = True) -> set[str]:
     """Every module ``path`` imports at any depth (functions included), relative imports resolved;
     ``type_only=False`` leaves out the imports of ``if TYPE_CHECKING:`` blocks."""
-    name = _name(path)
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    out: set[str] = set()
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    skip = set() if type_only else _type_only(tree)
-    for node in ast.walk(tree):
-        if node in skip:
-            continue
-        if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")[: len(package.split(".")) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            out.add(mod)
-            out.update(f"{mod}.{a.name}" for a in node.names if f"{mod}.{a.name}" in MODULES)
-    return out
+    return imports_of(path, ROOT, run_time_only=not type_only)
 
 
 def test_the_module_map_names_every_module_and_no_other():
