@@ -53,6 +53,13 @@ log = logging.getLogger("evservo.app")
 DEFAULT_GUI_HZ = 25.0
 
 
+def page_url(host: str, port: int) -> str:
+    """The address a browser opens for a server bound to ``host``: a wildcard becomes loopback
+    (``0.0.0.0`` → 127.0.0.1, ``::`` → ::1) and an IPv6 address goes in brackets (RFC 3986 §3.2.2)."""
+    host = {"0.0.0.0": "127.0.0.1", "": "127.0.0.1", "::": "::1"}.get(host, host)
+    return f"http://[{host}]:{port}" if ":" in host else f"http://{host}:{port}"
+
+
 class App:
     """The whole app. ``make_loop(name)`` builds a loop for scenario ``name``; ``settings``
     are the initial settings; nothing starts until :meth:`start`."""
@@ -141,8 +148,7 @@ class App:
     # --------------------------------------------------------------------- life
     @property
     def url(self) -> str:
-        host = self.server.get_host()
-        return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.server.get_port()}"
+        return page_url(self.server.get_host(), self.server.get_port())
 
     def start(self) -> App:
         self.runner.start()

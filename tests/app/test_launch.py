@@ -96,3 +96,14 @@ def test_on_a_network_address_it_warns_prints_its_port_and_stops_on_sigterm(tmp_
         if proc.poll() is None:
             proc.kill()
             proc.wait(10)
+
+
+def test_the_printed_url_opens_for_ipv4_ipv6_and_wildcard_hosts():
+    from urllib.parse import urlsplit
+
+    from evservo_app.main import page_url
+
+    for host, want_host in [("127.0.0.1", "127.0.0.1"), ("0.0.0.0", "127.0.0.1"), ("::1", "::1"), ("::", "::1")]:
+        url = urlsplit(page_url(host, 8080))  # parsed as a browser would: host and port apart
+        assert (url.scheme, url.hostname, url.port) == ("http", want_host, 8080), page_url(host, 8080)
+    assert page_url("::1", 8080) == "http://[::1]:8080"
