@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
-from evservo.loop import overrides
+from evservo.loop.overrides import replace_path, replace_paths  # the one way settings change from outside
 
 if TYPE_CHECKING:
     from evservo.loop import LoopSettings
@@ -37,18 +37,6 @@ def get_path(obj: object, path: str) -> Any:
     for name in path.split("."):
         obj = getattr(obj, name)
     return obj
-
-
-def replace_path(obj: T, path: str, value: object) -> T:
-    """A copy of the frozen dataclass ``obj`` with the field at ``path`` set to ``value`` (the core's
-    :func:`evservo.loop.overrides.replace_path`, the one way settings change from outside)."""
-    return overrides.replace_path(obj, path, value)
-
-
-def replace_paths(obj: T, values: dict[str, object]) -> T:
-    """Several :func:`replace_path` at once; the checks run once per replaced object, on the final values
-    (:func:`evservo.loop.overrides.replace_paths`)."""
-    return overrides.replace_paths(obj, values)
 
 
 @dataclass(frozen=True)
