@@ -127,6 +127,7 @@ class SimRunner:
         self._seq = 0
         self._rates = RateMeter(RTF_WINDOW_S)
         self.steps_done = 0  # steps since the start (for measurements)
+        self.resets = 0  # resets done since the start (Reset, a repeat, or a rebuild at reset)
         self.step_seconds = 0.0  # wall seconds spent inside step() since the start
         self._anchor: tuple[float, float] | None = None
         self._last_error: str | None = None
@@ -155,6 +156,11 @@ class SimRunner:
     def dt_s(self) -> float | None:
         """The loop's step length (s), when it says."""
         return getattr(self._loop, "dt_s", None)
+
+    @property
+    def duration_s(self) -> float | None:
+        """The length (s, simulated) of the scenario the stepping loop runs, when it says (a replay does not)."""
+        return getattr(getattr(self._loop, "scenario", None), "duration_s", None)
 
     @property
     def alive(self) -> bool:
@@ -346,7 +352,7 @@ class SimRunner:
         self.submit("set repeat", set_it)
 
     def _repeat_when_over(self) -> None:
-        duration = getattr(getattr(self._loop, "scenario", None), "duration_s", None)
+        duration = self.duration_s
         if self.repeat and self._playing and duration is not None:
             if float(self.published.snapshot.sim_time_s) >= float(duration) + REPEAT_HOLD_S:
                 self._reset()
@@ -359,6 +365,7 @@ class SimRunner:
             return 50_000
 
     def _reset(self) -> None:
+        self.resets += 1
         if self._rebuild_at_reset and self._parked is None:
             self._rebuild(None, None)
             self._last_error = None

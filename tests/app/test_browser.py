@@ -136,21 +136,24 @@ def test_every_panel_and_control_is_present(page, app):
 def test_the_dvs_image_changes_over_time(page, app):
     first = wait_for(lambda: dvs_image_hash(page), 10, "the DVS image to load")
     t0 = app.runner.published.snapshot.sim_time_s
-    wait_for(lambda: app.runner.published.snapshot.sim_time_s > t0 + 0.3, 30, "0.3 s of simulation")
+    wait_for(lambda: app.runner.published.snapshot.sim_time_s > t0 + 0.3, 120, "0.3 s of simulation")
     second = wait_for(lambda: (h := dvs_image_hash(page)) and h != first and h, 10, "a different DVS image")
     assert second != first
     # A picture of the event servo at work: Reset (from the page), then stage 2 with a valid AVF.
+    resets = app.runner.resets
     page.get_by_role("button", name="Reset").click()
-    wait_for(lambda: app.runner.published.snapshot.sim_time_s < 0.5, 10, "the reset")
-    wait_for(
-        lambda: (
-            app.runner.published.snapshot.stage == 2
-            and app.runner.published.snapshot.pipeline_result is not None
-            and app.runner.published.snapshot.pipeline_result.avf is not None
-        ),
-        30,
-        "stage 2 with a valid AVF",
-    )
+    # counted, not inferred from the clock: a loaded machine may step past any time threshold
+    # between two polls, and a click reaches the sim thread only after the websocket and the drain
+    wait_for(lambda: app.runner.resets > resets, 60, "the reset")
+
+    def servoing_on_events():
+        snap = app.runner.published.snapshot
+        return snap.stage == 2 and snap.pipeline_result is not None and snap.pipeline_result.avf is not None
+
+    # judged in simulated time: stage 2 within the scenario's run; the wall-clock limit only catches a hang
+    duration_s = app.runner.duration_s
+    wait_for(lambda: servoing_on_events() or app.runner.published.snapshot.sim_time_s > duration_s, 300, "the run")
+    assert servoing_on_events(), "no stage 2 with a valid AVF in the whole scenario run"
     page.wait_for_timeout(150)
     page.screenshot(path=str(ARTIFACTS / "app_stage2_avf.png"))
 
