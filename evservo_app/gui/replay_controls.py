@@ -92,6 +92,7 @@ class ReplayControls:
             path = save_upload(name, content, self._tmp.name, self.max_bytes)
         except (ValueError, OSError) as exc:
             raise ValueError(scrub(describe(exc), where)) from exc
+        where = {str(path): name, **where}  # a long name is stored shorter: messages still say the given one
         try:
             return load_recording(path, self._expected_sensor(), name=name, max_bytes=self.max_bytes), where
         except (ValueError, OSError) as exc:

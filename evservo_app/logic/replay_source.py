@@ -44,6 +44,11 @@ UPLOAD_LIMIT_BYTES = 64 * 2**20
 REPLAY_PACKET_US = 5000
 """µs of recording per replay step (the runner paces the steps at real time)."""
 
+STORED_NAME_MAX_BYTES = 160
+"""Longest base name (UTF-8 bytes) an upload is stored under; a longer one is stored as ``upload`` plus
+its extension. Linux allows 255 bytes a name (NAME_MAX) and :func:`evservo.io.atomic_write` adds about
+30 to it for its temporary file. The name shown and in messages stays the one the user gave."""
+
 
 @dataclass(frozen=True)
 class Recording:
@@ -104,7 +109,11 @@ def save_upload(name: str, content: bytes, directory: str | os.PathLike, max_byt
         )
     if not content:
         raise ValueError(f"{base} is empty (0 bytes); there is nothing to replay")
-    target = Path(directory) / base
+    stored = base
+    if len(base.encode("utf-8", "surrogateescape")) > STORED_NAME_MAX_BYTES:
+        suffix = Path(base).suffix
+        stored = "upload" + (suffix if len(suffix.encode("utf-8", "surrogateescape")) <= 16 else "")
+    target = Path(directory) / stored
     with atomic_write(target) as tmp:
         tmp.write_bytes(content)
     return target

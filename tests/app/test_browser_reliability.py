@@ -21,6 +21,8 @@ from pathlib import Path
 import pytest
 from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice
 
+from evservo.io.aedat2 import read_aedat2_header
+
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(600)]
 
 UPLOAD_LIMIT_BYTES = 64 * 2**20  # evservo_app.logic.replay_source.UPLOAD_LIMIT_BYTES
@@ -167,15 +169,16 @@ def test_an_upload_within_the_limit_still_replays(page, server):
 
 
 # Upload names that ran script or changed the page in every tab before file names were escaped
-# (issue "Nothing a name can inject"); no '/' in them, since a name is cut to its base name.
+# (issue "Nothing a name can inject"); no '/' in them, since a name is cut to its base name. Raw HTML
+# in one name and markdown in the other (markdown is not parsed inside an HTML block), so that two
+# uploads try every attack: each leaves its own trace (an id, a link, an image) that INJECTED_JS finds.
 HOSTILE_NAMES = [
-    '<iframe srcdoc="<script>parent.alert(1)&lt;&#47;script>" id="pwn-iframe">.aedat',
-    '<img id="pwn-img" src="x" onerror="alert(2)">.aedat',
-    '<a id="pwn-a" href="javascript:alert(3)">click me<a>.aedat',
-    '<style id="pwn-style">.mantine-AppShell-root, body{display:none !important}<style>.aedat',
+    '<iframe srcdoc="<script>parent.alert(1)&lt;&#47;script>" id="pwn-iframe">'
+    '<img id="pwn-img" src="x" onerror="alert(2)">'
+    '<a id="pwn-a" href="javascript:alert(3)">click me<a>'
+    '<style id="pwn-style">.mantine-AppShell-root, body{display:none !important}<style>'
     '<meta id="pwn-meta" http-equiv="refresh" content="0;url=about:blank">.aedat',
-    "[pwn link](javascript:alert(4)).aedat",
-    "![pwn image](pwn.png).aedat",
+    "[pwn link](javascript:alert(4)) ![pwn image](pwn.png).aedat",
 ]
 
 INJECTED_JS = """() => ({
@@ -193,7 +196,10 @@ def test_upload_names_are_shown_as_text_in_the_uploading_and_a_watching_tab(page
 
     if not SHORT_RECORDING.is_file():
         pytest.skip("the real recording is absent")
-    content = SHORT_RECORDING.read_bytes()
+    # The real recording's first 20,000 events (about 1 s; it replays in a loop): the names are under
+    # test, not the file, and seven uploads of the whole 1 MB spent a minute in the websocket.
+    header = read_aedat2_header(SHORT_RECORDING)
+    content = SHORT_RECORDING.read_bytes()[: header.header_bytes + 8 * min(20_000, header.n_events)]
     watcher = page.context.browser.new_page()  # a second tab, its own session
     dialogs: list[str] = []
     for tab in (page, watcher):

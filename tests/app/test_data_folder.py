@@ -111,3 +111,20 @@ def test_the_shared_recordings_are_the_default_when_present():
 
     assert PROJECT_DATA_DIR == Path(__file__).resolve().parents[3] / "shared" / "data" / "dvs128"
     assert default_data_dir() == (PROJECT_DATA_DIR if PROJECT_DATA_DIR.is_dir() else None)
+
+@pytest.mark.parametrize("name", ["x" * 300 + ".aedat", "é" * 200 + ".aedat", "<b>" * 90])
+def test_an_upload_whose_name_is_too_long_for_a_file_is_kept_and_replays_under_that_name(tmp_path, name):
+    """Linux allows 255 bytes a file name: the upload is stored under a shorter one, and the recording
+    still carries the name the user gave (what the status shows)."""
+    from conftest import SHORT_RECORDING
+
+    from evservo.events import DVS128
+    from evservo_app.logic.replay_source import load_recording, save_upload
+
+    if not SHORT_RECORDING.is_file():
+        pytest.skip("the real recording is absent")
+    path = save_upload(name, SHORT_RECORDING.read_bytes(), tmp_path)
+    assert path.parent == tmp_path and len(path.name.encode()) <= 255
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]  # the one file, no partial left
+    recording = load_recording(path, DVS128, name=name)
+    assert recording.name == name and len(recording.events) > 0
