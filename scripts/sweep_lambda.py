@@ -22,8 +22,10 @@ import argparse
 import json
 from pathlib import Path
 
+from evservo.loop.world_bounds import max_gain_per_s
 from evservo.runs import Grid, read_table, run_sweep
 from evservo.runs.gains import MAX_REVERSALS, highest_stable, stable_by_gain
+from evservo.world.frame_camera import FRAME_RATE_HZ
 
 GAINS = (1.0, 2.0, 4.0, 8.0, 12.0, 16.0, 20.0, 30.0, 40.0, 60.0, 90.0)
 """The λ grid (1/s)."""
@@ -48,7 +50,8 @@ def grids(speed: float, seeds: tuple[int, ...]) -> dict[str, Grid]:
         if delay is not None:
             fixed["frame_camera.delay_s"] = delay / 1000.0
         name = "classical/default" if delay is None else f"classical/{delay / FRAME_PERIOD_MS:.0f}-frame"
-        out[name] = Grid("sudden-start", axes={"lambda_classical_per_s": list(GAINS)}, seeds=seeds, fixed=fixed)
+        within = [g for g in GAINS if g <= max_gain_per_s(FRAME_RATE_HZ)]  # 30 fps admits λ ≤ 60 /s
+        out[name] = Grid("sudden-start", axes={"lambda_classical_per_s": within}, seeds=seeds, fixed=fixed)
     return out
 
 

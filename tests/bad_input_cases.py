@@ -82,6 +82,7 @@ def make_files(d: Path) -> None:
         "forever.toml": '[scenario]\nextends = "sudden-start"\nduration_s = 1e300\n',
         "bigint.toml": f'[scenario]\nextends = "sudden-start"\nduration_s = {big}\n',
         "nan.toml": '[scenario]\nextends = "sudden-start"\nlambda_per_s = nan\n',
+        "fastgain.toml": '[scenario]\nextends = "sudden-start"\nlambda_classical_per_s = 90\n',  # > 2 × 30 fps
         "offtable.toml": '[scenario]\nextends = "sudden-start"\n[[scenario.robots]]\nstart_x_m = 50\nstart_y_m = 0\n',
         "deep.toml": "[scenario]\ndescription = " + "[" * 5000 + "]" * 5000 + "\n",
         "types.toml": '[scenario]\nextends = "sudden-start"\nseed = "seven"\n',
@@ -128,6 +129,12 @@ def make_files(d: Path) -> None:
     (d / "foreign").mkdir()  # a folder of the user's own, not an earlier run's outputs
     (d / "foreign" / "notes.txt").write_text("mine")
     (d / "grid.toml").write_text('scenario = "sudden-start"\nduration_s = 0.1\n[grid]\nmode = ["auto"]\n')
+    (d / "grid_fast.toml").write_text(  # a cell above the DVS model's faithful speed (24 m/s)
+        'scenario = "sudden-start"\nduration_s = 0.1\n[grid]\nspeed_m_s = [0.3, 100.0]\n'
+    )
+    (d / "grid_gain.toml").write_text(  # a cell above the frame camera's gain bound (60 /s at 30 fps)
+        'scenario = "sudden-start"\nduration_s = 0.1\n[grid]\nmode = ["classical"]\nlambda_classical_per_s = [30, 90]\n'
+    )
     (d / "garbage.json").write_bytes(b"\x00\xff not json")
     (d / "list.json").write_text("[]")
     (d / "no_address.json").write_text('{"type": "Scheduler"}')
@@ -195,6 +202,7 @@ CLI_ERRORS = {
             "forever.toml",
             "bigint.toml",
             "nan.toml",
+            "fastgain.toml",
             "offtable.toml",
             "deep.toml",
             "types.toml",
@@ -214,10 +222,13 @@ CLI_ERRORS = {
             ("speed", "0"),
             ("speed", "-1"),
             ("speed", "nan"),
+            ("speed", "1e9"),  # above what the simulated DVS samples faithfully (24 m/s)
             ("seed", "-1"),
             ("seed", "abc"),
             ("lambda", "-5"),
             ("lambda", "nan"),
+            ("lambda", "1e9"),  # above 2 × the 1 kHz packet rate
+            ("lambda-classical", "90"),  # above 2 × the 30 fps frame rate
             ("mode", "frames"),
         ]
     },
@@ -231,6 +242,14 @@ CLI_ERRORS = {
     "replay: --out a dangling link": [*REPLAY[:-1], "{d}/dangling"],
     "replay: --out a link loop": [*REPLAY[:-1], "{d}/loop"],
     "replay: --out a folder of other files": [*REPLAY[:-1], "{d}/foreign"],
+    "sweep: a grid cell faster than the world allows": [
+        "sweep",
+        "{d}/grid_fast.toml",
+        "--no-progress",
+        "--out",
+        "{d}/sf",
+    ],
+    "sweep: a grid cell above the gain bound": ["sweep", "{d}/grid_gain.toml", "--no-progress", "--out", "{d}/sg"],
     "sweep: --out a dangling link": ["sweep", "{d}/grid.toml", "--workers", "1", "--out", "{d}/dangling"],
     "sweep: --out a link loop": ["sweep", "{d}/grid.toml", "--workers", "1", "--out", "{d}/loop"],
     **{
@@ -316,9 +335,9 @@ CLI_ERRORS = {
 CLI_ACCEPTED = {
     # 1 s: the robot starts at 0.5 s, so the command is scaled for half a second; the whole 3 s run took more
     # than the corpus's hang bound (90 s) on a loaded 2-core machine
-    "run: --lambda 1e9 (valid: the joint limits scale the command)": [
+    "run: --lambda 2000 (the bound at the 1 kHz packet rate; the joint limits scale the command)": [
         *RUN,
-        *("--lambda", "1e9", "--duration", "1", "--no-plots"),
+        *("--lambda", "2000", "--lambda-classical", "60", "--duration", "1", "--no-plots"),
     ],
     "replay: 200 fake 32-bit wraps": ["replay", "{d}/wraps.aedat", "--no-progress", "--no-plots", "--out", "{d}/r"],
     "replay: a 4000 s gap": ["replay", "{d}/gap.npz", "--no-progress", "--no-plots", "--out", "{d}/r"],

@@ -64,7 +64,13 @@ def _modes(text: str) -> list[str]:
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, help="sensor noise seed (integer >= 0)")
     p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
-    p.add_argument("--lambda", dest="lam", type=float, help="IBVS gain λ (1/s) for every stage")
+    p.add_argument(
+        "--lambda",
+        dest="lam",
+        type=float,
+        help="IBVS gain λ (1/s) for every stage (at most 2 × each stage's update rate: 2000 /s on "
+        "events at 1 kHz, 60 /s on frames at 30 fps; give --lambda-classical for the frame stage's own)",
+    )
     p.add_argument("--lambda-classical", dest="lam_c", type=float, help="λ (1/s) of the classical stage only")
     p.add_argument(
         "--dvs-rate",

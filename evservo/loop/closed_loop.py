@@ -50,6 +50,7 @@ from .servo import Servo, ServoInput
 from .settings import LoopSettings
 from .snapshot import TIMING_PARTS, Snapshot
 from .step_timer import StepTimer
+from .world_bounds import check_within_world
 
 DVS, RGB = assets.DVS_FRAME, assets.RGB_FRAME
 STILL_PX = 1e-6
@@ -103,6 +104,7 @@ class ClosedLoop:
         """Take ``settings`` at the start of the next step (the newest call wins)."""
         if not isinstance(settings, LoopSettings):
             raise ValueError(f"apply needs a LoopSettings, got {type(settings).__name__}")
+        check_within_world(self.scenario, settings)
         self._pending = settings
 
     def force_stage(self, stage: int | None) -> None:

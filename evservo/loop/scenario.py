@@ -23,6 +23,7 @@ from ..world.paths import RobotPath
 from ..world.renderers import RENDERERS
 from .overrides import SPEED_KEY, override_scenario
 from .settings import LoopSettings
+from .world_bounds import check_within_world
 
 DVS_PACKET_RATE_HZ = 1000.0
 """1 kHz: DVS drivers hand over 1 ms packets (libcaer, jAER), so the event stages control every 1 ms."""
@@ -156,6 +157,7 @@ class Scenario:
             _check(isinstance(getattr(self, name), cls), name, f"a {cls.__name__}", getattr(self, name))
         _check(self.renderer in RENDERERS, "renderer", f"one of {RENDERERS}", self.renderer)
         _check(isinstance(self.settings, LoopSettings), "settings", "a LoopSettings", self.settings)
+        check_within_world(self)
 
     @property
     def target(self) -> RobotPath:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.stages import EVENT_SOURCES
+from ..loop.world_bounds import max_gain_per_s
 from ..runs.gains import highest_stable
 from ..runs.spec import RunSpec, run_spec
 from .common import TRACE_KEYS, load_trace
@@ -94,6 +95,14 @@ def scenario(cfg: dict, speed_m_s: float, accel_m_s2: float, seed: int, gain_per
     )
 
 
+def gains_within_bound(cfg: dict, p: CrossoverParams) -> list[float]:
+    """The gains of ``p.gains_per_s`` that configuration ``cfg``'s update rate admits
+    (:func:`evservo.loop.world_bounds.max_gain_per_s`): a frame camera at 30 fps runs to 60 /s, not 90."""
+    sc = scenario(cfg, p.sweep_speed_m_s, p.sweep_accel_m_s2, p.seeds[0], min(p.gains_per_s), p.sweep_duration_s)
+    rate_hz = sc.frame_camera.frame_rate_hz if cfg["mode"] == "classical" else sc.dvs_rate_hz
+    return [g for g in p.gains_per_s if g <= max_gain_per_s(rate_hz)]
+
+
 def _spec(cfg: dict, speed: float, accel: float, seed: int, lam: float, duration: float) -> RunSpec:
     sc = scenario(cfg, speed, accel, seed, lam, duration)
     params = dict(section="crossover", config=cfg["name"], speed_m_s=speed, accel_m_s2=accel, gain_per_s=lam, seed=seed)
@@ -133,7 +142,7 @@ def plan(p: CrossoverParams):
     sweep_specs = {
         c["name"]: [
             _spec(c, p.sweep_speed_m_s, p.sweep_accel_m_s2, seed, lam, p.sweep_duration_s)
-            for lam in p.gains_per_s
+            for lam in gains_within_bound(c, p)
             for seed in p.seeds
         ]
         for c in cfgs

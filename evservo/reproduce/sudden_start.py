@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..loop.world_bounds import max_gain_per_s
 from ..runs.gains import highest_stable
 from ..runs.spec import RunSpec, run_spec
 from .common import TRACE_KEYS, load_trace
@@ -142,10 +143,17 @@ def gain_configs(gains: dict) -> dict:
     }
 
 
+def classical_gains(p: SuddenStartParams) -> list[float]:
+    """The sweep's gains that the frame camera's rate admits (:func:`evservo.loop.world_bounds.max_gain_per_s`)."""
+    sc = scenario("classical", p.sweep_speed_m_s, p.sweep_accel_m_s2, 1.0, 1.0, False, p.duration_s)
+    rate_hz = sc.frame_camera.frame_rate_hz
+    return [g for g in p.sweep_lambdas_per_s if g <= max_gain_per_s(rate_hz)]
+
+
 def plan(p: SuddenStartParams):
     """The section's plan (:func:`evservo.runs.plans.run_plans`): sweep-engine runs; returns the raw runs."""
     v, a = p.sweep_speed_m_s, p.sweep_accel_m_s2
-    classical = [_spec(p, "classical", v, a, lam, lam, False) for lam in p.sweep_lambdas_per_s]
+    classical = [_spec(p, "classical", v, a, lam, lam, False) for lam in classical_gains(p)]
     events = [_spec(p, "events", v, a, lam, 20.0, False) for lam in p.sweep_lambdas_per_s]
     res = yield classical + events
     classical = [run_of(s, res[s.key]) for s in classical]
