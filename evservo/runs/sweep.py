@@ -158,6 +158,11 @@ def run_sweep(
                     echo(f"dashboard: {link}")
                 failed = _execute(c, specs, todo, store, rows, progress, table_every_s)
     finally:
+        # a record stored just before an interrupt may not have reached ``done``: the table holds
+        # every record on disk, so that a resumed sweep and the table agree
+        for i in todo:
+            if i not in rows and (rec := store.finished(specs[i].key, traces)) is not None:
+                rows[i] = make_row(specs[i].params, rec)
         tables = store.write_table([rows[k] for k in sorted(rows)])
     wall = time.perf_counter() - t0
     result = SweepResult(
