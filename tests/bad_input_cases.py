@@ -260,6 +260,7 @@ CLI_ERRORS = {
     "sweep: --scheduler not an address": [*SWEEP, "--scheduler", "not an address"],
     "sweep: --dashboard-address nonsense": [*SWEEP, "--workers", "1", "--dashboard-address", "nonsense"],
     "sweep: --dashboard-address port 99999": [*SWEEP, "--workers", "1", "--dashboard-address", "127.0.0.1:99999"],
+    "reproduce: --dashboard-address nonsense": ["reproduce", "--out", "{d}/rep", "--dashboard-address", "x"],
     "compare: --dashboard-address nonsense": ["compare", "sudden-start", "--speeds", "0.3", "--dashboard-address", "x"],
     "run: --record into a missing folder": [*RUN, "--record", "{d}/missing/ev.npz"],
     "run: --record .txt": [*RUN, "--record", "{d}/ev.txt"],

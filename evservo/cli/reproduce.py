@@ -1,12 +1,13 @@
 """``evservo reproduce``: every experiment of the paper and the benchmarks, into one report.
 
     evservo reproduce [--out report/] [--quick] [--jobs N] [--only figs45,fig8,...] [--no-progress]
+                      [--dashboard-address HOST:PORT]
 
 Writes OUT/index.md (figures and tables, each captioned with what it shows and the command),
 OUT/results.json (every number of the tables), the PNGs and OUT/traces/; the closed-loop runs go to
 the result store OUT/runs/ (a sweep folder, keyed by fingerprint), so that the same command again
 reuses every finished run and runs only those a changed parameter changes. ``--quick`` runs short
-versions (about a minute; what the tests run). Bad options print one line
+versions (two to four minutes on 2 cores; what the tests run). Bad options print one line
 ``evservo reproduce: error: ...`` on stderr and return 2. Importing this module is cheap.
 """
 
@@ -37,10 +38,13 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
         description=__doc__.split("\n")[0],
     )
     p.add_argument("--out", type=Path, default=Path("report"), help="output directory (default report/)")
-    p.add_argument("--quick", action="store_true", help="short runs and few speeds (about a minute)")
+    p.add_argument("--quick", action="store_true", help="short runs and few speeds (two to four minutes on 2 cores)")
     p.add_argument("--jobs", type=int, default=2, help="local Dask worker processes (default 2)")
     p.add_argument("--only", type=_sections, help=f"comma-separated sections: {','.join(SECTION_NAMES)}")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from .sweep import add_dashboard_argument
+
+    add_dashboard_argument(p)
     return p
 
 
@@ -52,8 +56,17 @@ def main_reproduce(args) -> int:
         if args.out.exists() and not args.out.is_dir():
             raise ValueError(f"--out {args.out} exists and is not a directory; give a directory")
         from ..reproduce.orchestrate import reproduce
+        from ..runs.engine import check_dashboard_address
 
-        res = reproduce(args.out, quick=args.quick, jobs=args.jobs, only=args.only, progress=not args.no_progress)
+        check_dashboard_address(args.dashboard_address)
+        res = reproduce(
+            args.out,
+            quick=args.quick,
+            jobs=args.jobs,
+            only=args.only,
+            progress=not args.no_progress,
+            dashboard_address=args.dashboard_address,
+        )
     except ValueError as exc:
         print(f"evservo reproduce: error: {exc}", file=sys.stderr)
         return 2

@@ -19,6 +19,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from ..runs.engine import DASHBOARD_ADDRESS
 from ..runs.plans import run_plans
 from ..runs.spec import RunSpec
 from ..runs.store import SweepStore, make_row
@@ -59,6 +60,7 @@ def reproduce(
     jobs: int = 2,
     only: tuple[str, ...] | None = None,
     progress: bool = True,
+    dashboard_address: str = DASHBOARD_ADDRESS,
 ) -> dict:
     """Run the chosen sections (all by default) and write ``out/index.md``, ``out/results.json`` and the PNGs.
 
@@ -129,7 +131,9 @@ def reproduce(
             bar.set_postfix_str(f"{plan}: {item.key}"[:48])
             bar.update()
 
-        raw = run_plans(plans, store, workers=jobs, on_submit=submitted, on_done=done)
+        raw = run_plans(
+            plans, store, workers=jobs, dashboard_address=dashboard_address, on_submit=submitted, on_done=done
+        )
         if rows:
             store.write_table(list(rows.values()))
         measured = {}

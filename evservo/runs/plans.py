@@ -36,7 +36,7 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import Any
 
-from .engine import CONNECT_TIMEOUT_S, dask_client
+from .engine import CONNECT_TIMEOUT_S, DASHBOARD_ADDRESS, dask_client
 from .spec import RunSpec, execute_run, failed_record
 from .store import SweepStore
 
@@ -191,6 +191,7 @@ def run_plans(
     workers: int | None = None,
     scheduler: str | None = None,
     connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    dashboard_address: str = DASHBOARD_ADDRESS,
     force: bool = False,
     failures: str = "raise",
     on_submit: Callable[[int], None] | None = None,
@@ -201,10 +202,11 @@ def run_plans(
 
     Runs are kept in ``store`` (a :class:`SweepStore` or its folder) and taken from it when they
     finished before (never with ``force``). Work goes to ``client`` if given, else to
-    :func:`evservo.runs.engine.dask_client` (``workers`` local processes or the ``scheduler``
-    address), opened only when something must run. ``on_submit(n)`` when n items are sent to the
-    workers, ``on_done(plan, item, result, stored, wall_s)`` for each item's result (``stored``: taken
-    from the store, not run now), ``on_client(client)`` once the client is open.
+    :func:`evservo.runs.engine.dask_client` (``workers`` local processes, their dashboard at
+    ``dashboard_address``, or the ``scheduler`` address), opened only when something must run.
+    ``on_submit(n)`` when n items are sent to the workers, ``on_done(plan, item, result, stored,
+    wall_s)`` for each item's result (``stored``: taken from the store, not run now),
+    ``on_client(client)`` once the client is open.
     """
     if failures not in FAILURES:
         raise ValueError(f"failures must be one of {FAILURES}, got {failures!r}")
@@ -215,7 +217,7 @@ def run_plans(
             c = (
                 client
                 if client is not None
-                else stack.enter_context(dask_client(workers, scheduler, connect_timeout_s))
+                else stack.enter_context(dask_client(workers, scheduler, connect_timeout_s, dashboard_address))
             )
             if on_client is not None:
                 on_client(c)

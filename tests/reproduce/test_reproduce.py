@@ -38,7 +38,8 @@ SECTION_HEADINGS = (
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
-    assert main(["reproduce", "--quick", "--out", str(out), "--jobs", "2", "--no-progress"]) == 0
+    argv = ["reproduce", "--quick", "--out", str(out), "--jobs", "2", "--no-progress"]
+    assert main([*argv, "--dashboard-address", "127.0.0.1:0"]) == 0  # the default, given: it reaches the cluster
     return out, (out / "index.md").read_text(encoding="utf-8"), json.loads((out / "results.json").read_text())
 
 
@@ -278,3 +279,6 @@ def test_bad_options_are_clear_errors(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["reproduce", "--only", "fig99"])
     assert "--only takes a comma-separated subset" in capsys.readouterr().err
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--dashboard-address", "nonsense"]) == 2
+    assert "--dashboard-address 'nonsense' is not HOST:PORT" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()  # refused before anything ran or was written
