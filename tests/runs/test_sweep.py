@@ -143,6 +143,9 @@ def test_an_interrupted_sweep_keeps_its_finished_runs_and_resumes(tmp_path, clie
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # a shell without job control starts background jobs with SIGINT ignored, which Python and its
+        # children inherit (then Ctrl-C never reaches the sweep): the child gets the default back
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.monotonic() + 120
