@@ -36,6 +36,8 @@ Entry points
 
 :mod:`evservo_app.gui` — the viser layer
     - :mod:`evservo_app.gui.controls` — controls → new settings / commands (no numerics in callbacks);
+    - :mod:`evservo_app.gui.band_controls` — the band [τ1, τ2]: range slider, τ1/τ2 fields (ms), 'Band follows τ_b';
+    - :mod:`evservo_app.gui.writes` — the one way the app writes a control: never an echo of its own value;
     - :mod:`evservo_app.gui.panels` — the image and chart panels;
     - :mod:`evservo_app.gui.scene` — the 3D scene (PA10, table, mobile robots, camera frustums, paths);
     - :mod:`evservo_app.gui.replay_controls` — the Replay folder: upload or server path → a replay;

@@ -190,6 +190,7 @@ class App:
             if pub.generation != self._generation_shown:
                 self._generation_shown = pub.generation
                 self.controls.adopt(pub.settings, pub.scenario)  # a new loop brings its settings
+            self.controls.band.show_in_use(getattr(pub.snapshot, "band_us", None))  # while it follows τ_b
             view = view_of(pub.snapshot, pub.window, pub.settings)
             move = self.updates % self.scene_every == 0
             if move:

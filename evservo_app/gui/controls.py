@@ -6,6 +6,10 @@ queues a command (play, force a stage, capture s_d …) that the sim thread runs
 steps. Bad input shows a notification in the tab that sent it, puts the control back
 to the value in force, and changes nothing else.
 
+No echo: the app writes a control only when the value in force changed from elsewhere (a preset, a
+scenario load, Defaults, a rebuild; the band stage 1 placed while 'Band follows τ_b' is on), through
+:class:`~evservo_app.gui.writes.Writes`; a value a control just sent is never written back into it.
+
 Callbacks are ``async``: viser runs them one after the other on its event loop, in
 the order the page sent them, so a fast slider drag cannot be applied out of order.
 """
@@ -24,6 +28,9 @@ from evservo.pipeline.config import FILTER_KINDS
 from ..logic import settings_map as sm
 from ..logic.notify import Notify, guarded
 from ..logic.runner import SimRunner
+from ..logic.scenarios import default_settings
+from .band_controls import BandControls
+from .writes import Writes
 
 if TYPE_CHECKING:
     from evservo.loop import LoopSettings
@@ -46,11 +53,14 @@ class Controls:
         scenario: str,
         notify: Notify,
         has_sd: Callable[[int], bool],
+        defaults: Callable[[str], LoopSettings] = default_settings,
     ) -> None:
         self._runner = runner
         self._notify = notify
         self._has_sd = has_sd
-        self._lock = threading.Lock()
+        self._defaults = defaults
+        self.lock = threading.RLock()  # re-entrant: a write may run a synchronous callback that takes it
+        self.writes = Writes()
         self.settings = settings
         self.handles: dict[str, viser.GuiSliderHandle[float]] = {}
         self.scenario_in_force = scenario
@@ -60,6 +70,11 @@ class Controls:
             self.pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
             self.step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
             self.reset = gui.add_button("Reset", icon=viser.Icon.REFRESH)
+            self.defaults = gui.add_button(
+                "Defaults",
+                icon=viser.Icon.ARROW_BACK_UP,
+                hint="every setting back to the scenario's own (τ, ε, r, λ, filter, mode, tracker …); the run goes on",
+            )
             self.scenario = gui.add_dropdown("Scenario", scenarios, initial_value=scenario)
             self.repeat = gui.add_checkbox(
                 "Repeat the scenario", runner.repeat, hint="start again 1.5 s after the scenario's end"
@@ -70,23 +85,8 @@ class Controls:
             self.auto = gui.add_button("Auto switching", icon=viser.Icon.ARROWS_SHUFFLE)
             self.capture = gui.add_button("Capture s_d", icon=viser.Icon.CAMERA)
         with gui.add_folder("Pipeline"):
-            self.taus = gui.add_multi_slider(
-                "τ1 / τ2 (log10 µs)",
-                sm.LOG_TAU_MIN,
-                sm.LOG_TAU_MAX,
-                sm.LOG_TAU_STEP,
-                sm.taus_to_log(settings),
-                min_range=sm.LOG_TAU_MIN_RANGE,
-                marks=((3.0, "1 ms"), (4.0, "10 ms"), (5.0, "0.1 s"), (6.0, "1 s")),
-                hint="your band of interest τ1 ≤ Δt ≤ τ2 (the handles cannot cross); moving it fixes the band. "
-                "While 'Band follows τ_b' is on, stage 1 places the band itself: the histogram and the "
-                "status line show the band in force",
-            )
-            self.band_auto = gui.add_checkbox(
-                "Band follows τ_b",
-                not self._band_fixed(settings),
-                hint="in stage 1 the band is placed around the dominant transition time τ_b",
-            )
+            self.band = BandControls(gui, self, self.writes)
+            self.taus, self.tau_ms, self.band_auto = self.band.slider, self.band.tau_ms, self.band.auto
             self.filter_kind = gui.add_dropdown(
                 "Noise filter", FILTER_KINDS, initial_value=settings.pipeline.filter.kind
             )
@@ -118,10 +118,6 @@ class Controls:
         self._wire()
 
     # ------------------------------------------------------------------ building
-    @staticmethod
-    def _band_fixed(settings: LoopSettings) -> bool:
-        return bool(getattr(getattr(settings, "stages", None), "band_fixed_by_user", False))
-
     def _add_slider(self, gui: viser.GuiApi, key: str) -> None:
         spec = sm.SLIDER_BY_KEY[key]
         handle = gui.add_slider(
@@ -140,6 +136,7 @@ class Controls:
         self.pause.on_click(self._guard("pause", lambda c: r.pause()))
         self.step.on_click(self._guard("step", lambda c: r.step_once()))
         self.reset.on_click(self._guard("reset", lambda c: r.reset(c)))
+        self.defaults.on_click(self._guard("restore the scenario's defaults", self._restore_defaults))
         self.capture.on_click(
             self._guard("capture s_d", lambda c: r.submit("capture s_d", lambda loop: loop.capture_sd(), c))
         )
@@ -176,21 +173,9 @@ class Controls:
                 lambda s: sm.replace_path(s, "pipeline.filter.kind", self.filter_kind.value),
                 lambda s: s.pipeline.filter.kind,
             )
-            self.handles["filter_window"].value = sm.SLIDER_BY_KEY["filter_window"].get(self.settings)
-
-        @self.taus.on_update
-        async def _(event: viser.GuiEvent) -> None:
-            self._change(event.client, self.taus, lambda s: sm.set_taus_from_log(s, self.taus.value), sm.taus_to_log)
-            self.band_auto.value = not self._band_fixed(self.settings)
-
-        @self.band_auto.on_update
-        async def _(event: viser.GuiEvent) -> None:
-            self._change(
-                event.client,
-                self.band_auto,
-                lambda s: sm.replace_path(s, "stages.band_fixed_by_user", not self.band_auto.value),
-                lambda s: not self._band_fixed(s),
-            )
+            with self.lock:  # the one window slider now shows the other kind's window: a change from elsewhere
+                spec = sm.SLIDER_BY_KEY["filter_window"]
+                self.writes.put(self.handles["filter_window"], spec.clamp(spec.get(self.settings)))
 
     def _scenario_from_gui(self, client: viser.ClientHandle | None) -> None:
         name = self.scenario.value
@@ -220,7 +205,7 @@ class Controls:
         shown: Callable[[LoopSettings], object],
     ) -> None:
         """Validate and apply one control change; on bad input notify and put the control back."""
-        with self._lock:
+        with self.lock:
             if handle.value == shown(self.settings):
                 return  # already in force (an echo of adopt() or of a revert)
             try:
@@ -228,13 +213,13 @@ class Controls:
             except (ValueError, TypeError) as exc:
                 good = shown(self.settings)
                 self._notify(client, "Value not accepted", f"{exc}. Kept {good!r}.")
-                if handle.value != good:
-                    handle.value = good
+                self.writes.put(handle, good)
                 return
             except Exception as exc:  # anything else: report, never raise into viser
                 log.exception("control callback failed")
                 self._notify(client, "Control failed", str(exc))
                 return
+            self.writes.received(handle)
             if new == self.settings:
                 return
             self.settings = new
@@ -246,27 +231,42 @@ class Controls:
             raise ValueError(
                 f"stage {stage} servos towards s_d, which does not exist yet for its camera; press 'Capture s_d' first"
             )
-        with self._lock:
+        with self.lock:
             new = sm.replace_path(self.settings, "forced_stage", stage)
             self.settings = new
         self._runner.request_settings(new, client)
 
     def adopt(self, settings: LoopSettings, scenario: str | None = None) -> None:
-        """Show ``settings`` (a new loop's) and ``scenario`` in every control without sending them back."""
-        with self._lock:
+        """Show ``settings`` (a new loop's, or Defaults) and ``scenario`` in every control without sending them
+        back: a control is written only where it shows something else (:meth:`Writes.put`)."""
+        w = self.writes
+        with self.lock:
             self.settings = settings
-        if scenario is not None:
-            self.scenario_in_force = scenario
-            self.scenario.value = scenario
-        self.source.value = sm.SOURCE_LABELS[settings.source]
-        for key, handle in self.handles.items():
-            spec = sm.SLIDER_BY_KEY[key]
-            handle.value = spec.clamp(spec.get(settings))
-        self.taus.value = sm.taus_to_log(settings)
-        self.band_auto.value = not self._band_fixed(settings)
-        self.filter_kind.value = settings.pipeline.filter.kind
-        self.mode.value = MODE_LABELS[settings.mode]
-        self.render_rgb.value = bool(settings.render_rgb)
+            if scenario is not None:
+                self.scenario_in_force = scenario
+                w.put(self.scenario, scenario)
+            w.put(self.source, sm.SOURCE_LABELS[settings.source])
+            for key, handle in self.handles.items():
+                spec = sm.SLIDER_BY_KEY[key]
+                w.put(handle, spec.clamp(spec.get(settings)))
+            self.band.adopt(settings)
+            w.put(self.filter_kind, settings.pipeline.filter.kind)
+            w.put(self.mode, MODE_LABELS[settings.mode])
+            w.put(self.render_rgb, bool(settings.render_rgb))
+
+    def _restore_defaults(self, client: viser.ClientHandle | None) -> None:
+        """Every setting back to the scenario's own (its TOML or built-in definition); the run goes on."""
+        settings = self._defaults(self.scenario_in_force)
+        self.adopt(settings)
+        self._runner.request_settings(settings, client)
+
+    # -------------------------------------------------------- for BandControls
+    def notify(self, client: viser.ClientHandle | None, title: str, body: str) -> None:
+        self._notify(client, title, body)
+
+    def request(self, settings: LoopSettings, client: viser.ClientHandle | None) -> None:
+        """Hand ``settings`` to the sim thread (applied at the next step; shown at once when paused)."""
+        self._runner.request_settings(settings, client)
 
     def _guard(
         self, what: str, fn: Callable[[viser.ClientHandle | None], None]

@@ -295,6 +295,9 @@ class SimRunner:
                 self._settings = pending
             except Exception as exc:
                 self._report("Settings not applied", exc, client)
+            else:
+                if not self._playing:  # paused: show the new settings now, not at the next Play
+                    self.published = self._publish(self._loop.snapshot)
         while True:
             try:
                 what, fn, client = self._commands.get_nowait()

@@ -196,14 +196,53 @@ SLIDERS: tuple[SliderSpec[LoopSettings], ...] = (
 SLIDER_BY_KEY = {spec.key: spec for spec in SLIDERS}
 
 
+TAU_MIN_US = 100
+"""The smallest τ the controls take (µs): 10^LOG_TAU_MIN, the range slider's left end."""
+TAU_MAX_US = int(round(10**LOG_TAU_MAX))
+"""The largest τ the controls take (µs): 10^LOG_TAU_MAX ≈ 3.98 s, the range slider's right end."""
+TAU_FIELD_STEP_MS = 0.001
+"""Resolution of the τ1 and τ2 number fields (ms): 1 µs, the unit τ is stored in."""
+
+
+def band_of(settings: LoopSettings) -> tuple[int, int]:
+    """(τ1, τ2) in µs of ``settings`` (the band the loop uses when it is fixed by the user)."""
+    c = settings.pipeline.classify
+    return (int(c.tau1_us), int(c.tau2_us))
+
+
+def log_of_band(band_us: tuple[float, float]) -> tuple[float, float]:
+    """(log10 τ1, log10 τ2) of a band in µs, rounded to the range slider's step and kept on its track."""
+    return tuple(min(max(round(math.log10(max(t, 1.0)), 2), LOG_TAU_MIN), LOG_TAU_MAX) for t in band_us)
+
+
 def taus_to_log(settings: LoopSettings) -> tuple[float, float]:
     """(log10 τ1, log10 τ2), τ in µs, rounded to the slider's step."""
-    c = settings.pipeline.classify
-    return (round(math.log10(c.tau1_us), 2), round(math.log10(c.tau2_us), 2))
+    return log_of_band(band_of(settings))
 
 
-def set_taus_from_log(settings: LoopSettings, values: tuple[float, ...]) -> LoopSettings:
-    """New settings with τ1 = 10^a µs, τ2 = 10^b µs; the band is then the user's (fixed)."""
+def ms_of_band(band_us: tuple[float, float]) -> tuple[float, float]:
+    """(τ1, τ2) of a band in µs as the number fields show them: ms, to 1 µs."""
+    return tuple(round(t / 1000.0, 3) for t in band_us)
+
+
+def check_band_us(tau1_us: object, tau2_us: object) -> tuple[int, int]:
+    """A band (µs) the controls accept: two finite numbers, TAU_MIN_US ≤ τ1 < τ2 ≤ TAU_MAX_US; rounded to
+    whole µs. Raises ValueError naming the values, the range and the fix."""
+    lo_ms, hi_ms = TAU_MIN_US / 1000, TAU_MAX_US / 1000
+    for name, v in (("τ1", tau1_us), ("τ2", tau2_us)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{name} must be a number of ms between {lo_ms:g} and {hi_ms:g}, got {v!r}")
+    tau1, tau2 = int(round(tau1_us)), int(round(tau2_us))
+    if not (TAU_MIN_US <= tau1 < tau2 <= TAU_MAX_US):
+        raise ValueError(
+            f"τ1/τ2 must satisfy {lo_ms:g} ms ≤ τ1 < τ2 ≤ {hi_ms:g} ms, got τ1 = {tau1 / 1000:g} ms, "
+            f"τ2 = {tau2 / 1000:g} ms; type a τ1 below τ2 (both positive) or drag the range slider"
+        )
+    return tau1, tau2
+
+
+def band_from_log(values: tuple[float, ...]) -> tuple[int, int]:
+    """The band (µs) of the range slider's (log10 τ1, log10 τ2); raises ValueError for crossed or bad values."""
     if len(values) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
         raise ValueError(f"τ1/τ2 needs two numbers, got {values!r}")
     a, b = float(values[0]), float(values[1])
@@ -212,11 +251,27 @@ def set_taus_from_log(settings: LoopSettings, values: tuple[float, ...]) -> Loop
             f"τ1/τ2 must satisfy {10**LOG_TAU_MIN / 1000:g} ms ≤ τ1 < τ2 ≤ {10**LOG_TAU_MAX / 1e6:.1f} s, "
             f"got 10^{a:g}, 10^{b:g} µs"
         )
-    tau1, tau2 = int(round(10**a)), int(round(10**b))
-    changes = {"pipeline.classify.tau1_us": tau1, "pipeline.classify.tau2_us": tau2}
+    return check_band_us(10**a, 10**b)
+
+
+def set_band(settings: LoopSettings, band_us: tuple[int, int]) -> LoopSettings:
+    """New settings with τ1, τ2 = ``band_us`` (µs, checked by :func:`check_band_us`); the band is then the
+    user's (fixed: stage 1 no longer places it)."""
+    tau1, tau2 = check_band_us(*band_us)
+    changes: dict[str, object] = {"pipeline.classify.tau1_us": tau1, "pipeline.classify.tau2_us": tau2}
     if has_path(settings, "stages.band_fixed_by_user"):
         changes["stages.band_fixed_by_user"] = True
     return replace_paths(settings, changes)
+
+
+def set_taus_from_log(settings: LoopSettings, values: tuple[float, ...]) -> LoopSettings:
+    """New settings with τ1 = 10^a µs, τ2 = 10^b µs; the band is then the user's (fixed)."""
+    return set_band(settings, band_from_log(values))
+
+
+def band_fixed(settings: LoopSettings) -> bool:
+    """Whether the user fixed the band (else stage 1 places it around τ_b: 'Band follows τ_b')."""
+    return bool(getattr(getattr(settings, "stages", None), "band_fixed_by_user", False))
 
 
 def has_path(obj: object, path: str) -> bool:

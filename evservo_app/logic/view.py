@@ -2,7 +2,9 @@
 
 The GUI never reaches into the core's objects anywhere else: :func:`view_of` reads an
 :class:`evservo.loop.Snapshot` and the recent packets of a :class:`DisplayWindow`
-and returns a plain :class:`View` of numpy arrays (pixels, µs, metres). A part the
+and returns a plain :class:`View` of numpy arrays (pixels, µs, metres). A band the user fixed
+while paused (in the settings, not yet run by the loop) is shown at once: τ1, τ2 and the classes of
+the window's transitions as the next step will give them (:func:`band_pending`). A part the
 snapshot does not have at that moment (no AVF, no frame yet) is ``None`` and the panel
 that needs it says so instead of failing.
 
@@ -23,6 +25,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from evservo.control.desired import TRACKER_SD
+from evservo.pipeline.classify import classify
+from evservo.pipeline.config import ClassifyConfig
 from evservo.world.assets import DVS_FRAME as DVS
 from evservo.world.assets import RGB_FRAME as RGB
 from evservo.world.cameras import DVS128_SPEC, RGB_SPEC
@@ -133,6 +137,19 @@ def _concat(arrays: list[np.ndarray]) -> np.ndarray | None:
     return np.concatenate(arrays) if len(arrays) > 1 else arrays[0]
 
 
+def band_pending(settings: LoopSettings | None, band_us: tuple[float, float] | None) -> tuple[int, int] | None:
+    """The band (µs) the user fixed in ``settings`` when the loop has not run it yet (its snapshot's band is
+    ``band_us``): a change made while paused, which the loop takes at its next step. None otherwise."""
+    stages = getattr(settings, "stages", None)
+    classify_cfg = getattr(getattr(settings, "pipeline", None), "classify", None)
+    if not getattr(stages, "band_fixed_by_user", False) or classify_cfg is None:
+        return None
+    fixed = (int(classify_cfg.tau1_us), int(classify_cfg.tau2_us))
+    if band_us is not None and (int(band_us[0]), int(band_us[1])) == fixed:
+        return None
+    return fixed
+
+
 def view_of(snap: AnySnapshot, window: tuple[PipelineResult, ...] = (), settings: LoopSettings | None = None) -> View:
     """Extract a :class:`View` from a core snapshot and the display window's results."""
     result = getattr(snap, "pipeline_result", None)
@@ -153,6 +170,13 @@ def view_of(snap: AnySnapshot, window: tuple[PipelineResult, ...] = (), settings
     classical = getattr(snap, "classical", None)
     sd = getattr(snap, "s_d_px_by_source", None) or {}
     band = getattr(snap, "band_us", None)
+    transitions = _concat([r.transitions for r in results])
+    classes = _concat([np.asarray(r.classes) for r in results])
+    pending = band_pending(settings, band)
+    if pending is not None:  # set while paused: the window's transitions as the next step will class them
+        band = pending
+        if transitions is not None:
+            classes = classify(transitions["dt"], ClassifyConfig(*pending))
     robots = getattr(snap, "robot_poses", None)
     robot_poses = (
         [pose_matrix(*row[:3]) for row in np.asarray(robots, dtype=float).reshape(-1, 3)] if robots is not None else []
@@ -166,8 +190,8 @@ def view_of(snap: AnySnapshot, window: tuple[PipelineResult, ...] = (), settings
         sensor_shape=shape,
         events=_concat([r.events for r in results]),
         n_filtered=int(sum(len(r.filtered) for r in results)),
-        transitions=_concat([r.transitions for r in results]),
-        classes=_concat([np.asarray(r.classes) for r in results]),
+        transitions=transitions,
+        classes=classes,
         cluster_centres_px=centres,
         cluster_radii_px=radii,
         cluster_classes=cls,
