@@ -69,7 +69,7 @@ class BandControls:
     def _wire(self) -> None:
         @self.slider.on_update
         async def _(event: viser.GuiEvent) -> None:
-            self._from_control(event.client, self.slider, lambda: sm.band_from_log(self.slider.value))
+            self._from_control(event.client, self.slider, self._dragged)
 
         @self.tau_ms[1].on_update
         async def _(event: viser.GuiEvent) -> None:
@@ -82,6 +82,14 @@ class BandControls:
         @self.auto.on_update
         async def _(event: viser.GuiEvent) -> None:
             self._auto_changed(event.client)
+
+    def _dragged(self) -> tuple[int, int]:
+        """The band of the range slider; a handle still where the app put it keeps the band's edge exactly
+        (dragging τ1 does not move τ2 by the slider's rounding to 0.01 in log10 µs)."""
+        band = sm.band_from_log(self.slider.value)
+        kept = sm.log_of_band(self.shown)
+        edges = tuple(self.shown[i] if self.slider.value[i] == kept[i] else band[i] for i in (0, 1))
+        return sm.check_band_us(*edges)
 
     def _typed(self, which: int) -> tuple[int, int]:
         """The band with field ``which`` (1: τ1, 2: τ2) at its typed value (ms) and the other edge as shown."""

@@ -147,3 +147,15 @@ def test_a_band_set_while_paused_reaches_the_panels_without_play(app):
     assert np.array_equal(view.classes, expected)
     old = view_of(paused.snapshot, paused.window, paused.settings)
     assert not np.array_equal(old.classes, view.classes)  # the panels do change
+
+
+def test_dragging_one_handle_keeps_the_other_edge_exactly(app):
+    pub = run_until_band_placed(app)
+    in_use = pub.snapshot.band_us  # e.g. (105 284, 947 555) µs: not on the slider's 0.01 grid
+    slider = app.controls.taus
+    assert slider.value == sm.log_of_band(in_use)
+    lower = round(slider.value[0] - 0.3, 2)
+    set_from_page(app, slider, (lower, slider.value[1]))  # τ1 only
+    pub = app.runner.run_steps(1)
+    assert pub.snapshot.band_us[1] == in_use[1]
+    assert pub.snapshot.band_us[0] == round(10**lower)
