@@ -191,6 +191,7 @@ class App:
                 self._generation_shown = pub.generation
                 self.controls.adopt(pub.settings, pub.scenario)  # a new loop brings its settings
             self.controls.band.show_in_use(getattr(pub.snapshot, "band_us", None))  # while it follows τ_b
+            self.controls.flush_writes()
             view = view_of(pub.snapshot, pub.window, pub.settings)
             move = self.updates % self.scene_every == 0
             if move:
@@ -211,6 +212,7 @@ class App:
         try:
             view = view or view_of(pub.snapshot, pub.window, pub.settings)
             self.controls.sync(pub.playing)
+            self.controls.flush_writes()
             self.replay.sync(self.runner.replaying)
             if isinstance(pub.snapshot, ReplaySnapshot):
                 self.status.content = replay_status_markdown(pub.snapshot, pub.playing)

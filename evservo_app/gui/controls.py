@@ -260,6 +260,11 @@ class Controls:
         self.adopt(settings)
         self._runner.request_settings(settings, client)
 
+    def flush_writes(self) -> None:
+        """Resend a control's value that an app write may have crossed, once the control is quiet (GUI thread)."""
+        with self.lock:
+            self.writes.flush()
+
     # -------------------------------------------------------- for BandControls
     def notify(self, client: viser.ClientHandle | None, title: str, body: str) -> None:
         self._notify(client, title, body)

@@ -7,8 +7,10 @@ sent: a callback that takes a control's value leaves that control alone (:meth:`
 
 One crossing remains possible: the app writes a control (say the band stage 1 placed) while a value
 the user sent from it is on its way; the page then shows the app's value after its own. So when a
-control's value arrives after the app wrote that control, :meth:`received` sends the value now in
-force to every tab once — the page ends on the value in force either way, not on a stale one.
+control's value arrives after the app wrote that control, the value in force is sent to every tab
+once, but only once that control has gone quiet: :meth:`Writes.flush` (the GUI thread, at each
+update) sends it when no new value came from the control since the previous update. A drag goes on
+undisturbed, and the page ends on the value in force, which is the user's last one.
 
 :attr:`Writes.count` counts the writes per control (by its uuid), for tests of the rule.
 """
@@ -27,7 +29,9 @@ class Writes:
     def __init__(self) -> None:
         self.count: collections.Counter[str] = collections.Counter()
         self.resent: collections.Counter[str] = collections.Counter()
-        self._since_input: set[str] = set()
+        self._since_input: set[str] = set()  # written by the app since its last value from the page
+        self._inputs: collections.Counter[str] = collections.Counter()  # values taken from the page
+        self._waiting: dict[str, tuple[viser.GuiInputHandle, int]] = {}  # to resend once quiet
 
     def put(self, handle: viser.GuiInputHandle, value: object) -> bool:
         """Show ``value`` in ``handle`` unless it holds it already; True when it was written."""
@@ -40,10 +44,23 @@ class Writes:
         return True
 
     def received(self, handle: viser.GuiInputHandle) -> None:
-        """``handle``'s own value was taken: never write it back, but resend it once when an app write crossed it."""
+        """``handle``'s own value was taken: never write it back; when an app write may have crossed it,
+        resend it once the control is quiet (:meth:`flush`)."""
         uuid = handle._impl.uuid
-        if uuid not in self._since_input:
-            return
-        self._since_input.discard(uuid)
-        self.resent[uuid] += 1
-        handle._impl.gui_api._websock_interface.queue_message(_messages.GuiUpdateMessage(uuid, {"value": handle.value}))
+        self._inputs[uuid] += 1
+        if uuid in self._since_input:
+            self._since_input.discard(uuid)
+            self._waiting[uuid] = (handle, -1)
+
+    def flush(self) -> None:
+        """Resend the value in force of each control that crossed an app write and got no new value since
+        the previous call (GUI thread, once per update)."""
+        for uuid, (handle, seen) in list(self._waiting.items()):
+            if self._inputs[uuid] != seen:
+                self._waiting[uuid] = (handle, self._inputs[uuid])  # still moving: wait for one quiet update
+                continue
+            del self._waiting[uuid]
+            self.resent[uuid] += 1
+            handle._impl.gui_api._websock_interface.queue_message(
+                _messages.GuiUpdateMessage(uuid, {"value": handle.value})
+            )

@@ -21,11 +21,14 @@ pytestmark = pytest.mark.slow  # closed-loop runs of simulated seconds
 
 
 class Outgoing:
-    """Every value the server queues for one control (a write of the app, a resend), in order."""
+    """Every value the server queues for one control (a write of the app, a resend), in order, with the
+    value the page had sent last at that moment (``page_value``, kept by the test)."""
 
     def __init__(self, app, handle) -> None:
         self.uuid = handle._impl.uuid
         self.values: list[object] = []
+        self.sent: list[tuple[object, object]] = []
+        self.page_value: object = None
         ws = app.server.gui._websock_interface
         original = ws.queue_message
 
@@ -33,6 +36,7 @@ class Outgoing:
             if isinstance(message, _messages.GuiUpdateMessage) and message.uuid == self.uuid:
                 if "value" in message.updates and message.excluded_self_client is None:
                     self.values.append(message.updates["value"])
+                    self.sent.append((message.updates["value"], self.page_value))
             return original(message)
 
         ws.queue_message = spy
@@ -65,15 +69,16 @@ def test_dragging_the_range_slider_while_it_runs_never_writes_an_old_value_back(
     out = Outgoing(app, slider)
     drag = [(round(4.9 - 0.05 * k, 2), 5.8) for k in range(12)]  # τ1 from 79 ms down to 22 ms
     for value in drag:
+        out.page_value = value
         set_from_page(app, slider, value)
         app.update_once(pub)  # the GUI shows a publish from before the sim thread took the value, as live
         assert slider.value == value
         pub = app.runner.run_steps(5)  # the sim runs between two values of the drag
         app.update_once(pub)
         assert slider.value == value
-    # Nothing the server sent for the slider is anything but the value the page had sent last (at most
-    # the one resend of the first value, as the app had written the slider just before the drag).
-    assert all(v == drag[0] for v in out.values) and len(out.values) <= 1, out.values
+    # Nothing the server sent for the slider is anything but the value the page had sent last: at most
+    # one resend (the app had written the slider just before the drag), of the page's own latest value.
+    assert all(v == latest for v, latest in out.sent) and len(out.sent) <= 1, out.sent
     end = sm.band_from_log(drag[-1])
     assert pub.snapshot.band_us == end and pub.settings.stages.band_fixed_by_user
     assert app.controls.band_auto.value is False
@@ -159,3 +164,22 @@ def test_dragging_one_handle_keeps_the_other_edge_exactly(app):
     pub = app.runner.run_steps(1)
     assert pub.snapshot.band_us[1] == in_use[1]
     assert pub.snapshot.band_us[0] == round(10**lower)
+
+
+def test_a_value_that_crossed_an_app_write_is_resent_once_the_control_is_quiet(app):
+    run_until_band_placed(app)  # the app wrote the slider (the band in use): a value from the page may cross it
+    slider = app.controls.taus
+    assert app.controls.writes.count[slider._impl.uuid] >= 1
+    out = Outgoing(app, slider)
+    for value in ((4.5, 5.9), (4.4, 5.9)):  # the drag goes on: nothing is sent to it
+        out.page_value = value
+        set_from_page(app, slider, value)
+        app.controls.flush_writes()
+        assert out.sent == []
+    app.controls.flush_writes()  # one GUI update without a new value: the page's last value, once
+    assert out.sent == [((4.4, 5.9), (4.4, 5.9))]
+    app.controls.flush_writes()
+    set_from_page(app, slider, (4.3, 5.9))  # no app write since: nothing to correct
+    app.controls.flush_writes()
+    app.controls.flush_writes()
+    assert len(out.sent) == 1
