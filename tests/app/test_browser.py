@@ -162,7 +162,9 @@ def test_moving_the_lambda_slider_changes_the_core(page, app):
     handle = app.controls.handles["lambda"]
     before = app.runner.published.snapshot.lambda_per_s
     slider = page.locator(f'[id="{handle._impl.uuid}"]')
+    slider.scroll_into_view_if_needed()  # below the fold since the τ fields and Defaults joined the panel
     box = slider.bounding_box()
+    assert box["y"] + box["height"] <= page.viewport_size["height"], box
     page.mouse.click(box["x"] + 0.8 * box["width"], box["y"] + box["height"] / 2)  # 80 % along the track
     wait_for(lambda: handle.value != before, 10, "the page to send the slider's new value")
     new = handle.value
