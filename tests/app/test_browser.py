@@ -5,7 +5,7 @@ opens the page, waits until it is connected, and checks: every panel and control
 there; the DVS image changes over time; moving the λ slider in the page changes the
 core's λ; typing an out-of-range λ shows a notification and changes nothing; "Force
 stage 3" puts the stage machine in stage 3; a second tab sees the same simulation and
-closing it does not stop it. Screenshots go to test-artifacts/ (look at them).
+closing it does not stop it; dragging the τ range slider while it runs moves the core's band. Screenshots go to test-artifacts/ (look at them).
 
 Select with ``-m browser``. Without /usr/bin/chromium the tests skip, except in CI
 (CI=true), where that is a failure.
@@ -13,12 +13,14 @@ Select with ``-m browser``. Without /usr/bin/chromium the tests skip, except in 
 
 from __future__ import annotations
 
+import math
 import time
 
 import pytest
 from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
 
 from evservo_app.gui import panels
+from evservo_app.logic import settings_map as sm
 from evservo_app.main import default_app
 
 pytestmark = pytest.mark.browser
@@ -211,6 +213,68 @@ def test_a_second_tab_sees_the_same_simulation_and_closing_it_stops_nothing(brow
     seq = app.runner.published.seq
     wait_for(lambda: app.runner.published.seq > seq + 10, 10, "the simulation to go on after the tab closed")
     assert app.runner.alive
+
+
+MOVES = 8
+STEP_PX = 8.0
+
+
+def thumb_centre(page, uuid: str, index: int) -> tuple[float, float]:
+    box = page.locator(f'[id="{uuid}"] .multi-slider-thumb').nth(index).bounding_box()
+    return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+
+def test_dragging_the_tau_slider_while_it_runs_moves_the_core_band(page, app):
+    """The τ range slider dragged while the simulation runs (issue 21: it snapped back): the mouse down,
+    several moves, up while the sim thread steps; the core's τ1 follows the drag to where it ended, the
+    handle is still there after many more GUI updates (no snap back), and the τ1 field shows the same band
+    in ms. Screenshot: test-artifacts/app_tau_drag.png."""
+    # Past the loop's first steps (and the compilation at the first sudden start): counted in steps.
+    wait_for(lambda: app.runner.published.snapshot.sim_time_s > 1.0, 300, "1 s of simulation")
+    slider = app.controls.taus
+    uuid = slider._impl.uuid
+    page.locator(f'[id="{uuid}"]').scroll_into_view_if_needed()  # earlier tests may have scrolled the panel
+    track = page.locator(f'[id="{uuid}"] .multi-slider-track-container').bounding_box()
+    x, y = thumb_centre(page, uuid, 0)
+    steps_before, settings_before = app.runner.steps_done, app.runner.published.settings
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for k in range(1, MOVES + 1):
+        page.mouse.move(x - STEP_PX * k, y)
+    page.mouse.up()
+    end_x = x - STEP_PX * MOVES
+    assert app.runner.steps_done > steps_before  # the simulation ran during the drag
+    # Where the drag ended, read off the track as the page does (viser's MultiSlider, step 0.01).
+    fraction = (end_x - track["x"]) / track["width"]
+    expected = round((sm.LOG_TAU_MIN + fraction * (sm.LOG_TAU_MAX - sm.LOG_TAU_MIN)) / sm.LOG_TAU_STEP)
+    expected *= sm.LOG_TAU_STEP
+
+    def core_tau1_at_the_end():
+        s = app.runner.published.settings
+        return s is not settings_before and abs(math.log10(s.pipeline.classify.tau1_us) - expected) <= 0.011
+
+    wait_for(core_tau1_at_the_end, 60, f"the core's τ1 at 10^{expected:.2f} µs")
+    settings = app.runner.published.settings
+    assert settings.stages.band_fixed_by_user
+    assert abs(slider.value[0] - expected) <= 0.011
+    # No snap back: after many more GUI updates (counted) the handle is where the drag left it.
+    updates = app.updates
+    wait_for(lambda: app.updates > updates + 40, 120, "40 more GUI updates")
+    after_x, _ = thumb_centre(page, uuid, 0)
+    assert abs(after_x - end_x) <= 3.0, (after_x, end_x)
+    assert abs(slider.value[0] - expected) <= 0.011
+    field = page.locator(f'[id="{app.controls.tau_ms[1]._impl.uuid}"]')
+    shown_ms = settings.pipeline.classify.tau1_us / 1000
+    wait_for(lambda: abs(float(field.input_value() or "nan") - shown_ms) < 1e-3, 30, "the τ1 field in ms")
+    page.get_by_text("τ1 (ms)").scroll_into_view_if_needed()
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    try:  # cosmetic, for the screenshot only: a swamped software-rendered page may not take the click
+        dismiss_webgl_notice(page)
+    except PlaywrightTimeout:
+        pass
+    page.wait_for_timeout(300)
+    page.screenshot(path=str(ARTIFACTS / "app_tau_drag.png"))
 
 
 def test_replaying_the_real_recording_from_the_page(page, app, short_recording):
