@@ -166,3 +166,27 @@ def test_an_interrupted_sweep_keeps_its_finished_runs_and_resumes(tmp_path, clie
 
     resumed = run_sweep(load_grid(grid_file), out, client=client, progress=False, echo=lambda _: None)
     assert (resumed.cached, resumed.ran, resumed.failed) == (kept, 6 - kept, 0)
+
+
+def test_dask_scratch_left_by_a_killed_sweep_is_removed_by_the_next_one(tmp_path):
+    """A SIGKILLed sweep leaves its workers' scratch folders in TMPDIR; the next local sweep removes
+    them (Dask's WorkSpace purges every folder whose lock no live process holds) and leaves its own
+    behind no more."""
+    scratch = tmp_path / "tmp" / "dask-scratch-space"
+    for name in ("worker-killed01", "scheduler-killed02"):
+        (scratch / name / "storage").mkdir(parents=True)
+        (scratch / name / "storage" / "spill.bin").write_bytes(bytes(1024))
+        (scratch / f"{name}.dirlock").write_text("")  # the lock file of a process that is gone
+    grid_file = tmp_path / "grid.toml"
+    grid_file.write_text('scenario = "sudden-start"\nduration_s = 0.05\n')
+    proc = subprocess.run(
+        [sys.executable, "-m", "evservo.cli", "sweep", str(grid_file), "--out", str(tmp_path / "o")]
+        + ["--workers", "1", "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "TMPDIR": str(tmp_path / "tmp")},
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    left = sorted(p.name for p in scratch.iterdir() if not p.name.endswith(".lock"))
+    assert left == [], left
