@@ -111,6 +111,9 @@ def build_parser(extra_commands=()) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="evservo", description="Event-based visual servoing, headless and in the browser."
     )
+    from ..runs.fingerprint import package_version
+
+    parser.add_argument("--version", action="version", version=f"evservo {package_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario headless: trace, summary, plots")
     run.add_argument(

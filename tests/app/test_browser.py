@@ -5,7 +5,8 @@ opens the page, waits until it is connected, and checks: every panel and control
 there; the DVS image changes over time; moving the λ slider in the page changes the
 core's λ; typing an out-of-range λ shows a notification and changes nothing; "Force
 stage 3" puts the stage machine in stage 3; a second tab sees the same simulation and
-closing it does not stop it; dragging the τ range slider while it runs moves the core's band. Screenshots go to test-artifacts/ (look at them).
+closing it does not stop it; dragging the τ range slider while it runs moves the core's band.
+Screenshots go to test-artifacts/ (look at them).
 
 Select with ``-m browser``. Without /usr/bin/chromium the tests skip, except in CI
 (CI=true), where that is a failure.

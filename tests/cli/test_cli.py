@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from evservo.cli import main
 from evservo.runs.compare import format_table
@@ -129,3 +130,12 @@ def test_run_records_the_simulated_dvs_stream(tmp_path, capsys):
 def test_record_with_an_unknown_suffix_fails_before_the_run(tmp_path, capsys):
     assert main(["run", "sudden-start", "--record", str(tmp_path / "events.txt"), "--out", str(tmp_path)]) == 2
     assert "--record" in capsys.readouterr().err and not (tmp_path / "summary.json").exists()
+
+
+def test_version_prints_the_installed_distributions_version(capsys):
+    import importlib.metadata
+
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"evservo {importlib.metadata.version('evservo')}"

@@ -147,3 +147,19 @@ def test_the_version_in_run_keys_is_the_packages():
 def test_grid_from_dict_needs_a_scenario():
     with pytest.raises(ValueError, match="scenario is missing"):
         grid_from_dict({"grid": {"mode": ["auto"]}})
+
+
+def test_the_example_grid_of_docs_sweeps_plans_as_it_says_and_its_tau1_axis_reaches_the_runs(tmp_path):
+    """docs/sweeps.md's example, as printed: 64 runs; every run keeps the user's band (stage 1 would
+    re-place it around τ_b and the τ1 axis would change nothing: issue 21) and runs its τ1."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "sweeps.md").read_text(encoding="utf-8")
+    block = text.split("## The grid file\n```toml\n", 1)[1].split("```", 1)[0]
+    specs = plan_runs(_grid(tmp_path, block))
+    assert len(specs) == 64
+    for s in specs:
+        st = s.scenario.settings
+        assert st.stages.band_fixed_by_user
+        assert st.pipeline.classify.tau1_us == s.params["pipeline.classify.tau1_us"]
+    assert {s.scenario.settings.pipeline.classify.tau1_us for s in specs} == {20_000, 50_000}
