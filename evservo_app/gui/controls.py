@@ -27,7 +27,7 @@ from evservo.pipeline.config import FILTER_KINDS
 
 from ..logic import settings_map as sm
 from ..logic.notify import Notify, guarded
-from ..logic.runner import SimRunner
+from ..logic.runner import TIME_SCALE_RANGE, SimRunner
 from ..logic.scenarios import default_settings
 from .band_controls import BandControls
 from .writes import Writes
@@ -74,6 +74,16 @@ class Controls:
                 "Defaults",
                 icon=viser.Icon.ARROW_BACK_UP,
                 hint="every setting back to the scenario's own (τ, ε, r, λ, filter, mode, tracker …); the run goes on",
+            )
+            lo, hi = TIME_SCALE_RANGE
+            self.time_scale = gui.add_slider(
+                "Time scale (×)",
+                lo,
+                hi,
+                0.05,
+                runner.time_scale,
+                hint="the pace of the simulation, × real time (0.05: a sudden start's first second lasts 20 s); "
+                "the status line shows the pace reached",
             )
             self.scenario = gui.add_dropdown("Scenario", scenarios, initial_value=scenario)
             self.repeat = gui.add_checkbox(
@@ -137,6 +147,7 @@ class Controls:
         self.step.on_click(self._guard("step", lambda c: r.step_once()))
         self.reset.on_click(self._guard("reset", lambda c: r.reset(c)))
         self.defaults.on_click(self._guard("restore the scenario's defaults", self._restore_defaults))
+        self.time_scale.on_update(self._guard("set the time scale", self._set_time_scale))
         self.capture.on_click(
             self._guard("capture s_d", lambda c: r.submit("capture s_d", lambda loop: loop.capture_sd(), c))
         )
@@ -272,6 +283,13 @@ class Controls:
     def request(self, settings: LoopSettings, client: viser.ClientHandle | None) -> None:
         """Hand ``settings`` to the sim thread (applied at the next step; shown at once when paused)."""
         self._runner.request_settings(settings, client)
+
+    def _set_time_scale(self, client: viser.ClientHandle | None) -> None:
+        try:
+            self._runner.set_time_scale(self.time_scale.value, client)
+        except ValueError:
+            self.time_scale.value = self._runner.time_scale  # the control shows the scale in force
+            raise
 
     def _guard(
         self, what: str, fn: Callable[[viser.ClientHandle | None], None]

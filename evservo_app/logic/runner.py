@@ -15,6 +15,7 @@ traceback, reported through ``on_error`` — an :data:`evservo_app.logic.notify.
 from __future__ import annotations
 
 import logging
+import math
 import queue
 import threading
 import time
@@ -65,7 +66,8 @@ class Published:
     ``scenario_obj`` the loop's scenario object (for the planned paths), if it has one;
     ``race`` the loop's :class:`evservo_app.race.loop.RaceState` in race mode (None otherwise);
     ``generation`` grows by one whenever a new loop replaces the old one (a scenario loaded, a
-    rebuild), so the GUI knows to show that loop's settings.
+    rebuild), so the GUI knows to show that loop's settings; ``time_scale`` the chosen pace
+    (× real time) that ``rtf`` is to be read against.
     """
 
     seq: int
@@ -81,10 +83,32 @@ class Published:
     scenario_obj: Scenario | None = None
     race: RaceState | None = None
     generation: int = 0
+    time_scale: float = 1.0
 
 
 RTF_WINDOW_S = 2.0
 MAX_LAG_S = 0.25
+TIME_SCALE_RANGE = (0.05, 1.0)
+"""The time scales the runner paces to (× real time): down to 1/20 for a sudden start a class can follow
+(its first second over 20 s), up to real time. An assumption of what a demo needs; the loop's own speed
+bounds what is reached (the achieved real-time factor is always shown beside it)."""
+
+
+def check_time_scale(value: object) -> float:
+    """``value`` as a time scale (× real time) within :data:`TIME_SCALE_RANGE`, or a ``ValueError`` saying the range."""
+    lo, hi = TIME_SCALE_RANGE
+    try:
+        scale = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        scale = math.nan
+    if isinstance(value, bool) or not lo <= scale <= hi:
+        raise ValueError(
+            f"the time scale must be between {lo:g}× and {hi:g}× real time, got {value!r}; "
+            "drag the slider or type a value in that range"
+        )
+    return scale
+
+
 REPEAT_HOLD_S = 1.5
 """With ``repeat`` on, the scenario starts again this long after its ``duration_s``."""
 
@@ -114,6 +138,7 @@ class SimRunner:
         self._settings = settings
         self._loop.apply(settings)
         self._realtime = realtime
+        self._time_scale = 1.0
         self._on_error = on_error or (lambda client, title, body: None)
         self._commands: queue.Queue[tuple[str, Callable[[LoopLike], object], Client | None]] = queue.Queue()
         self._wake = threading.Event()
@@ -192,6 +217,23 @@ class SimRunner:
             self._single_steps += 1
 
         self.submit("step", one)
+
+    def set_time_scale(self, scale: object, client: Client | None = None) -> None:
+        """Pace the simulation at ``scale`` × real time from the next step (checked here, in the caller's
+        thread: a ``ValueError`` naming the range)."""
+        value = check_time_scale(scale)
+
+        def take(loop):
+            self._time_scale = value
+            self._anchor = None  # paced afresh from now
+            self._rates.clear()
+
+        self.submit(f"set the time scale to {value:g}×", take, client)
+
+    @property
+    def time_scale(self) -> float:
+        """The chosen pace (× real time)."""
+        return self._time_scale
 
     def reset(self, client: Client | None = None) -> None:
         self.submit("reset", lambda loop: self._reset(), client)
@@ -333,7 +375,7 @@ class SimRunner:
         if self._anchor is None:
             self._anchor = (now, sim)
             return
-        ahead = (sim - self._anchor[1]) - (now - self._anchor[0])
+        ahead = (sim - self._anchor[1]) / self._time_scale - (now - self._anchor[0])
         if ahead > 0:
             if self._wake.wait(ahead):
                 self._wake.clear()
@@ -439,4 +481,5 @@ class SimRunner:
             scenario_obj=getattr(self._loop, "scenario", None),
             race=getattr(self._loop, "race", None),
             generation=self._generation,
+            time_scale=self._time_scale,
         )

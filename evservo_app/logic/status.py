@@ -20,15 +20,21 @@ def _rate(hz: float | None) -> str:
     return f"{hz:.0f} ev/s"
 
 
+BEHIND_FRACTION = 0.9
+"""The achieved real-time factor is marked when it falls below this fraction of the chosen time scale
+(more than 10 % behind: issue 19's rule; smaller lags are the pacer's jitter)."""
+
+
 def rtf_text(pub: Published) -> str:
-    """Real-time factor, and when the loop cannot keep up, that it is slower than real time."""
+    """Real-time factor against the chosen time scale, marked when the loop cannot keep up with it."""
     if not pub.playing:
         return "paused"
     if pub.rtf is None:
         return "measuring …"
-    text = f"{pub.rtf:.2f}×"
-    if pub.rtf < 0.95:
-        text += " — **slower than real time**"
+    scale = pub.time_scale
+    text = f"{pub.rtf:.2f}×" if scale == 1.0 else f"{pub.rtf:.2f}× of the chosen {scale:g}×"
+    if pub.rtf < BEHIND_FRACTION * scale:
+        text += " — **slower than real time**" if scale == 1.0 else " — **slower than the chosen scale**"
         if pub.capacity is not None:
             text += f" (its steps alone run at {pub.capacity:.2f}×)"
     return text

@@ -564,3 +564,16 @@ def test_the_3d_view_shows_the_scenarios_robot_top(app):
     pub = app.runner.run_steps(1)
     app.scene.update(view_of(pub.snapshot, pub.window, pub.settings), pub.scenario_obj)
     assert app.scene._robot_top == "two_tone"
+
+
+def test_the_time_scale_slider_reaches_the_runner_and_a_bad_one_is_a_notification(app):
+    set_from_page(app, app.controls.time_scale, 0.25)
+    assert app.runner.run_steps(1).time_scale == 0.25
+    before = len(app.notes)
+    set_from_page(app, app.controls.time_scale, 3.0)  # typed past the slider's end
+    wait_for(lambda: len(app.notes) > before, what="the notification")
+    assert "between 0.05× and 1× real time" in app.notes[-1][1]
+    assert app.runner.run_steps(1).time_scale == 0.25  # unchanged
+    assert app.controls.time_scale.value == 0.25  # and the control shows the scale in force
+    set_from_page(app, app.controls.time_scale, 1.0)
+    assert app.runner.run_steps(1).time_scale == 1.0
