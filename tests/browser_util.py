@@ -45,7 +45,9 @@ def dismiss_webgl_notice(page) -> None:
     """Close viser's 'Software WebGL rendering detected' notice (SwiftShader here) before screenshots."""
     notice = page.locator(".mantine-Notification-root", has_text="Software WebGL")
     if notice.count():
-        notice.first.locator("button").first.click()
+        # the button's own click(), not a pointer click: on a loaded machine playwright's wait for a
+        # still, unobscured target timed out while the notice slid in (cosmetic: for screenshots only)
+        notice.first.locator("button").first.evaluate("button => button.click()", timeout=10_000)
 
 
 @dataclass(frozen=True)

@@ -41,8 +41,11 @@ def rtf_text(pub: Published) -> str:
 
 
 def status_markdown(view: View, pub: Published, gui_hz: float | None) -> str:
-    """Markdown for the status block at the top of the control panel."""
+    """Markdown for the status block at the top of the control panel: six lines whatever they say (a
+    forced stage says so on the first)."""
     stage = f"{view.stage} · {STAGE_NAMES[view.stage]}" if view.stage in STAGE_NAMES else "–"
+    if view.stage_forced:
+        stage += " (forced: Auto switching releases it)"
     error = f"{view.error_px:.1f} px" if view.error_px is not None else "–"
     lines = [
         f"**Stage {stage}** · mode {md_text(view.mode or '–')} · scenario {md_text(pub.scenario)}",
@@ -51,6 +54,6 @@ def status_markdown(view: View, pub: Published, gui_hz: float | None) -> str:
         f"τ1 {format_us(view.tau1_us)} · τ2 {format_us(view.tau2_us)} · τ_b {format_us(view.tau_b_us)}",
         f"Real-time factor: {rtf_text(pub)} · GUI {gui_hz:.0f} Hz" if gui_hz else f"Real-time factor: {rtf_text(pub)}",
     ]
-    if pub.error:
-        lines.append(f"Last error: {md_text(pub.error)}")
+    # always the same lines (an error or not), so that the controls below never move as the text changes
+    lines.append(f"Last error: {md_text(pub.error)}" if pub.error else "Last error: none")
     return "  \n".join(lines)

@@ -577,3 +577,21 @@ def test_the_time_scale_slider_reaches_the_runner_and_a_bad_one_is_a_notificatio
     assert app.controls.time_scale.value == 0.25  # and the control shows the scale in force
     set_from_page(app, app.controls.time_scale, 1.0)
     assert app.runner.run_steps(1).time_scale == 1.0
+
+
+def test_the_status_keeps_its_lines_whatever_they_say_and_a_forced_stage_says_so(app):
+    """Issue 21: the status block grew from 5 to 7 lines as its text changed and moved every control."""
+    from evservo_app.logic.status import status_markdown
+    from evservo_app.logic.view import view_of
+
+    pub = app.runner.run_steps(1)
+    plain = status_markdown(view_of(pub.snapshot, pub.window, pub.settings), pub, 12.0)
+    failed = replace(pub, error="Simulation step failed: something long " * 4)
+    with_error = status_markdown(view_of(failed.snapshot, failed.window, failed.settings), failed, None)
+    assert plain.count("  \n") == with_error.count("  \n") == 5  # six lines either way
+    forced = replace(pub, snapshot=replace(pub.snapshot, stage_forced=True))
+    assert (
+        "(forced: Auto switching releases it)"
+        in status_markdown(view_of(forced.snapshot, forced.window, forced.settings), forced, 12.0).splitlines()[0]
+    )
+    assert "forced" not in plain.splitlines()[0]
