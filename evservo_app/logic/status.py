@@ -45,7 +45,7 @@ def status_markdown(view: View, pub: Published, gui_hz: float | None) -> str:
     forced stage says so on the first)."""
     stage = f"{view.stage} · {STAGE_NAMES[view.stage]}" if view.stage in STAGE_NAMES else "–"
     if view.stage_forced:
-        stage += " (forced: Auto switching releases it)"
+        stage += " (forced)"
     error = f"{view.error_px:.1f} px" if view.error_px is not None else "–"
     lines = [
         f"**Stage {stage}** · mode {md_text(view.mode or '–')} · scenario {md_text(pub.scenario)}",

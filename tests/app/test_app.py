@@ -591,7 +591,7 @@ def test_the_status_keeps_its_lines_whatever_they_say_and_a_forced_stage_says_so
     assert plain.count("  \n") == with_error.count("  \n") == 5  # six lines either way
     forced = replace(pub, snapshot=replace(pub.snapshot, stage_forced=True))
     assert (
-        "(forced: Auto switching releases it)"
+        "(forced)"
         in status_markdown(view_of(forced.snapshot, forced.window, forced.settings), forced, 12.0).splitlines()[0]
     )
     assert "forced" not in plain.splitlines()[0]

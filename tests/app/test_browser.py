@@ -195,7 +195,7 @@ def test_force_stage_3_puts_the_stage_machine_in_stage_3(page, app):
     # stage 3 alone can come from automatic switching first: wait for the forced one
     wait_for(lambda: app.runner.published.snapshot.stage_forced, 10, "the forced stage in the core")
     assert app.runner.published.snapshot.stage == 3
-    page.get_by_text("Stage 3 · classical servo (forced: Auto switching releases it)").wait_for(timeout=10_000)
+    page.get_by_text("Stage 3 · classical servo (forced)").wait_for(timeout=10_000)
     page.wait_for_timeout(1500)
     page.screenshot(path=str(ARTIFACTS / "app_stage3.png"))
     page.get_by_role("button", name="Auto switching").click()
