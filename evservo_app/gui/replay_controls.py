@@ -78,7 +78,9 @@ class ReplayControls:
 
     # ---------------------------------------------------------------- callbacks
     def _expected_sensor(self):
-        return self._runner.published.settings.pipeline.sensor_size
+        """None: a recording of any sensor replays, its pipeline at the recording's own size (issue 20:
+        a DVXplorer or DAVIS file was refused with the simulated DVS128's size)."""
+        return None
 
     async def _on_upload(self, client: viser.ClientHandle | None) -> None:
         file = self.upload.value

@@ -9,18 +9,28 @@ from . import drawing
 from .view import View
 
 EVENT_SCALE = 3  # 128 px sensor → 384 px panel
+PANEL_PX = 384
+"""The event panels' longest side (px) for the simulated DVS128 (its 128 px × ``EVENT_SCALE``)."""
 RGB_WIDTH = 384
+
+
+def event_scale(sensor_shape: tuple[int, int]) -> int:
+    """Whole pixels per sensor pixel in the event panels: the sensor's longest side drawn about
+    :data:`PANEL_PX` wide, never below 1 (a DVS128 3, a DAVIS240 2, a DAVIS346 or DVXplorer 640 × 480 1;
+    the browser scales the image to the panel)."""
+    return max(1, round(PANEL_PX / max(int(sensor_shape[0]), int(sensor_shape[1]))))
 
 
 def render_events(view: View) -> np.ndarray:
     """The event image of the last window with the AVF and s_d drawn over it."""
-    img = drawing.upscale(drawing.event_image(view.events, view.sensor_shape), EVENT_SCALE)
-    drawing.draw_desired(img, view.s_d_px, EVENT_SCALE)
-    drawing.draw_tracker_clusters(img, view.tracker_clusters, view.tracker_tracked_id, EVENT_SCALE)
+    k = event_scale(view.sensor_shape)
+    img = drawing.upscale(drawing.event_image(view.events, view.sensor_shape), k)
+    drawing.draw_desired(img, view.s_d_px, k)
+    drawing.draw_tracker_clusters(img, view.tracker_clusters, view.tracker_tracked_id, k)
     tracker = view.source == "tracker"
     points = view.tracker_px if tracker else view.avf_px
     colour = drawing.TRACKER_RGB if tracker else drawing.AVF_RGB
-    drawing.draw_four_points(img, points, EVENT_SCALE, colour, axis=True, labels=True)
+    drawing.draw_four_points(img, points, k, colour, axis=True, labels=True)
     n = 0 if view.events is None else len(view.events)
     drawing.caption(img, f"t = {view.sim_time_s:6.2f} s   {n} events")
     if points is None:
@@ -36,13 +46,14 @@ def render_events(view: View) -> np.ndarray:
 
 def render_clusters(view: View) -> np.ndarray:
     """Transitions coloured by class, with each cluster's centre and radius."""
-    img = drawing.upscale(drawing.transitions_image(view.transitions, view.classes, view.sensor_shape), EVENT_SCALE)
+    k = event_scale(view.sensor_shape)
+    img = drawing.upscale(drawing.transitions_image(view.transitions, view.classes, view.sensor_shape), k)
     drawing.draw_clusters(
         img,
         view.cluster_centres_px,
         view.cluster_radii_px,
         view.cluster_classes,
-        EVENT_SCALE,
+        k,
         tracked=view.tracked_cluster,
     )
     n_t = 0 if view.transitions is None else len(view.transitions)

@@ -451,13 +451,11 @@ def test_a_slider_change_reaches_the_replay_pipeline(app, tmp_path):
 
 
 def _bad_files(tmp_path):
-    from evservo.events import SensorSize
     from evservo.io import write_events
 
     ev = _moving_square(5)
     (tmp_path / "garbage.aedat").write_bytes(b"not an event file at all\n" * 10)
     (tmp_path / "empty.npz").write_bytes(b"")
-    write_events(tmp_path / "davis.npz", ev, SensorSize(240, 180))
     good = tmp_path / "square.npz"
     write_events(good, ev, __import__("evservo.events", fromlist=["DVS128"]).DVS128)
     data = (tmp_path / "garbage.aedat").read_bytes()
@@ -465,13 +463,13 @@ def _bad_files(tmp_path):
     return {
         "garbage.aedat": "no known event format",
         "empty.npz": "empty",
-        "davis.npz": "240×180",
         "truncated.aedat": "",
         "missing.npz": "is not a recording in the app's data folder",
     }
 
 
-@pytest.mark.parametrize("name", ["garbage.aedat", "empty.npz", "davis.npz", "truncated.aedat", "missing.npz"])
+# (a DAVIS 240 × 180 file was one of these: it replays now, test_a_recording_of_another_sensor_replays_at_its_own_size)
+@pytest.mark.parametrize("name", ["garbage.aedat", "empty.npz", "truncated.aedat", "missing.npz"])
 def test_a_bad_file_notifies_naming_it_and_changes_nothing(app, tmp_path, name):
     problem = _bad_files(tmp_path)[name]
     before = app.runner.run_steps(1)
@@ -595,3 +593,39 @@ def test_the_status_keeps_its_lines_whatever_they_say_and_a_forced_stage_says_so
         in status_markdown(view_of(forced.snapshot, forced.window, forced.settings), forced, 12.0).splitlines()[0]
     )
     assert "forced" not in plain.splitlines()[0]
+
+
+@pytest.mark.parametrize(("width", "height"), [(240, 180), (346, 260), (640, 480)])
+def test_a_recording_of_another_sensor_replays_at_its_own_size(app, tmp_path, width, height):
+    """DAVIS240, DAVIS346 and DVXplorer recordings written by dv-processing (issue 20: the app refused any
+    sensor but the simulated DVS128's): the pipeline runs at the file's size and the panels show it all."""
+    from viser import UploadedFile
+
+    from evservo.events import SensorSize
+    from evservo.io import write_events
+    from evservo_app.logic.images import event_scale
+    from evservo_app.logic.replay_source import REPLAY_PACKET_US, ReplaySnapshot
+
+    pytest.importorskip("dv_processing")
+    ev = _moving_square(20)
+    ev["x"] += width - 130  # past the DVS128's 128 columns and rows: only the file's own size holds them
+    ev["y"] += height - 70
+    path = write_events(tmp_path / f"sensor_{width}x{height}.aedat4", ev, SensorSize(width, height))
+    app.notes.clear()
+    app.replay.upload._impl.value = UploadedFile(path.name, path.read_bytes())
+    click(app, app.replay.upload)
+    assert app.notes == []
+    pub = app.runner.run_steps(20)
+    snap = pub.snapshot
+    assert isinstance(snap, ReplaySnapshot) and snap.replay_events_done == len(ev)
+    size = snap.pipeline_config.sensor_size
+    assert (size.width, size.height) == (width, height)
+    app.update_once(pub)
+    k = event_scale((height, width))
+    img = app.panels.events.image
+    assert img.shape == (height * k, width * k, 3)
+    last = ev[ev["t"] >= int(ev["t"][0]) + 19 * REPLAY_PACKET_US]
+    colours = {tuple(img[y * k + k // 2, x * k + k // 2]) for x, y in zip(last["x"], last["y"])}
+    assert colours <= {drawing.ON_RGB, drawing.OFF_RGB} and len(colours) >= 1
+    assert app.panels.clusters.image.shape == img.shape
+    _back_to_sim(app)
