@@ -29,7 +29,10 @@ browser:
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
 	fi
 
+# the warm-up compiles the numba kernels once (a few seconds when numba's cache holds them), so the page
+# never waits for a compilation
 demo: $(STAMP)
+	$(VENV)/bin/evservo warmup
 	$(VENV)/bin/evservo app --host 127.0.0.1 --port 8080
 
 lint: $(STAMP)

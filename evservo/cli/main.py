@@ -8,6 +8,7 @@
     evservo replay FILE [--tau1 US --tau2 US --eps US --r PX --filter KIND ...] [--out DIR]  (evservo/cli/replay.py)
     evservo reproduce [--out report/] [--quick] [--jobs N] [--only SECTIONS]  (evservo/cli/reproduce.py)
     evservo bench {all,pipeline,io,loop,...} [options]                    (evservo/bench)
+    evservo warmup                                                       (evservo/runs/warmup.py)
     evservo app [--host H] [--port P] [--scenario NAME]  (added by evservo_app/cli.py, the installed entry point)
 
 ``run`` writes DIR/trace.npz, DIR/summary.json and PNG plots and prints the summary's headline.
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
 from ..control.stages import EVENT_SOURCES, MODES
@@ -144,6 +146,10 @@ def build_parser(extra_commands=()) -> argparse.ArgumentParser:
     add_sweep_parsers(sub)  # cheap: Dask is imported only when a sweep runs
     add_replay_parser(sub)  # cheap: the pipeline is imported only when replay runs
     add_reproduce_parser(sub)  # cheap: the experiments are imported only when it runs
+    sub.add_parser(
+        "warmup",
+        help="compile every numba kernel of the loop now (or load it from the cache), so that no run waits",
+    )
     bench = sub.add_parser(
         "bench", help="benchmarks: pipeline, event files, closed loop (figures, never asserted)", add_help=False
     )
@@ -253,6 +259,17 @@ def cmd_compare(args) -> int:
     return 1 if result.failed else 0
 
 
+def cmd_warmup(args) -> int:
+    from ..runs.warmup import WARMUP_DURATION_S, warm_up
+
+    t0 = time.perf_counter()
+    runs = warm_up()
+    for r in runs:
+        print(f"  {r.mode}/{r.source}: {WARMUP_DURATION_S:g} s simulated, stages {r.stages}, {r.wall_s:.1f} s")
+    print(f"evservo warmup: every numba kernel of the loop compiled or loaded in {time.perf_counter() - t0:.1f} s")
+    return 0 if all(2 in r.stages for r in runs) else 1
+
+
 def cmd_bench(args) -> int:
     from ..bench import main as bench_main
 
@@ -272,6 +289,7 @@ def main(argv: list[str] | None = None, extra_commands=()) -> int:
         "replay": main_replay,
         "reproduce": main_reproduce,
         "bench": cmd_bench,
+        "warmup": cmd_warmup,
         "sweep": main_sweep,
         "sweep-plot": main_sweep_plot,
     }

@@ -139,3 +139,11 @@ def test_version_prints_the_installed_distributions_version(capsys):
         main(["--version"])
     assert info.value.code == 0
     assert capsys.readouterr().out.strip() == f"evservo {importlib.metadata.version('evservo')}"
+
+
+def test_warmup_reaches_stage_2_with_both_event_sources(capsys):
+    """The warm-up must call the kernels a first sudden start would compile late (stage 2's AVF and
+    tracker), so each of its runs has to get there."""
+    assert main(["warmup"]) == 0
+    out = capsys.readouterr().out
+    assert "auto/avf: 1.2 s simulated, stages (1, 2)" in out and "events/tracker: 1.2 s simulated, stages (1, 2)" in out
