@@ -119,3 +119,16 @@ def mean_std(values) -> tuple[float | None, float | None]:
     if a.size == 0:
         return None, None
     return float(a.mean()), float(a.std())
+
+
+NEW_SUMMARY_KEYS = (
+    "oscillating",
+    "oscillation_px",
+    "oscillation_growth",
+    "first_toward_command_s",
+    "toward_2mm_s",
+    "backward_excursion_mm",
+)
+"""Summary keys of issue 18 (stability by oscillation, latency toward the target), kept beside
+``SUMMARY_KEYS`` when the stored run has them (a run stored before them has not: the picking then
+asks for them, :func:`evservo.runs.gains.stable`)."""

@@ -10,7 +10,8 @@ The event sources do not depend on the frame pipeline; the frame camera segments
 Plan, in runs of the sweep engine (:func:`evservo.runs.spec.run_spec`: fingerprint identity, kept in
 the report's result store ``OUT/runs/`` and reused by the next report): (1) each configuration's λ
 sweep at ``sweep_speed_m_s`` over ``gains_per_s`` and the seeds, the gain picked by
-:func:`evservo.runs.gains.highest_stable`; (2) the map's runs at those gains.
+:func:`evservo.runs.gains.pick` under ``stability_rule`` (the other rule's pick is kept beside it, with
+the max and RMS image error of each); (2) the map's runs at those gains.
 Each run keeps a compact trace (time, lost, error, camera position, commanded camera speed) from which
 its figures are recomputed (tests/reproduce/test_reproduce.py). Analysis: :mod:`.crossover_report`.
 """
@@ -20,9 +21,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.stages import EVENT_SOURCES
-from ..runs.gains import highest_stable
+from ..runs.gains import STABILITY_RULES, pick
 from ..runs.spec import RunSpec, run_spec
-from .common import TRACE_KEYS, load_trace
+from .common import NEW_SUMMARY_KEYS, TRACE_KEYS, load_trace
 from .params import CrossoverParams
 
 TOP_SCENARIOS = {"two_tone": "sudden-start", "textured": "sudden-start-textured"}
@@ -104,6 +105,7 @@ def run_of(spec: RunSpec, record: dict) -> dict:
     """One run of the section from its sweep-engine record: its figures and a compact trace."""
     s, q = record["summary"], spec.params
     out = {"key": spec.key, **{k: s[k] for k in SUMMARY_KEYS}}
+    out.update({k: s[k] for k in NEW_SUMMARY_KEYS if k in s})
     out.update(
         config=q["config"],
         speed_m_s=q["speed_m_s"],
@@ -140,7 +142,11 @@ def plan(p: CrossoverParams):
     }
     res = yield [s for specs in sweep_specs.values() for s in specs]
     sweep = {name: [run_of(s, res[s.key]) for s in specs] for name, specs in sweep_specs.items()}
-    picked = {name: highest_stable(rows, "gain_per_s", p.max_reversals) for name, rows in sweep.items()}
+    picks = {
+        rule: {name: pick(rows, "gain_per_s", p.max_reversals, rule) for name, rows in sweep.items()}
+        for rule in STABILITY_RULES
+    }
+    picked = {name: v["gain"] for name, v in picks[p.stability_rule].items()}
     no_stable_gain = sorted(name for name, g in picked.items() if g is None)
     gains = {name: min(p.gains_per_s) if g is None else g for name, g in picked.items()}
     grid: dict[str, RunSpec] = {}
@@ -152,4 +158,11 @@ def plan(p: CrossoverParams):
                     grid[spec.key] = spec
     res = yield list(grid.values())
     runs = {k: run_of(spec, res[k]) for k, spec in grid.items()}
-    return {"configs": cfgs, "sweep": sweep, "gains": gains, "no_stable_gain": no_stable_gain, "runs": runs}
+    return {
+        "configs": cfgs,
+        "sweep": sweep,
+        "gains": gains,
+        "picks": picks,
+        "no_stable_gain": no_stable_gain,
+        "runs": runs,
+    }

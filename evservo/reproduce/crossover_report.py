@@ -80,8 +80,9 @@ def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
         name: [{k: v for k, v in r.items() if k != "trace"} for r in rows] for name, rows in value["sweep"].items()
     }
     return {
-        "params": {"seeds": list(p.seeds), "max_reversals": p.max_reversals},
+        "params": {"seeds": list(p.seeds), "max_reversals": p.max_reversals, "stability_rule": p.stability_rule},
         "gains": gains,
+        "picks": value.get("picks", {}),
         "no_stable_gain": list(value.get("no_stable_gain", [])),
         "sweep": sweep,
         "runs": list(records.values()),
@@ -126,22 +127,37 @@ def plot_map(res: dict, p: CrossoverParams, top: str, accel: float, path: Path) 
 
 
 def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
+    picks = res.get("picks", {})
+    rule = res["params"].get("stability_rule", "reversals")
+    other = next((r for r in picks if r != rule), None)
+
+    def _pick(r: str, name: str) -> list:
+        v = picks.get(r, {}).get(name, {})
+        return [cell(v.get("gain"), 0), cell(v.get("max_error_px"), 1), cell(v.get("rms_error_px"), 1)]
+
     rows = [
-        [name, cell(g, 0), " ".join(f"{r['gain_per_s']:g}" for r in res["sweep"][name] if r["seed"] == 0)]
+        [name, cell(g, 0), *_pick(rule, name)[1:], *(_pick(other, name) if other else [])]
+        + [" ".join(f"{r['gain_per_s']:g}" for r in res["sweep"][name] if r["seed"] == 0)]
         for name, g in res["gains"].items()
     ]
+    head = ["configuration", "λ (1/s)", "max px", "rms px"]
+    if other:
+        head += [f"λ by {other}", "max px", "rms px"]
+    head.append("grid")
     md = [
         "## 5. When events win: the first to respond, per speed and frame pipeline",
         "",
         "Sudden starts over speed × acceleration × frame pipeline × robot top × source, "
         f"{len(p.seeds)} seeds each, every source at its own highest stable gain (a gain is stable when no seed "
-        f"loses the target and none turns round more than {p.max_reversals} times; the highest stable gain "
-        "whose next lower grid gain is stable too). Command: `" + command + "`.",
+        "loses the target and, under the rule `oscillation`, none's true image error oscillates outside the "
+        "target's start and stop windows, or, under the old rule `reversals`, none's camera velocity turns round "
+        f"more than {p.max_reversals} times; here `{rule}`; the highest stable gain whose next lower grid gain is "
+        "stable too; max and RMS image error of its sweep runs beside it). Command: `" + command + "`.",
         "",
         "**Table 5.1 — gains per configuration** (λ, 1/s, from the sweep at "
         f"{p.sweep_speed_m_s:g} m/s, {p.sweep_accel_m_s2:g} m/s²)",
         "",
-        md_table(["configuration", "λ (1/s)", "grid"], rows),
+        md_table(head, rows),
         "",
     ]
     if res["no_stable_gain"]:

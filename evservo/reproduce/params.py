@@ -7,7 +7,9 @@ accelerations in m/s², gains in 1/s, windows in µs.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
+
+from ..runs.gains import DEFAULT_RULE, check_rule
 
 
 @dataclass(frozen=True)
@@ -16,7 +18,8 @@ class SuddenStartParams:
 
     ``speeds_m_s`` × ``accels_m_s2`` × modes, ``duration_s`` simulated each. The sweep runs at
     ``sweep_speed_m_s`` / ``sweep_accel_m_s2`` over ``sweep_lambdas_per_s``; stable = never lost
-    and at most ``max_reversals`` reversals of the camera's velocity (as scripts/sweep_lambda.py).
+    and not oscillating (``stability_rule`` "oscillation", default) or at most ``max_reversals`` reversals
+    of the camera's velocity (``stability_rule`` "reversals", the old rule): :mod:`evservo.runs.gains`.
     """
 
     speeds_m_s: tuple[float, ...]
@@ -26,6 +29,10 @@ class SuddenStartParams:
     sweep_speed_m_s: float = 0.3
     sweep_accel_m_s2: float = 5.0
     max_reversals: int = 4
+    stability_rule: str = DEFAULT_RULE
+
+    def __post_init__(self) -> None:
+        check_rule(self.stability_rule)
 
 
 @dataclass(frozen=True)
@@ -36,7 +43,8 @@ class CrossoverParams:
     the onset. Gains: each configuration's λ sweep over ``gains_per_s`` and the seeds at
     ``sweep_speed_m_s`` / ``sweep_accel_m_s2`` (0.3 m/s, 5 m/s²: the sweep that set the shipped defaults,
     scripts/sweep_lambda.py), each run ``sweep_duration_s`` past the onset (through the
-    stop), the rule of :mod:`evservo.runs.gains` with ``max_reversals``."""
+    stop), the rule of :mod:`evservo.runs.gains` named by ``stability_rule`` (``max_reversals`` for the
+    old rule)."""
 
     speeds_m_s: tuple[float, ...]
     accels_m_s2: tuple[float, ...]
@@ -49,6 +57,10 @@ class CrossoverParams:
     sweep_accel_m_s2: float = 5.0
     sweep_duration_s: float = 2.5
     max_reversals: int = 4
+    stability_rule: str = DEFAULT_RULE
+
+    def __post_init__(self) -> None:
+        check_rule(self.stability_rule)
 
 
 FRAME_30_MS = 1000.0 / 30.0
@@ -192,5 +204,12 @@ QUICK = Params(
 )
 
 
-def params_for(quick: bool) -> Params:
-    return QUICK if quick else FULL
+def params_for(quick: bool, stability_rule: str = DEFAULT_RULE) -> Params:
+    """The full or ``--quick`` parameters, the gain sweeps picking by ``stability_rule``."""
+    p = QUICK if quick else FULL
+    check_rule(stability_rule)
+    return replace(
+        p,
+        sudden_start=replace(p.sudden_start, stability_rule=stability_rule),
+        crossover=replace(p.crossover, stability_rule=stability_rule),
+    )

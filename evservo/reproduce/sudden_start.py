@@ -5,9 +5,10 @@ Every run is a run of the sweep engine (:func:`evservo.runs.spec.run_spec`: the 
 fingerprint is its identity, its record and trace are kept in the report's result store, ``OUT/runs/``,
 so a repeated report reuses it). The plan has three steps: (1) the λ sweep of ``classical`` and
 ``events`` at the sweep speed, (2) the sweep of ``auto`` (its classical stage at the classical mode's
-best gain), (3) the grid. A mode's gain follows the rule of :mod:`evservo.runs.gains` (stable = never
-lost and at most ``max_reversals`` reversals of the camera's velocity; the highest stable grid value
-whose lower neighbour is stable too). Gain sets of the grid:
+best gain), (3) the grid. A mode's gain follows the rule of :mod:`evservo.runs.gains` named by
+``stability_rule`` (stable = never lost and not oscillating, or, under the old rule, at most
+``max_reversals`` reversals of the camera's velocity; the highest stable grid value whose lower
+neighbour is stable too). Gain sets of the grid:
 
 - ``same``: every mode and stage at the classical mode's highest stable λ;
 - ``own``: each mode at its own highest stable λ (auto's classical stage at the classical one);
@@ -26,7 +27,7 @@ import numpy as np
 
 from ..runs.gains import highest_stable
 from ..runs.spec import RunSpec, run_spec
-from .common import TRACE_KEYS, load_trace
+from .common import NEW_SUMMARY_KEYS, TRACE_KEYS, load_trace
 from .params import SuddenStartParams
 
 GAIN_SETS = ("same", "own", "own+ff")
@@ -101,6 +102,7 @@ def run_of(spec: RunSpec, record: dict) -> dict:
     with and a compact trace."""
     s, sc = record["summary"], spec.scenario
     out = {"key": spec.key, **{k: s[k] for k in SUMMARY_KEYS}}
+    out.update({k: s[k] for k in NEW_SUMMARY_KEYS if k in s})
     out.update(
         mode=s["mode"],
         speed_m_s=spec.params["speed_m_s"],
@@ -151,14 +153,15 @@ def plan(p: SuddenStartParams):
     classical = [run_of(s, res[s.key]) for s in classical]
     events = [run_of(s, res[s.key]) for s in events]
     fallback = min(p.sweep_lambdas_per_s)
-    lam_c = highest_stable(classical, "lambda_classical_per_s", p.max_reversals) or fallback
+    rule = p.stability_rule
+    lam_c = highest_stable(classical, "lambda_classical_per_s", p.max_reversals, rule) or fallback
     auto = [_spec(p, "auto", v, a, lam, lam_c, False) for lam in p.sweep_lambdas_per_s]
     res = yield auto
     auto = [run_of(s, res[s.key]) for s in auto]
     gains = {
         "classical": lam_c,
-        "events": highest_stable(events, "lambda_per_s", p.max_reversals) or fallback,
-        "auto": highest_stable(auto, "lambda_per_s", p.max_reversals) or fallback,
+        "events": highest_stable(events, "lambda_per_s", p.max_reversals, rule) or fallback,
+        "auto": highest_stable(auto, "lambda_per_s", p.max_reversals, rule) or fallback,
     }
     sweep = {"classical": classical, "events": events, "auto": auto}
     configs = gain_configs(gains)

@@ -45,7 +45,7 @@ def analyse(p: SuddenStartParams, value: dict, out_dir: Path) -> dict:
 
     def sweep_record(r):
         key = r["key"]  # the run's fingerprint; a sweep run that is also a grid run shares its trace
-        return save_run_record(key, r, out_dir, TRACE_DIR) | {"stable": stable(r, p.max_reversals)}
+        return save_run_record(key, r, out_dir, TRACE_DIR) | {"stable": stable(r, p.max_reversals, p.stability_rule)}
 
     sweep = {m: [sweep_record(r) for r in rows] for m, rows in value["sweep"].items()}
     top = max(p.sweep_lambdas_per_s)
@@ -109,6 +109,7 @@ def analyse(p: SuddenStartParams, value: dict, out_dir: Path) -> dict:
         "sweep_speed_m_s": p.sweep_speed_m_s,
         "sweep_accel_m_s2": p.sweep_accel_m_s2,
         "max_reversals": p.max_reversals,
+        "stability_rule": p.stability_rule,
         "sweep": sweep,
         "runs": list(records.values()),
         "envelopes": envelopes,
@@ -218,7 +219,10 @@ def markdown(res: dict, figs: dict, command: str) -> str:
     out += [
         "",
         f"**Table 4.2 — λ sweep** at {res['sweep_speed_m_s']:g} m/s, {res['sweep_accel_m_s2']:g} m/s²: "
-        f"reversals of the camera velocity (stable = not lost and at most {res['max_reversals']} reversals; a mode's "
+        "reversals of the camera velocity (a figure) and stability under the rule "
+        f"`{res.get('stability_rule', 'reversals')}` "
+        f"(oscillation: not lost and the true image error does not oscillate outside the start and stop windows; "
+        f"reversals: not lost and at most {res['max_reversals']} reversals; a mode's "
         "gain is its highest stable λ whose lower neighbour on the grid is stable too). "
         f"Highest stable: classical {g['classical']:g}, events {g['events']:g}, auto {g['auto']:g} /s"
         + ("; a gain at the top of the grid is only a lower bound" if any(res["gain_at_top_of_grid"].values()) else "")

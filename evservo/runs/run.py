@@ -18,6 +18,15 @@ asking the camera for ``COMMAND_SPEED_M_S`` (:func:`command_latency_s`); ``stage
 and what it took), ``arm_command_period_ms``, ``renderer``, ``feedforward``, ``peak_camera_speed_m_s``
 (:func:`peak_speed_m_s`), ``lost_at_s`` (first lost step), ``camera_reversals`` (:func:`velocity_reversals`),
 ``max_axis_tilt_deg`` and ``camera_height_range_m`` (the hold terms at work) and ``steps``.
+
+Stability and response (:func:`response_figures`): ``oscillating`` — the true image error oscillates
+outside the target's start and stop windows (:mod:`evservo.runs.stability`; None when the run is too
+short to judge), decided on
+``oscillation_px`` (sustained periodic amplitude, px), ``oscillation_growth`` (envelope ratio, last to
+first segment) with ``oscillation_hz`` and ``oscillation_judged_s``; ``camera_reversals`` stays as a
+figure. Toward the target (:mod:`evservo.runs.latency`), each from the onset: ``first_toward_command_s``
+(first command with 1 cm/s along the target's true direction of motion), ``toward_2mm_s`` (first 2 mm
+of camera motion along it) and ``backward_excursion_mm`` (largest camera motion against it).
 """
 
 from __future__ import annotations
@@ -33,6 +42,8 @@ import numpy as np
 from ..events import concatenate
 from ..io.atomic import output_set
 from ..loop import DVS, TIMING_PARTS, ClosedLoop, LoopSettings
+from .latency import backward_excursion_m, first_toward_command_s, toward_motion_s
+from .stability import DEFAULT_STABILITY, StabilityConfig, oscillation
 
 MOTION_THRESHOLD_M = 0.002
 """The arm counts as moving once its event camera has moved this far (m, horizontal)."""
@@ -47,7 +58,8 @@ class Trace:
     features), ``s_d_px`` (n, 4, 2), ``active_camera`` (0 DVS, 1 frame camera), ``error_px``, ``lost``,
     ``q`` (n, 7), ``camera_xyz_m`` (n, 3) of the DVS, ``camera_yaw_rad``, ``camera_axis_tilt_deg``
     (angle of the optical axis from straight down), ``object_pose`` (n, R, 3) x, y, yaw per robot,
-    ``target_px`` (n, 2) true centre in the DVS image, ``class_counts`` (n, 3) transitions per
+    ``target_px`` (n, 2) true centre in the DVS image, ``command_world_m_s`` (n, 3) the commanded camera
+    velocity in the world frame (m/s), ``class_counts`` (n, 3) transitions per
     class, ``n_events``, ``tau1_us``, ``tau2_us``, ``dt_us``/``dt_stage`` (every transition's Δt
     and the stage at its packet)."""
 
@@ -88,6 +100,7 @@ class TraceRecorder:
                 "class_counts",
                 "n_events",
                 "command_speed_m_s",
+                "command_world_m_s",
                 "tau1_us",
                 "tau2_us",
             )
@@ -118,6 +131,8 @@ class TraceRecorder:
         r["class_counts"].append(np.zeros(3, int) if res is None else res.class_counts)
         r["n_events"].append(snap.n_events)
         r["command_speed_m_s"].append(float(np.linalg.norm(snap.twist_cmd[:3])))
+        R = snap.camera_poses[snap.active_camera][:3, :3]  # the twist is in the active camera's frame
+        r["command_world_m_s"].append(R @ np.asarray(snap.twist_cmd[:3], dtype=float))
         r["tau1_us"].append(snap.band_us[0])
         r["tau2_us"].append(snap.band_us[1])
         if res is not None and len(res.transitions):
@@ -184,12 +199,57 @@ def peak_speed_m_s(time_s, camera_xy) -> float:
     return float(np.max(np.linalg.norm(np.diff(xy, axis=0), axis=1) / np.diff(time_s)))
 
 
-def summarise(trace: Trace, switches: list, loop: ClosedLoop, wall_time_s: float, speed_m_s: float | None) -> dict:
+def motion_onset_s(scenario, settings: LoopSettings) -> float | None:
+    """The tracked robot's motion onset in simulated time (s; its path's, stretched by the live speed
+    scale), or None when it never moves."""
+    onset = scenario.target.motion_onset_s
+    return None if onset is None else onset / settings.robot_speed_scale
+
+
+def response_figures(trace: Trace, target_robot: int, onset: float | None, stability: StabilityConfig) -> dict:
+    """The summary's oscillation verdict (:mod:`evservo.runs.stability`) and toward-the-target latencies
+    (:mod:`evservo.runs.latency`) of a trace; the target's world x, y is its ``object_pose`` row."""
+    tr = trace.arrays
+    t = tr["time_s"]
+    if t.size < 3:
+        return {
+            "oscillating": None,
+            "oscillation_px": None,
+            "oscillation_growth": None,
+            "oscillation_hz": None,
+            "oscillation_judged_s": 0.0,
+            "first_toward_command_s": None,
+            "toward_2mm_s": None,
+            "backward_excursion_mm": None,
+        }
+    target_xy = tr["object_pose"][:, target_robot, :2]
+    cam_xy = tr["camera_xyz_m"][:, :2]
+    osc = oscillation(t, tr["target_px"], target_xy, onset, stability)
+    back = backward_excursion_m(t, cam_xy, target_xy, onset)
+    return {
+        "oscillating": osc.oscillating,
+        "oscillation_px": osc.amplitude_px,
+        "oscillation_growth": osc.growth,
+        "oscillation_hz": osc.frequency_hz,
+        "oscillation_judged_s": osc.judged_s,
+        "first_toward_command_s": first_toward_command_s(t, tr["command_world_m_s"][:, :2], target_xy, onset),
+        "toward_2mm_s": toward_motion_s(t, cam_xy, target_xy, onset),
+        "backward_excursion_mm": None if back is None else 1e3 * back,
+    }
+
+
+def summarise(
+    trace: Trace,
+    switches: list,
+    loop: ClosedLoop,
+    wall_time_s: float,
+    speed_m_s: float | None,
+    stability: StabilityConfig = DEFAULT_STABILITY,
+) -> dict:
     """The summary dict of a finished run (module docstring); ``switches`` as TraceRecorder keeps them."""
     tr = trace.arrays
     sc, s = loop.scenario, loop.settings
-    onset = sc.target.motion_onset_s
-    onset = None if onset is None else onset / s.robot_speed_scale
+    onset = motion_onset_s(sc, s)
     err = tr["error_px"]
     lost = tr["lost"].astype(bool)
     snap = loop.snapshot
@@ -222,6 +282,7 @@ def summarise(trace: Trace, switches: list, loop: ClosedLoop, wall_time_s: float
         "stage_switch_times_s": [sw[0] for sw in switches],
         "stage_switches": [{"time_s": t, "from": a, "to": b, "reason": why} for t, a, b, why in switches],
         "camera_reversals": velocity_reversals(tr["time_s"], tr["camera_xyz_m"][:, :2]) if err.size else 0,
+        **response_figures(trace, sc.target_robot, onset, stability),
         "max_axis_tilt_deg": float(np.max(tr["camera_axis_tilt_deg"])) if err.size else None,
         "camera_height_range_m": [float(np.min(tr["camera_xyz_m"][:, 2])), float(np.max(tr["camera_xyz_m"][:, 2]))]
         if err.size
@@ -243,13 +304,25 @@ def run_scenario(
     progress: Callable[[float, float], None] | None = None,
     speed_m_s: float | None = None,
     record: bool = False,
+    stability: StabilityConfig | None = None,
 ) -> RunResult:
     """Run ``scenario`` headless for ``duration_s`` (default: the scenario's) and summarise it.
 
     ``progress(sim_time_s, duration_s)`` is called after every step (a progress bar).
     ``record`` keeps the DVS sensor's whole event stream in :attr:`RunResult.events`.
+    ``stability``: the oscillation rule's thresholds. Given, a run too short to hold its windows after
+    the target's onset is refused before it starts (:meth:`StabilityConfig.check_run`); None (the
+    defaults, :data:`DEFAULT_STABILITY`) lets a short run through with ``oscillating`` None (not judged).
     """
     duration = scenario.duration_s if duration_s is None else duration_s
+    if stability is None:
+        stability = DEFAULT_STABILITY
+    else:
+        if not isinstance(stability, StabilityConfig):
+            raise TypeError(f"stability must be a StabilityConfig or None, got {stability!r}")
+        onset = motion_onset_s(scenario, scenario.settings)
+        if onset is not None:
+            stability.check_run(duration, onset)
     wall0 = time.perf_counter()
     loop = ClosedLoop(scenario, settings)
     rec = TraceRecorder()
@@ -264,7 +337,7 @@ def run_scenario(
             if progress is not None:
                 progress(snap.sim_time_s, duration)
         trace = rec.trace()
-        summary = summarise(trace, rec.switches, loop, time.perf_counter() - wall0, speed_m_s)
+        summary = summarise(trace, rec.switches, loop, time.perf_counter() - wall0, speed_m_s, stability)
     finally:
         loop.close()
     return RunResult(trace, summary, concatenate(packets) if record else None)
