@@ -100,6 +100,32 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, help="output directory")
 
 
+def _stability_options(p: argparse.ArgumentParser) -> None:
+    """``--stability-<field>`` for each threshold of the oscillation rule (evservo/runs/stability.py)."""
+    from dataclasses import fields
+
+    from ..runs.stability import StabilityConfig
+
+    for f in fields(StabilityConfig):
+        p.add_argument(
+            f"--stability-{f.name.replace('_', '-')}",
+            dest=f"stability_{f.name}",
+            type=float,
+            help=f"oscillation rule: {f.name} (default {f.default:g}; evservo/runs/stability.py)",
+        )
+
+
+def _stability(args):
+    """The StabilityConfig of ``--stability-*`` (None when none is given: the defaults)."""
+    from dataclasses import fields
+
+    from ..runs.stability import StabilityConfig
+
+    given = {f.name: getattr(args, f"stability_{f.name}", None) for f in fields(StabilityConfig)}
+    given = {k: v for k, v in given.items() if v is not None}
+    return StabilityConfig(**given) if given else None
+
+
 def build_parser(extra_commands=()) -> argparse.ArgumentParser:
     """The parser of the core's commands, plus ``(name, add_parser(subparsers), handler)`` extras."""
     parser = argparse.ArgumentParser(
@@ -121,6 +147,7 @@ def build_parser(extra_commands=()) -> argparse.ArgumentParser:
         help="also write the simulated DVS stream (.aedat4 opens in iniVation's DV, or .npz)",
     )
     _scenario_options(run)
+    _stability_options(run)
     cmp_ = sub.add_parser("compare", help="auto against classical (or --modes) over --speeds")
     cmp_.add_argument("scenario")
     cmp_.add_argument("--speeds", type=_speeds, required=True, help="comma-separated speeds in m/s")
@@ -177,6 +204,10 @@ def cmd_run(args) -> int:
     from ..runs.run import RUN_OUTPUTS, expected_output_bytes, run_scenario, write_outputs
 
     sc = _scenario(args, args.mode, args.speed)
+    stability = _stability(args)
+    if stability is not None:  # windows longer than the run: said before the run, not after
+        onset = sc.target.motion_onset_s
+        stability.check_run(sc.duration_s, None if onset is None else onset / sc.settings.robot_speed_scale)
     out = args.out or Path("runs") / f"{sc.name}-{sc.settings.mode}"
     record_in_set = args.record is not None and _inside(args.record, out)  # then part of the set it replaces
     names = RUN_OUTPUTS | ({args.record.name} if record_in_set else set())
@@ -191,13 +222,15 @@ def cmd_run(args) -> int:
     def progress(t, total):
         bar.update(min(t, total) - bar.n)  # tqdm redraws at most every mininterval
 
-    result = run_scenario(sc, progress=progress, speed_m_s=args.speed, record=args.record is not None)
+    result = run_scenario(
+        sc, progress=progress, speed_m_s=args.speed, record=args.record is not None, stability=stability
+    )
     bar.close()
     s = result.summary
     lat = "none" if s["response_latency_s"] is None else f"{1000 * s['response_latency_s']:.0f} ms"
     print(
         f"{sc.name} [{s['mode']}] lost={s['lost']} rms={s['rms_error_px']:.1f} px max={s['max_error_px']:.1f} px "
-        f"latency={lat} switches={[round(t, 3) for t in s['stage_switch_times_s']]} "
+        f"latency={lat} oscillating={s['oscillating']} switches={[round(t, 3) for t in s['stage_switch_times_s']]} "
         f"sim={s['sim_time_s']:.2f} s wall={s['wall_time_s']:.2f} s rtf={s['rtf']:.2f}"
     )
 

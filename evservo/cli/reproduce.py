@@ -1,6 +1,7 @@
 """``evservo reproduce``: every experiment of the paper and the benchmarks, into one report.
 
     evservo reproduce [--out report/] [--quick] [--jobs N] [--only figs45,fig8,...] [--no-progress]
+                      [--stability-rule oscillation|reversals]
 
 Writes OUT/index.md (figures and tables, each captioned with what it shows and the command),
 OUT/results.json (every number of the tables), the PNGs and OUT/traces/; the closed-loop runs go to
@@ -41,6 +42,13 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=2, help="local Dask worker processes (default 2)")
     p.add_argument("--only", type=_sections, help=f"comma-separated sections: {','.join(SECTION_NAMES)}")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--stability-rule",
+        default=None,
+        metavar="RULE",
+        help="how the gain sweeps call a run stable: 'oscillation' of the true image error (default) or the old "
+        "count of camera velocity reversals (evservo/runs/gains.py)",
+    )
     return p
 
 
@@ -52,8 +60,19 @@ def main_reproduce(args) -> int:
         if args.out.exists() and not args.out.is_dir():
             raise ValueError(f"--out {args.out} exists and is not a directory; give a directory")
         from ..reproduce.orchestrate import reproduce
+        from ..runs.gains import check_rule
 
-        res = reproduce(args.out, quick=args.quick, jobs=args.jobs, only=args.only, progress=not args.no_progress)
+        if args.stability_rule is not None:
+            check_rule(args.stability_rule)
+
+        res = reproduce(
+            args.out,
+            quick=args.quick,
+            jobs=args.jobs,
+            only=args.only,
+            progress=not args.no_progress,
+            stability_rule=args.stability_rule,
+        )
     except ValueError as exc:
         print(f"evservo reproduce: error: {exc}", file=sys.stderr)
         return 2

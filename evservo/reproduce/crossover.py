@@ -24,7 +24,7 @@ from ..control.stages import EVENT_SOURCES
 from ..runs.gains import STABILITY_RULES, pick
 from ..runs.spec import RunSpec, run_spec
 from .common import NEW_SUMMARY_KEYS, TRACE_KEYS, load_trace
-from .params import CrossoverParams
+from .params import CrossoverParams, check_sweep_judgeable
 
 TOP_SCENARIOS = {"two_tone": "sudden-start", "textured": "sudden-start-textured"}
 SUMMARY_KEYS = (
@@ -132,6 +132,8 @@ def plan(p: CrossoverParams):
     """The section's plan (:func:`evservo.runs.plans.run_plans`): sweep-engine runs; returns the sweep,
     gains and runs."""
     cfgs = configs(p)
+    probe = scenario(cfgs[0], p.sweep_speed_m_s, p.sweep_accel_m_s2, p.seeds[0], 1.0, p.sweep_duration_s)
+    check_sweep_judgeable(p.stability_rule, probe.duration_s, probe.target.motion_onset_s, "crossover sweep_duration_s")
     sweep_specs = {
         c["name"]: [
             _spec(c, p.sweep_speed_m_s, p.sweep_accel_m_s2, seed, lam, p.sweep_duration_s)

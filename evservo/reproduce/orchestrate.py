@@ -19,6 +19,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from ..runs.gains import DEFAULT_RULE
 from ..runs.plans import run_plans
 from ..runs.spec import RunSpec
 from ..runs.store import SweepStore, make_row
@@ -34,7 +35,7 @@ from . import (
     sudden_start,
     sudden_start_report,
 )
-from .params import params_for
+from .params import params_for, with_stability_rule
 from .sections import SECTION_NAMES
 
 SECTIONS = SECTION_NAMES
@@ -43,13 +44,17 @@ STORE_DIR = "runs"
 """The report's result store, under its ``OUT``: a sweep folder (:mod:`evservo.runs.store`)."""
 
 
-def command_line(out: Path, quick: bool, jobs: int, only: tuple[str, ...] | None) -> str:
+def command_line(
+    out: Path, quick: bool, jobs: int, only: tuple[str, ...] | None, stability_rule: str = DEFAULT_RULE
+) -> str:
     parts = ["evservo", "reproduce", "--out", str(out)]
     if quick:
         parts.append("--quick")
     parts += ["--jobs", str(jobs)]
     if only:
         parts += ["--only", ",".join(only)]
+    if stability_rule != DEFAULT_RULE:
+        parts += ["--stability-rule", stability_rule]
     return shlex.join(parts)
 
 
@@ -59,6 +64,7 @@ def reproduce(
     jobs: int = 2,
     only: tuple[str, ...] | None = None,
     progress: bool = True,
+    stability_rule: str | None = None,
 ) -> dict:
     """Run the chosen sections (all by default) and write ``out/index.md``, ``out/results.json`` and the PNGs.
 
@@ -75,7 +81,9 @@ def reproduce(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     p = params_for(quick)
-    cmd = command_line(out, quick, jobs, tuple(only) if only else None)
+    if stability_rule is not None:
+        p = with_stability_rule(p, stability_rule)
+    cmd = command_line(out, quick, jobs, tuple(only) if only else None, p.crossover.stability_rule)
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     meta = {
         "command": cmd,

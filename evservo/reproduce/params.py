@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 from ..runs.gains import DEFAULT_RULE, check_rule
+from ..runs.stability import DEFAULT_STABILITY
 
 
 @dataclass(frozen=True)
@@ -204,12 +205,27 @@ QUICK = Params(
 )
 
 
-def params_for(quick: bool, stability_rule: str = DEFAULT_RULE) -> Params:
-    """The full or ``--quick`` parameters, the gain sweeps picking by ``stability_rule``."""
-    p = QUICK if quick else FULL
+def params_for(quick: bool) -> Params:
+    return QUICK if quick else FULL
+
+
+def with_stability_rule(p: Params, stability_rule: str) -> Params:
+    """``p`` with its gain sweeps picking by ``stability_rule`` (one of :data:`evservo.runs.gains.STABILITY_RULES`)."""
     check_rule(stability_rule)
     return replace(
         p,
         sudden_start=replace(p.sudden_start, stability_rule=stability_rule),
         crossover=replace(p.crossover, stability_rule=stability_rule),
     )
+
+
+def check_sweep_judgeable(rule: str, duration_s: float, onset_s: float | None, what: str) -> None:
+    """Under the oscillation rule, a clear error when the sweep's runs (``duration_s``, the target starting
+    at ``onset_s``) are too short for the rule's windows (:meth:`StabilityConfig.check_run`), said before
+    any run starts; ``what`` names the parameters to change."""
+    if rule != "oscillation" or onset_s is None:
+        return
+    try:
+        DEFAULT_STABILITY.check_run(duration_s, onset_s)
+    except ValueError as exc:
+        raise ValueError(f"{what}: {exc}; or pick with stability_rule 'reversals'") from None

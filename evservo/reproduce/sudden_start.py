@@ -28,7 +28,7 @@ import numpy as np
 from ..runs.gains import highest_stable
 from ..runs.spec import RunSpec, run_spec
 from .common import NEW_SUMMARY_KEYS, TRACE_KEYS, load_trace
-from .params import SuddenStartParams
+from .params import SuddenStartParams, check_sweep_judgeable
 
 GAIN_SETS = ("same", "own", "own+ff")
 SERIES = (
@@ -147,6 +147,8 @@ def gain_configs(gains: dict) -> dict:
 def plan(p: SuddenStartParams):
     """The section's plan (:func:`evservo.runs.plans.run_plans`): sweep-engine runs; returns the raw runs."""
     v, a = p.sweep_speed_m_s, p.sweep_accel_m_s2
+    probe = scenario("events", v, a, 1.0, 1.0, False, p.duration_s)
+    check_sweep_judgeable(p.stability_rule, probe.duration_s, probe.target.motion_onset_s, "sudden_start duration_s")
     classical = [_spec(p, "classical", v, a, lam, lam, False) for lam in p.sweep_lambdas_per_s]
     events = [_spec(p, "events", v, a, lam, 20.0, False) for lam in p.sweep_lambdas_per_s]
     res = yield classical + events

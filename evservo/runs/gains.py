@@ -44,12 +44,13 @@ def stable(summary: dict, max_reversals: int = MAX_REVERSALS, rule: str = DEFAUL
             "this run's summary has no 'oscillating' (made before the oscillation rule): run it again, "
             "or pick with rule='reversals'"
         )
-    if summary["oscillating"] is None:
+    verdict = summary["oscillating"]
+    if verdict is None or (isinstance(verdict, float) and math.isnan(verdict)):  # a table's missing value
         raise ValueError(
             "this run's oscillation was not judged (oscillating is None: the run ends before its settle time "
             "and one segment after the target's start); lengthen the sweep's runs or pick with rule='reversals'"
         )
-    return not summary["oscillating"]
+    return not bool(verdict)
 
 
 def stable_by_gain(

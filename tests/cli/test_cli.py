@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from evservo.cli import main
 from evservo.runs.compare import format_table
@@ -129,3 +130,28 @@ def test_run_records_the_simulated_dvs_stream(tmp_path, capsys):
 def test_record_with_an_unknown_suffix_fails_before_the_run(tmp_path, capsys):
     assert main(["run", "sudden-start", "--record", str(tmp_path / "events.txt"), "--out", str(tmp_path)]) == 2
     assert "--record" in capsys.readouterr().err and not (tmp_path / "summary.json").exists()
+
+
+@pytest.mark.parametrize(
+    "flags, says",
+    [
+        (["--stability-segment-s", "5"], "longer than the run"),  # 0.5 + 0.3 + 5 s > the 3 s sudden start
+        (["--stability-settle-s", "2.5"], "longer than the run"),
+        (["--stability-min-amplitude-px", "0"], "min_amplitude_px must be a finite number > 0"),
+        (["--stability-segment-s", "-1"], "segment_s must be a finite number > 0"),
+        (["--stability-growth-ratio", "1"], "growth_ratio must be a finite number > 1"),
+    ],
+)
+def test_bad_stability_thresholds_are_refused_before_the_run(capsys, tmp_path, flags, says):
+    out = tmp_path / "o"
+    assert main(["run", "sudden-start", "--out", str(out), "--no-plots", *flags]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "evservo run: error" in err
+    assert not out.exists()  # nothing ran, nothing was written
+
+
+def test_reproduce_refuses_an_unknown_stability_rule(capsys, tmp_path):
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--stability-rule", "wobble"]) == 2
+    err = capsys.readouterr().err
+    assert "oscillation, reversals" in err and "'wobble'" in err
+    assert not (tmp_path / "r").exists()

@@ -185,7 +185,10 @@ def test_sudden_start_summaries_and_envelopes_are_recomputed_from_the_traces(rep
     # the gains of the grid are the sweep's: the highest stable grid value with a stable lower neighbour
     for mode, rows in ss["sweep"].items():
         key = "lambda_classical_per_s" if mode == "classical" else "lambda_per_s"
-        stable = sorted((r[key], (not r["lost"]) and r["camera_reversals"] <= ss["max_reversals"]) for r in rows)
+        if ss["stability_rule"] == "reversals":
+            stable = sorted((r[key], (not r["lost"]) and r["camera_reversals"] <= ss["max_reversals"]) for r in rows)
+        else:
+            stable = sorted((r[key], (not r["lost"]) and r["oscillating"] is False) for r in rows)
         ok = [lam for i, (lam, good) in enumerate(stable) if good and (i == 0 or stable[i - 1][1])]
         assert ss["gains"][mode] == (max(ok) if ok else min(ss["sweep_grid_per_s"]))
         assert [r["stable"] for r in rows] == [good for _, good in stable]

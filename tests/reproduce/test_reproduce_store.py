@@ -25,6 +25,7 @@ TINY = replace(
     duration_s=0.7,
     sweep_lambdas_per_s=(8.0, 60.0),
     sweep_speed_m_s=0.4,
+    stability_rule="reversals",  # 0.7 s ends before the oscillation rule's settle time and segment
 )
 
 
