@@ -3,7 +3,10 @@
 Per cell (robot top, acceleration, frame pipeline, speed) and source: how many seeds kept the target,
 the response latency (time to the first command asking the camera for 1 cm/s: ``command_latency_s``;
 and the onset → 2 mm of camera motion: ``response_latency_s``) as median and min–max over the seeds,
-the max error. *Responds first*: the source with the lowest median command latency among those that
+the max error; and toward the target (issue 18: ``first_toward_command_s``, the first command with 1 cm/s
+along the target's true direction of motion; ``toward_2mm_s``; ``backward_excursion_mm``). *Responds
+first*: the source with the lowest median latency of its first command toward the target
+(``first_toward_command_ms``; ``command_latency_ms`` for runs stored before it) among those that
 responded in every seed; *holds*: every seed kept the target.
 """
 
@@ -32,13 +35,24 @@ def _spread(values) -> dict:
     return {"median": float(np.median(v)), "min": float(min(v)), "max": float(max(v)), "n": len(v)}
 
 
+def _ms(runs: list[dict], key: str) -> dict:
+    return _spread([None if r.get(key) is None else 1e3 * r[key] for r in runs])
+
+
 def _source_cell(runs: list[dict]) -> dict:
-    """The seeds' figures of one source in one cell."""
-    cmd = [r["command_latency_s"] for r in runs]
+    """The seeds' figures of one source in one cell; ``verdict_key`` names the latency that decides who
+    responds first (toward the target when every run has it)."""
+    toward = all("first_toward_command_s" in r for r in runs)
+    verdict_s = "first_toward_command_s" if toward else "command_latency_s"
+    cmd = [r[verdict_s] for r in runs]
     return {
+        "verdict_key": "first_toward_command_ms" if toward else "command_latency_ms",
+        "first_toward_command_ms": _ms(runs, "first_toward_command_s"),
+        "toward_2mm_ms": _ms(runs, "toward_2mm_s"),
+        "backward_excursion_mm": _spread([r.get("backward_excursion_mm") for r in runs]),
         "held": sum(not r["lost"] for r in runs),
         "seeds": len(runs),
-        "command_latency_ms": _spread([None if v is None else 1e3 * v for v in cmd]),
+        "command_latency_ms": _ms(runs, "command_latency_s"),
         "response_latency_ms": _spread(
             [None if r["response_latency_s"] is None else 1e3 * r["response_latency_s"] for r in runs]
         ),
@@ -63,7 +77,7 @@ def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
                         lam = gains[cname]
                         runs = [by_config[(cname, speed, accel, seed, lam)] for seed in p.seeds]
                         per[kind] = _source_cell(runs)
-                    ok = {k: v["command_latency_ms"]["median"] for k, v in per.items() if v["responded_every_seed"]}
+                    ok = {k: v[v["verdict_key"]]["median"] for k, v in per.items() if v["responded_every_seed"]}
                     first = min(ok, key=ok.get) if ok else None
                     cells.append(
                         {
@@ -92,7 +106,8 @@ def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
 
 def plot_map(res: dict, p: CrossoverParams, top: str, accel: float, path: Path) -> Path:
     """Which source responds first (colour) per frame pipeline (rows) and speed (columns); each cell
-    annotated with the winner's median command latency and its lead over the runner-up (ms)."""
+    annotated with the winner's median latency of its first command toward the target (``verdict_key``)
+    and its lead over the runner-up (ms)."""
     frames = [label for label, _, _ in p.frame_configs]
     grid = np.full((len(frames), len(p.speeds_m_s)), WINNER_CODE[None])
     fig, ax = plt.subplots(figsize=(1.1 * len(p.speeds_m_s) + 4.5, 0.6 * len(frames) + 1.8))
@@ -101,7 +116,7 @@ def plot_map(res: dict, p: CrossoverParams, top: str, accel: float, path: Path) 
             continue
         i, j = frames.index(c["frames"]), p.speeds_m_s.index(c["speed_m_s"])
         grid[i, j] = WINNER_CODE[c["responds_first"]]
-        lat = sorted(v["command_latency_ms"]["median"] for v in c["sources"].values() if v["responded_every_seed"])
+        lat = sorted(v[v["verdict_key"]]["median"] for v in c["sources"].values() if v["responded_every_seed"])
         text = "none" if not lat else f"{lat[0]:.0f}" + (f"\n+{lat[1] - lat[0]:.0f}" if len(lat) > 1 else "")
         held = "".join(k[0].upper() for k in c["holds"])
         ax.text(j, i, f"{text}\n{held or '-'}", ha="center", va="center", fontsize=7)
@@ -118,7 +133,7 @@ def plot_map(res: dict, p: CrossoverParams, top: str, accel: float, path: Path) 
         fontsize=7,
     )
     ax.set_title(
-        f"first to respond (median command latency, ms; lead) · {top} top · {accel:g} m/s² · "
+        f"first to respond (median first command toward the target, ms; lead) · {top} top · {accel:g} m/s² · "
         "letters: sources that held in every seed",
         fontsize=8,
     )
@@ -169,7 +184,8 @@ def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
         md += [
             f"![first to respond, {top} top, {accel:g} m/s²]({path})",
             "",
-            f"*Figure 5.{i} — {top} top, {accel:g} m/s²: which source sends the arm its first command first, per "
+            f"*Figure 5.{i} — {top} top, {accel:g} m/s²: which source sends the arm its first command toward the "
+            "target first, per "
             "frame pipeline and speed; A, T, F: the AVF, the event tracker, the frame camera held the target in every "
             f"seed.* Command: `{command}`.",
             "",
@@ -192,16 +208,35 @@ def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
                     cell(lat["median"], 0),
                     f"{cell(lat['min'], 0)}–{cell(lat['max'], 0)}",
                     cell(v["response_latency_ms"]["median"], 0),
+                    cell(v["first_toward_command_ms"]["median"], 0),
+                    cell(v["toward_2mm_ms"]["median"], 0),
+                    cell(v["backward_excursion_mm"]["median"], 1),
                     cell(v["max_error_px"]["median"], 1),
                 ]
             )
     md += [
-        "**Table 5.2 — every cell**: held (seeds), command latency (median, min–max over seeds, ms), the 2 mm "
-        "response latency (median, ms), max error (median, DVS px); the event sources' rows once per top, "
+        "**Table 5.2 — every cell**: held (seeds), command latency (any direction; median, min–max over seeds, "
+        "ms), the 2 mm response latency (any direction; median, ms), toward the target: the first command "
+        "(≥ 1 cm/s along the target's motion), the first 2 mm (median, ms) and the backward excursion (median, "
+        "mm), max error (median, DVS px); the event sources' rows once per top, "
         "acceleration and speed (they do not depend on the frame pipeline).",
         "",
         md_table(
-            ["top", "a (m/s²)", "frames", "v (m/s)", "source", "held", "cmd lat", "spread", "2 mm lat", "max err"],
+            [
+                "top",
+                "a (m/s²)",
+                "frames",
+                "v (m/s)",
+                "source",
+                "held",
+                "cmd lat",
+                "spread",
+                "2 mm lat",
+                "toward cmd",
+                "toward 2 mm",
+                "back (mm)",
+                "max err",
+            ],
             table,
         ),
         "",
