@@ -73,3 +73,18 @@ def test_toward_latencies_on_a_real_run(runs):
     cmd_along = -tr["command_world_m_s"][:, 1]
     hit = np.flatnonzero((t >= onset - 1e-9) & (cmd_along >= 0.01))
     assert s["first_toward_command_s"] == pytest.approx(t[hit[0]] - onset, abs=1e-9)
+
+
+def _frames(lam: float):
+    sc = builtin("sudden-start").with_overrides(mode="classical", lambda_classical_per_s=lam)
+    return run_scenario(sc, duration_s=DURATION_S, stability=StabilityConfig()).summary
+
+
+def test_the_frame_servo_beyond_its_discrete_delay_limit_is_flagged_and_below_it_is_not():
+    # independent of the rule: a servo sampled at T = 1/30 s with a delay of at least one frame is unstable
+    # for λT > 1 (docs: the discrete limit on λT is 1, 0.62, 0.45 for 1, 2, 3 frames of delay)
+    T = 1.0 / builtin("sudden-start").frame_camera.frame_rate_hz
+    fast, slow = 60.0, 4.0
+    assert fast * T > 1.0 and slow * T < 0.45
+    assert _frames(fast)["oscillating"] is True
+    assert _frames(slow)["oscillating"] is False
