@@ -50,8 +50,10 @@ class StabilityConfig:
     - ``max_frequency_hz`` = 50 Hz: an assumption, a tenth of the 1 kHz control rate's Nyquist band:
       faster motion of several px is beyond the arm's joint accelerations; faster error is noise.
     - ``min_amplitude_px`` = 2.5 px: an assumption, 2.5 times the 1 px noise the rule must pass
-      (whose strongest sinusoid in a 0.5 s segment is about 0.2 px) and half the ±5 px oscillation it
-      must flag; about 2 % of the DVS128's 128 px width.
+      (white noise of σ 1 px on x and y reads 0.3–0.4 px here: the power near its strongest in-band
+      frequency) and half the ±5 px oscillation it must flag; about 2 % of the DVS128's 128 px width.
+      Chosen before any run was measured; the AVF on the textured top reads 1.6–2.5 px at 16–60 /s
+      (docs/results.md), so its verdict sits near this threshold.
     - ``growth_ratio`` = 1.5: an envelope growing by half from the first segment to the last is
       growing (an assumption; a damped error shrinks, a sustained one stays near 1).
     """

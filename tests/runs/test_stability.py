@@ -65,7 +65,7 @@ def test_one_px_noise_is_not_oscillating():
     e = rng.normal(0.0, 1.0, size=(T.size, 2)) + np.array([8.0, -3.0])  # a steady lag plus 1 px noise
     v = oscillation(T, e, TARGET)
     assert not v.oscillating
-    assert v.amplitude_px < 0.5  # white noise of σ 1 px: its strongest sinusoid in 0.5 s is ~0.2 px
+    assert v.amplitude_px < 0.5  # white noise of σ 1 px: the power near its strongest frequency, ~0.35 px
 
 
 def test_sustained_5px_at_5hz_is_oscillating_and_measured():
