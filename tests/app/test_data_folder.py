@@ -112,7 +112,6 @@ def test_the_shared_recordings_are_the_default_when_present():
     assert PROJECT_DATA_DIR == Path(__file__).resolve().parents[3] / "shared" / "data" / "dvs128"
     assert default_data_dir() == (PROJECT_DATA_DIR if PROJECT_DATA_DIR.is_dir() else None)
 
-
 @pytest.mark.parametrize("name", ["x" * 300 + ".aedat", "é" * 200 + ".aedat", "<b>" * 90])
 def test_an_upload_whose_name_is_too_long_for_a_file_is_kept_and_replays_under_that_name(tmp_path, name):
     """Linux allows 255 bytes a file name: the upload is stored under a shorter one, and the recording
