@@ -239,12 +239,22 @@ def markdown(res: dict, figs: dict, command: str) -> str:
         row = [cell(lam, 0)]
         for m in ("classical", "events", "auto"):
             r = res["sweep"][m][i]
-            row += [cell(r["camera_reversals"], 0), cell(r["lost"]), cell(r["max_error_px"])]
+            row += [
+                cell(r["camera_reversals"], 0),
+                cell(r.get("oscillation_px"), 2),
+                cell(r["stable"]),
+                cell(r["lost"]),
+                cell(r["max_error_px"]),
+            ]
         rows.append(row)
     out.append(
         md_table(
             ["λ (1/s)"]
-            + [f"{m} {c}" for m in ("classical", "events", "auto") for c in ("reversals", "lost", "max px")],
+            + [
+                f"{m} {c}"
+                for m in ("classical", "events", "auto")
+                for c in ("reversals", "osc px", "stable", "lost", "max px")
+            ],
             rows,
         )
     )
