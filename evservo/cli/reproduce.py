@@ -2,6 +2,7 @@
 
     evservo reproduce [--out report/] [--quick] [--jobs N] [--only figs45,fig8,...] [--no-progress]
                       [--dashboard-address HOST:PORT]
+                      [--stability-rule oscillation|reversals]
 
 Writes OUT/index.md (figures and tables, each captioned with what it shows and the command),
 OUT/results.json (every number of the tables), the PNGs and OUT/traces/; the closed-loop runs go to
@@ -45,6 +46,13 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     from .sweep import add_dashboard_argument
 
     add_dashboard_argument(p)
+    p.add_argument(
+        "--stability-rule",
+        default=None,
+        metavar="RULE",
+        help="how the gain sweeps call a run stable: 'oscillation' of the true image error (default) or the old "
+        "count of camera velocity reversals (evservo/runs/gains.py)",
+    )
     return p
 
 
@@ -59,6 +67,11 @@ def main_reproduce(args) -> int:
         from ..runs.engine import check_dashboard_address
 
         check_dashboard_address(args.dashboard_address)
+        from ..runs.gains import check_rule
+
+        if args.stability_rule is not None:
+            check_rule(args.stability_rule)
+
         res = reproduce(
             args.out,
             quick=args.quick,
@@ -66,6 +79,7 @@ def main_reproduce(args) -> int:
             only=args.only,
             progress=not args.no_progress,
             dashboard_address=args.dashboard_address,
+            stability_rule=args.stability_rule,
         )
     except ValueError as exc:
         print(f"evservo reproduce: error: {exc}", file=sys.stderr)
