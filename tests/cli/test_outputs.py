@@ -89,7 +89,7 @@ def small_result(**summary):
     from evservo.runs import run as run_module
 
     base = {"lost": False, "mode": "avf", "rms_error_px": 1.0, "max_error_px": 2.0, "response_latency_s": None}
-    base |= {"stage_switch_times_s": [], "sim_time_s": 1.0, "wall_time_s": 1.0, "rtf": 1.0}
+    base |= {"stage_switch_times_s": [], "sim_time_s": 1.0, "wall_time_s": 1.0, "rtf": 1.0, "oscillating": None}
     events = np.zeros(2, EVENT_DTYPE)
     return run_module.RunResult(run_module.Trace({"time_s": np.arange(3.0)}), base | summary, events)
 
