@@ -75,11 +75,38 @@ def first_command_s(
     return command_latency_s(time_s, command_speed_m_s, onset_s, COMMAND_SPEED_M_S)
 
 
-def verdict(labels: tuple[str, str], first_s: tuple[float | None, float | None], since_onset_s: float | None) -> str:
-    """One line saying which arm responded first (time to first arm command) and by how much.
+def held_text(labels: tuple[str, str], held: tuple[tuple[float | None, bool], tuple[float | None, bool]]) -> str:
+    """Who held the target since the start: each arm's largest image error (px) and whether it lost it.
+
+    ``held``: per arm (largest error since the onset or None, lost at any step since the onset)."""
+    parts = []
+    for arm, label, (largest, lost) in zip("AB", labels, held):
+        size = "–" if largest is None else f"{largest:.0f} px"
+        parts.append(f"{arm} ({md_text(label)}) {'**lost it**' if lost else 'held'}, largest error {size}")
+    return "; ".join(parts)
+
+
+def verdict(
+    labels: tuple[str, str],
+    first_s: tuple[float | None, float | None],
+    since_onset_s: float | None,
+    held: tuple[tuple[float | None, bool], tuple[float | None, bool]] | None = None,
+) -> str:
+    """Which arm responded first (time to first arm command) and by how much, then (with ``held``,
+    once the robot has started) who held the target: responding first is not holding.
 
     ``first_s``: each arm's time from the onset to its first command (None: not yet);
-    ``since_onset_s``: sim time since the onset now (None: the robot has not started)."""
+    ``since_onset_s``: sim time since the onset now (None: the robot has not started);
+    ``held``: as :func:`held_text` takes it."""
+    first = _first_text(labels, first_s, since_onset_s)
+    if held is None or since_onset_s is None or since_onset_s < 0:
+        return first
+    return f"{first}  \n{held_text(labels, held)}"
+
+
+def _first_text(
+    labels: tuple[str, str], first_s: tuple[float | None, float | None], since_onset_s: float | None
+) -> str:
     (la, lb), (fa, fb) = (md_text(label) for label in labels), first_s
     if since_onset_s is None or since_onset_s < 0:
         return "Race: waiting for the robot's sudden start"
@@ -227,7 +254,7 @@ class RaceLoop:
             a_settings=self.a.settings,
             onset_s=self._onset,
             first_s=tuple(self._first),
-            verdict=verdict(labels, tuple(self._first), since),
+            verdict=verdict(labels, tuple(self._first), since, tuple(zip(self._largest, self._lost))),
             curve=self._curve.data[: self._curve.n],
         )
 
@@ -236,6 +263,8 @@ class RaceLoop:
         scale = float(self.settings.robot_speed_scale)
         self._onset = None if onset is None else onset / scale
         self._first: list[float | None] = [None, None]
+        self._largest: list[float | None] = [None, None]  # each arm's largest image error since the onset (px)
+        self._lost = [False, False]  # each arm lost the target at some step since the onset
         self._curve = Curve()
         self._next_sample = 0.0
         self._window = DisplayWindow()
@@ -251,6 +280,10 @@ class RaceLoop:
         t = float(sa.sim_time_s)
         if self._onset is not None and t >= self._onset - 1e-9:
             for i, snap in enumerate((sa, sb)):
+                err = float(snap.error_px)
+                if np.isfinite(err) and (self._largest[i] is None or err > self._largest[i]):
+                    self._largest[i] = err
+                self._lost[i] = self._lost[i] or bool(snap.lost)
                 if self._first[i] is None:
                     speed = float(np.linalg.norm(np.asarray(snap.twist_cmd)[:3]))
                     self._first[i] = first_command_s([t], [speed], self._onset)

@@ -164,6 +164,7 @@ class _Snap:
     twist_cmd: np.ndarray
     error_px: float
     pipeline_result: object = None
+    lost: bool = False
 
 
 class _FakeArm:
@@ -207,6 +208,8 @@ def test_the_race_loop_records_both_arms_first_commands_every_step():
     race = loop.race
     assert race.first_s[1] == pytest.approx(0.072)
     assert "59 ms sooner" in race.verdict
+    largest = 10.0 * float(loop.a.snapshot.sim_time_s)  # the fake's error grows with t: the last step's
+    assert f"A (event tracker) held, largest error {largest:.0f} px" in race.verdict
     assert race.max_errors_px()[0] == pytest.approx(10.0 * race.curve[-1, 0])  # the fake's error grows with t
     t, ea, eb = race.plot_data()
     assert len(t) == len(ea) == len(eb) >= 2 and np.all(np.diff(t) > 0)
@@ -302,3 +305,14 @@ def test_race_mode_from_the_controls_then_a_preset_then_off(app):
     assert pub.race is None and not any(c.visible for c in app.race.columns.values())
     assert pub.scenario == p.scenario and pub.settings.lambda_classical_per_s == p.lambda_classical_per_s
     assert LoopPlan(budget=p.budget) == app.plan
+
+
+def test_the_verdict_says_who_held_as_well_as_who_responded_first():
+    """Issue 21: 'A responded first' while A's error grew to 10× B's. Responding first is not holding."""
+    labels = ("event tracker", "frame camera")
+    v = verdict(labels, (0.013, 0.139), 0.5, ((80.4, True), (8.2, False)))
+    first, held = v.split("  \n")
+    assert "A (event tracker) responded first" in first
+    assert held == "A (event tracker) **lost it**, largest error 80 px; B (frame camera) held, largest error 8 px"
+    assert verdict(labels, (None, None), None, ((None, False), (None, False))) == verdict(labels, (None, None), None)
+    assert "largest error –" in verdict(labels, (None, None), 0.01, ((None, False), (2.0, False)))
