@@ -26,15 +26,12 @@ robots' top speed (about 24 m/s with the defaults; the robot of the paper moves 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 from ..sensor.sampling import DVSSamplingConfig
 from ..world.assets import HOME_CAMERA_HEIGHT_M
 from ..world.cameras import DVS128_SPEC
-
-if TYPE_CHECKING:
-    from .scenario import Scenario
-    from .settings import LoopSettings
+from .settings import LoopSettings
 
 DISCRETE_GAIN_BOUND = 2.0
 """λ T at which a sampled proportional loop stops converging (dimensionless; |1 − λ T| < 1)."""
@@ -59,9 +56,10 @@ def max_robot_speed_m_s(sampling: DVSSamplingConfig) -> float:
     return max_image_speed_px_s(sampling) * depth_m / DVS128_SPEC.focal_px
 
 
-def check_within_world(scenario: Scenario, settings: LoopSettings | None = None) -> None:
+def check_within_world(scenario: Any, settings: LoopSettings | None = None) -> None:
     """Raise ``ValueError`` naming the figure, its range and why when ``settings`` (default: the
-    scenario's own) ask for a gain or a robot speed the scenario's world does not allow."""
+    scenario's own) ask for a gain or a robot speed the :class:`~evservo.loop.scenario.Scenario`
+    ``scenario`` does not allow (typed loosely: the scenario checks itself with this while it is made)."""
     s = scenario.settings if settings is None else settings
     gains = (
         ("lambda_per_s", s.lambda_per_s, scenario.dvs_rate_hz, "the DVS packet rate (dvs_rate_hz)"),

@@ -221,8 +221,9 @@ def with_stability_rule(p: Params, stability_rule: str) -> Params:
 
 def check_sweep_judgeable(rule: str, duration_s: float, onset_s: float | None, what: str) -> None:
     """Under the oscillation rule, a clear error when the sweep's runs (``duration_s``, the target starting
-    at ``onset_s``) are too short for the rule's windows (:meth:`StabilityConfig.check_run`), said before
-    any run starts; ``what`` names the parameters to change."""
+    at ``onset_s``) are too short for the rule's windows
+    (:meth:`evservo.runs.stability.StabilityConfig.check_run`), said before any run starts; ``what``
+    names the parameters to change."""
     if rule != "oscillation" or onset_s is None:
         return
     try:
