@@ -92,7 +92,13 @@ class ReplayControls:
         where = {self._tmp.name: "(upload)", str(Path(self._tmp.name) / name): name}
         try:
             path = save_upload(name, content, self._tmp.name, self.max_bytes)
-        except (ValueError, OSError) as exc:
+        except OSError as exc:  # the server's fault, not the file's: say so, without the server's paths
+            why = exc.strerror or type(exc).__name__
+            raise ValueError(
+                f"{name} could not be stored on the server to be read ({why}); try again once the server "
+                "has room, or replay it as a file on the server"
+            ) from exc
+        except ValueError as exc:
             raise ValueError(scrub(describe(exc), where)) from exc
         where = {str(path): name, **where}  # a long name is stored shorter: messages still say the given one
         try:

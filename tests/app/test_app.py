@@ -505,6 +505,36 @@ def test_a_bad_upload_names_the_upload_and_never_the_servers_temp_folder(app):
     assert not app.runner.replaying
 
 
+@pytest.mark.parametrize("fault", ["a file", "gone", "full"])
+def test_an_upload_the_server_cannot_store_is_one_clear_notification(app, tmp_path, monkeypatch, fault):
+    """The app's one save action, an upload stored before it is read (issue 22 item 5): its folder a
+    file, gone, or the disk full; one line in the tab naming the upload, no server path, nothing kept."""
+    import errno
+
+    from viser import UploadedFile
+
+    from evservo_app.logic import replay_source
+
+    where = tmp_path / "uploads"
+    if fault == "a file":
+        where.write_text("not a folder")
+    elif fault == "full":
+        where.mkdir()
+
+        def full(*args, **kwargs):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        monkeypatch.setattr(replay_source, "atomic_write", full)
+    monkeypatch.setattr(app.replay._tmp, "name", str(where))
+    app.notes.clear()
+    app.replay.upload._impl.value = UploadedFile("mine.aedat", b"#!AER-DAT2.0\r\n" + bytes(80))
+    click(app, app.replay.upload)
+    assert app.notes and app.notes[-1][0] == "Cannot replay the recording"
+    body = app.notes[-1][1]
+    assert "mine.aedat" in body and str(tmp_path) not in body and "Traceback" not in body, body
+    assert len(body.splitlines()) == 1 and not app.runner.replaying
+
+
 def test_an_aedat4_upload_is_read_in_a_child_process_and_replays(app, tmp_path):
     from viser import UploadedFile
 

@@ -159,6 +159,7 @@ def test_an_interrupted_sweep_keeps_its_finished_runs_and_resumes(tmp_path, clie
             proc.kill()
     assert proc.returncode == 130, err
     assert "run the same command to resume" in err
+    assert "Traceback" not in err, err  # one line, no Dask heartbeat or comm tracebacks (issue 22)
     kept = len(list((out / "records").glob("*.json")))
     table = pq.read_table(out / "results.parquet").to_pylist()
     assert 1 <= kept < 6 and len(table) == kept
