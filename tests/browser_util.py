@@ -47,7 +47,11 @@ def dismiss_webgl_notice(page) -> None:
     if notice.count():
         # the button's own click(), not a pointer click: on a loaded machine playwright's wait for a
         # still, unobscured target timed out while the notice slid in (cosmetic: for screenshots only)
-        notice.first.locator("button").first.evaluate("button => button.click()", timeout=10_000)
+        try:
+            notice.first.locator("button").first.evaluate("button => button.click()", timeout=10_000)
+        except Exception as exc:  # playwright's TimeoutError: the page was too busy to run it in time
+            if "Timeout" not in type(exc).__name__:
+                raise
 
 
 @dataclass(frozen=True)

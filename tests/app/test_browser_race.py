@@ -97,13 +97,15 @@ def test_race_mode_in_the_browser(tmp_path):
             assert later["a"] > 0 and later["b"] > 0, f"both error curves have data: {later}"
             for arm in "AB":
                 wait_for(lambda arm=arm: race_image_hash(page, arm) not in (None, first[arm]), 20, f"arm {arm} anew")
-            text = page.locator("p", has_text="responded first").first.inner_text()
-            assert "ms after the start" in text and "sooner" in text, text
-            rendered = re.sub(r"\\(.)", r"\1", app.runner.published.race.verdict.replace("**", ""))  # as shown
-            assert text == rendered  # the verdict the race computed
-
+            # paused first: the verdict's largest errors change with every step while it runs
             app.runner.pause()
             wait_for(lambda: not app.runner.published.playing, 10, "the pause")
+            verdict = app.runner.published.race.verdict.replace("**", "").replace("  \n", "\n")  # a hard break: <br>
+            rendered = re.sub(r"\\(.)", r"\1", verdict)  # as shown
+            verdict_line = page.locator("p", has_text="responded first").first
+            text = wait_for(lambda: (t := verdict_line.inner_text()) == rendered and t, 30, "the page's verdict")
+            assert "ms after the start" in text and "sooner" in text, text
+            assert "held, largest error" in text or "lost it" in text, text  # who held, on its own line
             page.wait_for_timeout(2000)
             page.screenshot(path=str(OUT / "race.png"))
             browser.close()
