@@ -179,6 +179,7 @@ class ClosedLoop:
         self._dvs_image = w.render_intensity(DVS)
         self._sensor.reset(0, self._dvs_image)  # checks the renderer's image once
         self._trusted_images = self._dvs_image.dtype == np.float64 and self._dvs_image.flags.c_contiguous
+        self._effective = None  # (settings, band, the effective PipelineConfig): _effective_pipeline's last
         self._pipeline = EventPipeline(self._effective_pipeline(None))
         self._machine = StageMachine(s.stages, s.mode, s.source)
         self._applied_forced = s.forced_stage
@@ -331,19 +332,23 @@ class ClosedLoop:
 
     def _effective_pipeline(self, band):
         """The user's pipeline with the machine's band (None: the user's own), the tracker run when
-        it is stage 2's source."""
+        it is stage 2's source. Built (and its configs validated) only when the settings object or
+        the band changed since the last call; otherwise the same object as last time."""
         s = self.settings
+        if self._effective is not None and self._effective[0] is s and self._effective[1] == band:
+            return self._effective[2]
         cfg = s.pipeline
         if s.source == "tracker" and cfg.tracker is None:
             cfg = replace(cfg, tracker=TrackerConfig())
-        if band is None:
-            return cfg
-        return replace(cfg, classify=ClassifyConfig(tau1_us=band[0], tau2_us=band[1]))
+        if band is not None:
+            cfg = replace(cfg, classify=ClassifyConfig(tau1_us=band[0], tau2_us=band[1]))
+        self._effective = (s, band, cfg)
+        return cfg
 
     def _place_band(self, band) -> None:
         self._band = band
         eff = self._effective_pipeline(self._machine_band())
-        if eff != self._pipeline.config:
+        if eff is not self._pipeline.config and eff != self._pipeline.config:
             self._pipeline.reconfigure(eff)
 
     def _target_px(self) -> dict[str, np.ndarray]:

@@ -76,6 +76,8 @@ class Servo:
         self._held_twist = np.zeros(6)
         self._ff_prev: tuple[np.ndarray, np.ndarray] | None = None
         self._ff_est: dict[str, np.ndarray | None] = {DVS: None, RGB: None}
+        self._arm_cache = None  # (the settings' arm, that arm with the start posture)
+        self._ibvs_cache: dict[tuple[float, str], IBVSConfig] = {}
 
     def latch(self, t_s: float) -> np.ndarray:
         """Latch the newest command into the drive at ``t_s`` when a drive tick is due (acceleration
@@ -111,7 +113,7 @@ class Servo:
             self._ff_prev, self._ff_est[DVS] = None, None
             twist = self._frame_twist(inputs.frames, K, Z, inputs.s_d.get(RGB), s)
         self.twist = twist
-        arm = s.arm if s.arm.posture_q_rad is not None else _with_posture(s.arm, self._q_start)
+        arm = self._arm_config(s.arm)
         self.qdot_cmd = camera_twist_to_qdot(
             self._kin,
             inputs.q,
@@ -129,7 +131,7 @@ class Servo:
             self._ff_prev, self._ff_est[DVS] = None, None
             return np.zeros(6)
         self.s_px = avf.points_px
-        cfg = IBVSConfig(lambda_per_s=s.lambda_per_s, dofs="planar" if s.avf_rotation else "translation")
+        cfg = self._ibvs_config(s.lambda_per_s, "planar" if s.avf_rotation else "translation")
         sn = pixels_to_normalised(avf.points_px, K).ravel()
         ff = self._avf_feedforward(sn, Z, T_dvs, s.feedforward_smoothing_s) if s.feedforward else None
         return ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
@@ -140,7 +142,7 @@ class Servo:
             self._ff_prev, self._ff_est[DVS] = None, None
             return np.zeros(6)
         self.s_px = tracked.points_px
-        cfg = IBVSConfig(lambda_per_s=s.lambda_per_s, dofs="planar" if s.avf_rotation else "translation")
+        cfg = self._ibvs_config(s.lambda_per_s, "planar" if s.avf_rotation else "translation")
         sn = pixels_to_normalised(tracked.points_px, K).ravel()
         ff = None
         if s.feedforward:
@@ -175,7 +177,7 @@ class Servo:
             return np.zeros(6)
         self.s_px = current.features.points_px
         if self._held_frame_mid != current.mid_s:  # a new frame: a new command
-            cfg = IBVSConfig(lambda_per_s=s.lambda_classical_per_s)
+            cfg = self._ibvs_config(s.lambda_classical_per_s, IBVSConfig.dofs)
             sn = pixels_to_normalised(current.features.points_px, K).ravel()
             ff = None
             if s.feedforward:
@@ -184,6 +186,25 @@ class Servo:
             self._held_twist = ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
             self._held_frame_mid = current.mid_s
         return self._held_twist
+
+    def _arm_config(self, arm):
+        """``arm`` with the null-space posture held at the start pose when it names none; built once
+        per ``arm`` object (the settings' ``arm`` changes only when the settings do)."""
+        if arm.posture_q_rad is not None:
+            return arm
+        if self._arm_cache is None or self._arm_cache[0] is not arm:
+            self._arm_cache = (arm, _with_posture(arm, self._q_start))
+        return self._arm_cache[1]
+
+    def _ibvs_config(self, lambda_per_s: float, dofs: str) -> IBVSConfig:
+        """The IBVS law's config for gain ``lambda_per_s`` (1/s) and ``dofs``, validated once per pair."""
+        key = (lambda_per_s, dofs)
+        cfg = self._ibvs_cache.get(key)
+        if cfg is None:
+            if len(self._ibvs_cache) >= 16:  # a gain slider dragged live makes many; keep the last few
+                self._ibvs_cache.clear()
+            cfg = self._ibvs_cache[key] = IBVSConfig(lambda_per_s=lambda_per_s, dofs=dofs)
+        return cfg
 
     def _smooth(self, source: str, raw: np.ndarray, dt_s: float, tau_s: float) -> np.ndarray:
         """First-order low-pass of ``source``'s target-velocity estimate (time constant ``tau_s``)."""
