@@ -126,6 +126,7 @@ class StageMachine:
         self._band: tuple[int, int] | None = None
         self._band_set_at_s = -math.inf
         self._counts: deque[tuple[float, int]] = deque()
+        self._n_band = 0  # the sum of the counts in ``_counts``, kept as they come and go
         self._lost_since: float | None = None
         self._good_since: float | None = None
         self._lost_why = ""
@@ -214,9 +215,11 @@ class StageMachine:
         """Count in-band transitions over the window and say whether the AVF counts as lost, and why."""
         if result is not None:
             classes = np.asarray(result.classes)
-            self._counts.append((t_s, int(np.count_nonzero(classes == BAND_CLASS))))
+            n = int(np.count_nonzero(classes == BAND_CLASS))
+            self._counts.append((t_s, n))
+            self._n_band += n
         while self._counts and self._counts[0][0] <= t_s - self.config.band_window_s:
-            self._counts.popleft()
+            self._n_band -= self._counts.popleft()[1]
         if result is None:
             return False, ""
         if self.source == "tracker":
@@ -224,7 +227,7 @@ class StageMachine:
             return (
                 (False, "") if tracked is not None and tracked.points_px is not None else (True, "no tracked cluster")
             )
-        n_band = sum(n for _, n in self._counts)
+        n_band = self._n_band
         if result.histogram_flat:
             return True, "histogram flat"
         if n_band < self.config.min_band_transitions:
