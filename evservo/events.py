@@ -53,7 +53,9 @@ DVS128 = SensorSize(128, 128)
 
 
 def seconds_to_us(seconds: float | np.ndarray) -> np.ndarray | int:
-    """Simulation time in seconds → event time in integer µs (rounded to nearest)."""
+    """Simulation time in seconds → event time in integer µs (rounded to nearest, ties to even)."""
+    if isinstance(seconds, float) and abs(seconds) < 9e12:  # the loop's scalar, without numpy's overhead
+        return int(round(seconds * 1e6))  # round() and np.rint both round half to even
     us = np.rint(np.asarray(seconds, dtype=np.float64) * 1e6).astype(np.int64)
     return int(us) if us.ndim == 0 else us
 

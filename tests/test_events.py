@@ -66,3 +66,14 @@ def test_time_conversion_is_one_place_and_exact_at_us():
     assert seconds_to_us(1.234567) == 1_234_567
     assert us_to_seconds(2_500_000) == 2.5
     assert np.array_equal(seconds_to_us(np.array([0.0, 1e-6])), [0, 1])
+
+
+def test_a_float_converts_as_the_same_time_in_an_array_does():
+    """The scalar path (plain Python, for the loop) and the array path (numpy's rint) agree exactly."""
+    rng = np.random.default_rng(3)
+    seconds = np.concatenate(
+        (rng.uniform(-1e3, 1e3, 20_000), np.arange(20_000) * 1e-3, np.arange(20_000) * 5e-7, [2.5e-6, 3.5e-6, -2.5e-6])
+    )
+    scalar = [seconds_to_us(float(s)) for s in seconds]
+    assert all(type(v) is int for v in scalar)
+    assert np.array_equal(scalar, seconds_to_us(seconds))

@@ -109,9 +109,9 @@ def scale_to_joint_limits(qdot, qdot_max) -> np.ndarray:
     """``q̇`` scaled by one factor ≤ 1 so that ``|q̇_i| ≤ q̇max_i`` for every joint."""
     qdot = np.asarray(qdot, dtype=float)
     qdot_max = np.asarray(qdot_max, dtype=float)
-    if qdot_max.shape != qdot.shape or not np.all(qdot_max > 0):
+    if qdot_max.shape != qdot.shape or not (qdot_max > 0).all():
         raise ValueError(f"qdot_max must be positive with shape {qdot.shape}, got {qdot_max}")
-    ratio = np.max(np.abs(qdot) / qdot_max)
+    ratio = (np.abs(qdot) / qdot_max).max()
     return qdot / ratio if ratio > 1 else qdot
 
 
@@ -136,7 +136,7 @@ def camera_twist_to_qdot(
     if q.shape != (7,):
         raise ValueError(f"q must hold the 7 PA10 joint angles (rad), got shape {q.shape}")
     twist = np.asarray(twist_camera, dtype=float)
-    if twist.shape != (6,) or not np.all(np.isfinite(twist)):
+    if twist.shape != (6,) or not np.isfinite(twist).all():
         raise ValueError(f"twist_camera must be a finite 6-vector (vx, vy, vz, wx, wy, wz), got {twist}")
     height = cfg.desired_height_m if desired_height_m is None else desired_height_m
     if height is not None and not height > 0:

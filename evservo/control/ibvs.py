@@ -157,7 +157,7 @@ def _features(name: str, s) -> np.ndarray:
     s = np.asarray(s, dtype=float)
     if s.ndim != 1 or s.size < 2 or s.size % 2:
         raise ValueError(f"{name} must be a stacked vector (x1, y1, …, xN, yN) of even length, got shape {s.shape}")
-    if not np.all(np.isfinite(s)):
+    if not np.isfinite(s).all():
         raise ValueError(f"{name} must be finite, got {s}")
     return s
 
@@ -196,8 +196,8 @@ def ibvs_twist(s, s_d, Z, cfg: IBVSConfig, s_dot_target=None, Z_desired=None) ->
             raise ValueError(
                 f"Z must be a scalar or have shape ({s.size // 2},) (one depth per point), got {Z_arr.shape}"
             )
-        Z_points = np.broadcast_to(Z_arr, (s.size // 2,)).copy()
-        if not np.all(Z_points > 0):
+        Z_points = np.full(s.size // 2, Z_arr) if Z_arr.ndim == 0 else Z_arr.copy()  # broadcast_to cost more than the kernel
+        if not (Z_points > 0).all():
             raise ValueError(f"Z (depth, m) must be > 0 for every point, got min {Z_points.min()}")
         target = np.zeros(s.size) if s_dot_target is None else _features("s_dot_target", s_dot_target)
         if target.shape != s.shape:

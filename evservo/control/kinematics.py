@@ -77,7 +77,7 @@ class ArmKinematics:
 
     def _q(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=np.float64)
-        if q.shape != (7,) or not np.all(np.isfinite(q)):
+        if q.shape != (7,) or not np.isfinite(q).all():
             raise ValueError(f"q must be 7 finite joint positions (rad), got shape {q.shape}")
         return q
 
