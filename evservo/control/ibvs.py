@@ -196,7 +196,8 @@ def ibvs_twist(s, s_d, Z, cfg: IBVSConfig, s_dot_target=None, Z_desired=None) ->
             raise ValueError(
                 f"Z must be a scalar or have shape ({s.size // 2},) (one depth per point), got {Z_arr.shape}"
             )
-        Z_points = np.full(s.size // 2, Z_arr) if Z_arr.ndim == 0 else Z_arr.copy()  # broadcast_to cost more than the kernel
+        # np.full, not np.broadcast_to(...).copy(): that cost more than the kernel itself
+        Z_points = np.full(s.size // 2, Z_arr) if Z_arr.ndim == 0 else Z_arr.copy()
         if not (Z_points > 0).all():
             raise ValueError(f"Z (depth, m) must be > 0 for every point, got min {Z_points.min()}")
         target = np.zeros(s.size) if s_dot_target is None else _features("s_dot_target", s_dot_target)
