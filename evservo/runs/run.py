@@ -65,8 +65,13 @@ class RunResult:
     """The simulated DVS stream (every packet, before the noise filter) when recorded, else None."""
 
 
+_NO_POINTS = np.full((4, 2), np.nan)
+_NO_COUNTS = np.zeros(3, int)
+
+
 class TraceRecorder:
-    """Collects one row per snapshot."""
+    """Collects one row per snapshot (the camera's yaw and tilt from its pose's entries, in
+    :meth:`trace`, one array operation each instead of one per step)."""
 
     def __init__(self) -> None:
         self.rows: dict[str, list] = {
@@ -81,8 +86,8 @@ class TraceRecorder:
                 "lost",
                 "q",
                 "camera_xyz_m",
-                "camera_yaw_rad",
-                "camera_axis_tilt_deg",
+                "camera_yaw_rad",  # filled in by trace()
+                "camera_axis_tilt_deg",  # filled in by trace()
                 "object_pose",
                 "target_px",
                 "class_counts",
@@ -92,6 +97,7 @@ class TraceRecorder:
                 "tau2_us",
             )
         }
+        self._axes: list[tuple[float, float, float]] = []  # T[1, 0], T[0, 0], T[2, 2] of the DVS per row
         self.dt_us: list[np.ndarray] = []
         self.dt_stage: list[np.ndarray] = []
         self.switches: list[tuple[float, int, int, str]] = []
@@ -99,7 +105,7 @@ class TraceRecorder:
 
     def add(self, snap) -> None:
         r = self.rows
-        nan4 = np.full((4, 2), np.nan)
+        nan4 = _NO_POINTS
         T = snap.camera_poses[DVS]
         r["time_s"].append(snap.sim_time_s)
         r["stage"].append(snap.stage)
@@ -110,12 +116,11 @@ class TraceRecorder:
         r["lost"].append(snap.lost)
         r["q"].append(snap.q)
         r["camera_xyz_m"].append(T[:3, 3])
-        r["camera_yaw_rad"].append(np.arctan2(T[1, 0], T[0, 0]))
-        r["camera_axis_tilt_deg"].append(np.degrees(np.arccos(np.clip(-T[2, 2], -1.0, 1.0))))
+        self._axes.append((T[1, 0], T[0, 0], T[2, 2]))
         r["object_pose"].append(snap.robot_poses)
         r["target_px"].append(snap.target_px[DVS])
         res = snap.pipeline_result
-        r["class_counts"].append(np.zeros(3, int) if res is None else res.class_counts)
+        r["class_counts"].append(_NO_COUNTS if res is None else res.class_counts)
         r["n_events"].append(snap.n_events)
         r["command_speed_m_s"].append(float(np.linalg.norm(snap.twist_cmd[:3])))
         r["tau1_us"].append(snap.band_us[0])
@@ -129,6 +134,9 @@ class TraceRecorder:
 
     def trace(self) -> Trace:
         arrays = {k: np.asarray(v) for k, v in self.rows.items()}
+        r10, r00, r22 = np.asarray(self._axes, dtype=float).reshape(-1, 3).T
+        arrays["camera_yaw_rad"] = np.arctan2(r10, r00)
+        arrays["camera_axis_tilt_deg"] = np.degrees(np.arccos(np.clip(-r22, -1.0, 1.0)))
         arrays["dt_us"] = np.concatenate(self.dt_us) if self.dt_us else np.zeros(0, np.int64)
         arrays["dt_stage"] = np.concatenate(self.dt_stage) if self.dt_stage else np.zeros(0, np.int8)
         return Trace(arrays)
