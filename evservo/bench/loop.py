@@ -1,7 +1,8 @@
 """The closed loop's benchmarks: real-time factor headless and with the app's publishing, peak RSS.
 
 - Real-time factor (sim s per wall s) of the sudden start headless in ``auto``, ``classical`` and
-  ``events`` mode, and with the app's snapshot publishing on: the probe the app registers as
+  ``events`` mode, stage 2 on the AVF (``evservo bench loop``: on the event tracker too), and with
+  the app's snapshot publishing on: the probe the app registers as
   ``"publishing"`` (:func:`evservo.bench.register_probe`; :mod:`evservo_app.publish_probe`), so the
   core never imports the app. Without the app loaded it reports "not measured".
 - Memory: peak RSS of ``evservo run sudden-start --duration 60`` (trace kept) in a fresh child
@@ -26,25 +27,30 @@ from . import PROBES
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def loop_figures(duration_s: float) -> dict:
-    """Headless real-time factor of the sudden start in auto and classical mode (after a warm-up)."""
+def loop_figures(duration_s: float, sources: tuple[str, ...] = ("avf",)) -> dict:
+    """Headless real-time factor of the sudden start in auto, classical and events mode, with stage 2
+    on each of ``sources`` (after a warm-up of each source)."""
     from ..loop import builtin
     from ..runs.run import run_scenario
 
-    run_scenario(builtin("sudden-start"), duration_s=0.2)  # warm-up
+    for source in sources:  # warm-up (numba's caches, the renderers' first frames)
+        run_scenario(builtin("sudden-start").with_overrides(source=source), duration_s=0.2)
     out = {"duration_s": duration_s, "modes": []}
     for mode in ("auto", "classical", "events"):
-        s = run_scenario(builtin("sudden-start").with_overrides(mode=mode), duration_s=duration_s).summary
-        steps = max(s["steps"], 1)
-        out["modes"].append(
-            {
-                "mode": mode,
-                "rtf": s["rtf"],
-                "rtf_steps_only": s["rtf_steps_only"],
-                "ms_per_step": 1e3 * s["wall_time_s"] / steps,
-                **{f"ms_{k}": 1e3 * v / steps for k, v in s["timing_s"].items()},
-            }
-        )
+        for source in sources:
+            sc = builtin("sudden-start").with_overrides(mode=mode, source=source)
+            s = run_scenario(sc, duration_s=duration_s).summary
+            steps = max(s["steps"], 1)
+            out["modes"].append(
+                {
+                    "mode": mode,
+                    "source": source,
+                    "rtf": s["rtf"],
+                    "rtf_steps_only": s["rtf_steps_only"],
+                    "ms_per_step": 1e3 * s["wall_time_s"] / steps,
+                    **{f"ms_{k}": 1e3 * v / steps for k, v in s["timing_s"].items()},
+                }
+            )
     return out
 
 
@@ -117,9 +123,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    for m in loop_figures(args.duration)["modes"]:
+    for m in loop_figures(args.duration, sources=("avf", "tracker"))["modes"]:
         print(
-            f"headless {m['mode']:9s} RTF {m['rtf']:.2f} (steps only {m['rtf_steps_only']:.2f}), "
+            f"headless {m['mode']:9s} {m['source']:7s} RTF {m['rtf']:.2f} (steps only {m['rtf_steps_only']:.2f}), "
             f"{m['ms_per_step']:.2f} ms/step: render DVS {m['ms_render_dvs']:.2f}, "
             f"render RGB {m['ms_render_rgb']:.2f}, "
             f"physics {m['ms_physics']:.2f}, sensor {m['ms_sensor']:.2f}, pipeline {m['ms_pipeline']:.2f}, "
