@@ -165,6 +165,8 @@ def _features(name: str, s) -> np.ndarray:
 def limit_twist(twist, max_linear_speed_m_s: float | None, max_angular_speed_rad_s: float | None) -> np.ndarray:
     """Scale the whole 6-vector by one factor ≤ 1 so that both speed limits hold (None: no limit)."""
     twist = np.asarray(twist, dtype=float)
+    if max_linear_speed_m_s is None and max_angular_speed_rad_s is None:  # the loop's case: no norms needed
+        return twist.copy()  # what twist * 1.0 gave, exactly
     v, w = np.linalg.norm(twist[:3]), np.linalg.norm(twist[3:])
     lin = np.inf if max_linear_speed_m_s is None or v == 0 else max_linear_speed_m_s / v
     ang = np.inf if max_angular_speed_rad_s is None or w == 0 else max_angular_speed_rad_s / w
