@@ -157,7 +157,7 @@ def _features(name: str, s) -> np.ndarray:
     s = np.asarray(s, dtype=float)
     if s.ndim != 1 or s.size < 2 or s.size % 2:
         raise ValueError(f"{name} must be a stacked vector (x1, y1, …, xN, yN) of even length, got shape {s.shape}")
-    if not np.all(np.isfinite(s)):
+    if not np.isfinite(s).all():
         raise ValueError(f"{name} must be finite, got {s}")
     return s
 
@@ -165,6 +165,8 @@ def _features(name: str, s) -> np.ndarray:
 def limit_twist(twist, max_linear_speed_m_s: float | None, max_angular_speed_rad_s: float | None) -> np.ndarray:
     """Scale the whole 6-vector by one factor ≤ 1 so that both speed limits hold (None: no limit)."""
     twist = np.asarray(twist, dtype=float)
+    if max_linear_speed_m_s is None and max_angular_speed_rad_s is None:  # the loop's case: no norms needed
+        return twist.copy()  # what twist * 1.0 gave, exactly
     v, w = np.linalg.norm(twist[:3]), np.linalg.norm(twist[3:])
     lin = np.inf if max_linear_speed_m_s is None or v == 0 else max_linear_speed_m_s / v
     ang = np.inf if max_angular_speed_rad_s is None or w == 0 else max_angular_speed_rad_s / w
@@ -196,8 +198,9 @@ def ibvs_twist(s, s_d, Z, cfg: IBVSConfig, s_dot_target=None, Z_desired=None) ->
             raise ValueError(
                 f"Z must be a scalar or have shape ({s.size // 2},) (one depth per point), got {Z_arr.shape}"
             )
-        Z_points = np.broadcast_to(Z_arr, (s.size // 2,)).copy()
-        if not np.all(Z_points > 0):
+        # np.full, not np.broadcast_to(...).copy(): that cost more than the kernel itself
+        Z_points = np.full(s.size // 2, Z_arr) if Z_arr.ndim == 0 else Z_arr.copy()
+        if not (Z_points > 0).all():
             raise ValueError(f"Z (depth, m) must be > 0 for every point, got min {Z_points.min()}")
         target = np.zeros(s.size) if s_dot_target is None else _features("s_dot_target", s_dot_target)
         if target.shape != s.shape:
