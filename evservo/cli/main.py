@@ -6,6 +6,8 @@
     evservo sweep GRID.toml [--out DIR] [--workers N | --scheduler tcp://HOST:PORT] ...  (evservo/cli/sweep.py)
     evservo sweep-plot DIR [--view lines|heatmap] [--x KEY --y KEY --color KEY]         (evservo/cli/sweep.py)
     evservo replay FILE [--tau1 US --tau2 US --eps US --r PX --filter KIND ...] [--out DIR]  (evservo/cli/replay.py)
+    evservo stream FILE --port N [--loop] [--speed X]                       (evservo/cli/live.py)
+    evservo live --stream HOST:PORT | --camera [SERIAL] --duration S [--record FILE] [--out DIR] (evservo/cli/live.py)
     evservo reproduce [--out report/] [--quick] [--jobs N] [--only SECTIONS]  (evservo/cli/reproduce.py)
     evservo bench {all,pipeline,io,loop,...} [options]                    (evservo/bench)
     evservo app [--host H] [--port P] [--scenario NAME]  (added by evservo_app/cli.py, the installed entry point)
@@ -26,6 +28,7 @@ from pathlib import Path
 
 from ..control.stages import EVENT_SOURCES, MODES
 from ..world.renderers import RENDERERS
+from .live import add_live_parsers, main_live, main_stream
 from .replay import add_replay_parser, main_replay
 from .reproduce import add_reproduce_parser, main_reproduce
 from .safety import (
@@ -143,6 +146,7 @@ def build_parser(extra_commands=()) -> argparse.ArgumentParser:
     _scenario_options(cmp_)
     add_sweep_parsers(sub)  # cheap: Dask is imported only when a sweep runs
     add_replay_parser(sub)  # cheap: the pipeline is imported only when replay runs
+    add_live_parsers(sub)  # cheap: dv-processing is imported only by the commands' children
     add_reproduce_parser(sub)  # cheap: the experiments are imported only when it runs
     bench = sub.add_parser(
         "bench", help="benchmarks: pipeline, event files, closed loop (figures, never asserted)", add_help=False
@@ -270,6 +274,8 @@ def main(argv: list[str] | None = None, extra_commands=()) -> int:
         "run": cmd_run,
         "compare": cmd_compare,
         "replay": main_replay,
+        "live": main_live,
+        "stream": main_stream,
         "reproduce": main_reproduce,
         "bench": cmd_bench,
         "sweep": main_sweep,

@@ -41,6 +41,16 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
         "replay", help="replay an event file (AEDAT 2.0, AEDAT4, .npz) through the pipeline", description=DESCRIPTION
     )
     p.add_argument("file", type=Path, help="event file; the format is recognised by content")
+    add_pipeline_flags(p)
+    p.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/replay-<file stem>)")
+    p.add_argument("--no-plots", action="store_true", help="write only summary.json")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=main_replay)
+    return p
+
+
+def add_pipeline_flags(p: argparse.ArgumentParser) -> None:
+    """The pipeline's and the replay cut's flags (``--tau1`` ... ``--images``), shared with ``evservo live``."""
     p.add_argument("--tau1", type=int, metavar="US", help="lower edge τ1 of the band of interest (µs)")
     p.add_argument("--tau2", type=int, metavar="US", help="upper edge τ2 of the band of interest (µs)")
     p.add_argument("--eps", type=int, metavar="US", help="cluster time tolerance ε (µs)")
@@ -67,11 +77,6 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument(
         "--images", type=int, default=6, metavar="N", help="windows shown in event_windows.png (0..24, default 6)"
     )
-    p.add_argument("--out", type=Path, metavar="DIR", help="output directory (default runs/replay-<file stem>)")
-    p.add_argument("--no-plots", action="store_true", help="write only summary.json")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=main_replay)
-    return p
 
 
 def _check_flags(args) -> None:

@@ -44,8 +44,11 @@ from .packets import DEFAULT_MAX_QUIET_US, iter_packets
 from .replay_plots import plot_replay
 from .replay_windows import WindowAccumulator
 
-__all__ = ["DT_EDGES_US", "ReplayConfig", "ReplayResult", "iter_packets", "replay", "summary_dict", "write_replay"]
+__all__ = ["DT_EDGES_US", "ChunkSource", "ReplayConfig", "ReplayResult", "iter_packets", "replay", "replay_source"]
+__all__ += ["summary_dict", "write_replay"]
 
+LIVE_FORMATS = ("dv-network", "camera")
+""":attr:`ChunkSource.format` of live sources (:mod:`evservo.io.live`)."""
 DT_EDGES_US = np.logspace(1, 7, 61)
 """Edges of the replay's Δt histogram: 10 µs to 10 s, ten log-spaced bins per decade."""
 
@@ -98,6 +101,8 @@ class ReplayResult:
     dt_edges_us: np.ndarray = field(default_factory=lambda: DT_EDGES_US.copy())
     wall_time_s: float = 0.0
     quiet_skipped_us: int = 0
+    extra: dict = field(default_factory=dict)
+    """More top-level entries of the summary (``evservo live`` puts its source's counters under ``live``)."""
 
     @property
     def events_read(self) -> int:
@@ -112,24 +117,27 @@ class ReplayResult:
 
 
 @dataclass(frozen=True)
-class _Source:
-    path: Path
+class ChunkSource:
+    """What a replay runs over: ``path`` (a file, or a live source's name such as ``tcp://HOST:PORT``),
+    its ``format``, the ``sensor_size``, ``n_events`` when known, and ``chunks()``: time-sorted event arrays."""
+
+    path: Path | str
     format: str
     sensor_size: SensorSize
     n_events: int | None
     chunks: Callable[[], Iterator[np.ndarray]]
 
 
-def _open(path: Path, chunk_events: int = 100_000) -> _Source:
+def _open(path: Path, chunk_events: int = 100_000) -> ChunkSource:
     """The recording at ``path`` as chunks; an AEDAT4 file is read whole in a child process with a timeout."""
     from ..io import detect_format, isolated, open_events
 
     if detect_format(path) == "aedat4":
         events, size = isolated.read_aedat4_isolated(path, timeout_s=isolated.AEDAT4_TIMEOUT_S)
         chunks = lambda: (events[i : i + chunk_events] for i in range(0, events.size, chunk_events))
-        return _Source(path, "aedat4", size, int(events.size), chunks)
+        return ChunkSource(path, "aedat4", size, int(events.size), chunks)
     src = open_events(path, chunk_events)
-    return _Source(src.path, src.format, src.sensor_size, src.n_events, src.chunks)
+    return ChunkSource(src.path, src.format, src.sensor_size, src.n_events, src.chunks)
 
 
 def replay(
@@ -142,6 +150,14 @@ def replay(
     ``ValueError`` naming the file for a missing, empty, malformed or unknown file, or one
     that holds no events.
     """
+    return replay_source(_open(Path(path)), pipeline_config, replay_config, progress)
+
+
+def replay_source(
+    src: ChunkSource, pipeline_config=None, replay_config: ReplayConfig | None = None, progress: bool = True
+) -> ReplayResult:
+    """:func:`replay` over any :class:`ChunkSource` (a file opened by :func:`replay`, or a live source:
+    :mod:`evservo.cli.live`); the pipeline runs at ``src.sensor_size``."""
     from dataclasses import replace
 
     from tqdm import tqdm
@@ -149,7 +165,6 @@ def replay(
     from ..pipeline import EventPipeline, PipelineConfig
 
     rc = ReplayConfig() if replay_config is None else replay_config
-    src = _open(Path(path))
     cfg = replace(PipelineConfig() if pipeline_config is None else pipeline_config, sensor_size=src.sensor_size)
     pipe = EventPipeline(cfg)
     result = ReplayResult(
@@ -192,7 +207,7 @@ def replay(
         unit_scale=True,
         disable=not progress,
         file=sys.stderr,
-        desc=src.path.name,
+        desc=Path(str(src.path)).name,
         leave=False,
     ) as bar:
         res, last_k = None, None
@@ -215,6 +230,8 @@ def replay(
                 if res.avf is not None:
                     avf_track.append((t_end, *res.avf.centre_px, res.avf.cluster_id))
         if acc is None:
+            if src.format in LIVE_FORMATS:
+                raise ValueError(f"{src.path} sent no events; is the sensor covered or the stream paused?")
             raise ValueError(f"{src.path} holds no events (a header without records); there is nothing to replay")
         acc.add(pipe.flush(res.t_us))  # what a median filter still held back
         close(acc)
@@ -259,6 +276,7 @@ def summary_dict(result: ReplayResult) -> dict:
             "wall_time_s": round(result.wall_time_s, 3),
             "events_per_s": round(n / result.wall_time_s) if result.wall_time_s > 0 else None,
         },
+        **result.extra,
     }
 
 

@@ -1,0 +1,199 @@
+"""Serve a recording as DV's network output does (``dv.io.NetworkWriter``), at its own pace × ``speed``.
+
+:func:`serve_events` stamps each event on this host's wall clock, as a DV camera does:
+``t' = start + round((t − t0) / speed)`` µs, with ``t0`` the recording's first event and ``start`` the
+wall-clock µs (Unix epoch) when the first client connected (or when serving began, with
+``wait_client_s=None``). Events go out in batches of ``batch_us`` µs of stamped time, each sent when the
+wall clock reaches its end, so a receiver's lag (arrival − stamp) is the stream's true latency plus at
+most one batch. At ``speed`` 1 the recording's Δt are kept exactly; at ``speed`` X they shrink X times
+(the scene as if it moved X times faster). With ``loop`` the recording starts again, stamped anew, after
+the last batch. The sensor size is the recording's.
+
+``dv.io.NetworkWriter``'s destructor blocks, holding the GIL, while a client is still connected (tried
+here), so :func:`serve_in_child` runs :func:`serve_events` in a child process (``spawn``) that ends with
+``os._exit`` and is killed if the caller stops early (Ctrl-C, SIGTERM): the caller never freezes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..events import SensorSize
+
+DRAIN_TIMEOUT_S = 10.0
+"""How long to wait for the writer's queue to empty before closing (s; only a stuck client takes it)."""
+
+
+_KEPT: list = []
+"""Writers kept alive until the process ends (:func:`serve_in_child` ends it with ``os._exit``)."""
+LINGER_S = 0.5
+"""Seconds to keep the connection open after the queue emptied: a client still reads the last packets then
+(tried here: closing at once lost the last batch, and the writer's destructor then blocked)."""
+
+
+@dataclass
+class ServeCounters:
+    """What was served: ``events``, ``batches`` written, ``loops`` completed, ``late_batches`` (written more
+    than one batch late: the writer did not keep up), ``first_t_us``/``last_t_us`` (stamped µs)."""
+
+    events: int = 0
+    batches: int = 0
+    loops: int = 0
+    late_batches: int = 0
+    first_t_us: int | None = None
+    last_t_us: int | None = None
+
+
+def _now_us() -> int:
+    return time.time_ns() // 1000
+
+
+def _wait_for_client(writer, wait_client_s: float) -> None:
+    end = time.monotonic() + wait_client_s
+    while writer.getClientCount() == 0:
+        if time.monotonic() >= end:
+            raise ValueError(f"no client connected within {wait_client_s:g} s; start `evservo live` or DV first")
+        time.sleep(0.005)
+
+
+def serve_events(
+    events: np.ndarray,
+    sensor_size: SensorSize,
+    port: int,
+    host: str = "127.0.0.1",
+    speed: float = 1.0,
+    loop: bool = False,
+    wait_client_s: float | None = 60.0,
+    batch_us: int = 1000,
+    camera_name: str = "evservo-stream",
+    on_ready: Callable[[], None] | None = None,
+    should_stop: Callable[[ServeCounters], bool] | None = None,
+) -> ServeCounters:
+    """Serve ``events`` (sorted, :data:`~evservo.events.EVENT_DTYPE`) on ``host:port``; see the module docstring.
+
+    ``wait_client_s`` (s): wait this long for the first client before the clock starts (None: start at once);
+    ``batch_us`` (µs of stamped time per batch); ``on_ready()`` is called once the port listens;
+    ``should_stop(counters)`` is asked after each batch. Returns the counters once everything written has left
+    the writer's queue (or :data:`DRAIN_TIMEOUT_S` passed). A ``ValueError`` for a port in use or bad values.
+    """
+    from .aedat4 import import_dv, to_event_store
+
+    if not (isinstance(speed, (int, float)) and 0 < speed < float("inf")):
+        raise ValueError(f"--speed must be a number > 0 (× the recording's own pace), got {speed!r}")
+    if events.size == 0:
+        raise ValueError("the recording holds no events; there is nothing to stream")
+    dv = import_dv()
+    stream = dv.io.Stream.EventStream(0, "events", camera_name, (sensor_size.width, sensor_size.height))
+    try:
+        writer = dv.io.NetworkWriter(host, int(port), stream)
+    except Exception as exc:
+        raise ValueError(f"cannot listen on {host}:{port} ({exc}); pick a free --port") from None
+    counters = ServeCounters()
+    rel = events["t"] - events["t"][0]
+    try:
+        if on_ready is not None:
+            on_ready()
+        if wait_client_s is not None:
+            _wait_for_client(writer, wait_client_s)
+        while True:
+            start = _now_us()
+            stamps = start + np.rint(rel / speed).astype(np.int64)
+            bins = (stamps - start) // batch_us
+            cuts = np.flatnonzero(np.diff(bins)) + 1
+            for lo, hi in zip(np.concatenate(([0], cuts)), np.concatenate((cuts, [events.size]))):
+                due = start + (int(bins[lo]) + 1) * batch_us
+                ahead = due - _now_us()
+                if ahead > 0:
+                    time.sleep(ahead / 1e6)
+                elif -ahead > batch_us:
+                    counters.late_batches += 1
+                batch = events[lo:hi].copy()
+                batch["t"] = stamps[lo:hi]
+                writer.writeEvents(to_event_store(batch))
+                counters.events += int(hi - lo)
+                counters.batches += 1
+                if counters.first_t_us is None:
+                    counters.first_t_us = int(stamps[lo])
+                counters.last_t_us = int(stamps[hi - 1])
+                if should_stop is not None and should_stop(counters):
+                    return counters
+            counters.loops += 1
+            if not loop:
+                return counters
+            time.sleep(batch_us / 1e6)  # the next loop's stamps start after the last batch's
+    finally:
+        end = time.monotonic() + DRAIN_TIMEOUT_S
+        while writer.getQueuedPacketCount() > 0 and time.monotonic() < end:
+            time.sleep(0.005)
+        time.sleep(LINGER_S)
+        _KEPT.append(writer)  # never destroyed here: its destructor blocks while a client is connected
+
+
+def _serve_child(conn, events_path: str, sensor: tuple[int, int], port: int, host: str, kwargs: dict) -> None:
+    """Child process: read the events (.npz), serve them, report ``ready`` and ``done``; then ``os._exit``."""
+    code = 0
+    try:
+        from .npz import read_npz
+
+        events, _ = read_npz(events_path)
+        c = serve_events(events, SensorSize(*sensor), port, host, on_ready=lambda: conn.send(("ready", None)), **kwargs)
+        conn.send(("done", dataclasses.asdict(c)))
+    except ValueError as exc:
+        conn.send(("error", str(exc)))
+    except Exception as exc:
+        conn.send(("error", f"the stream failed: {type(exc).__name__}: {exc}"))
+        code = 1
+    finally:
+        os._exit(code)
+
+
+def serve_in_child(
+    events: np.ndarray,
+    sensor_size: SensorSize,
+    port: int,
+    host: str = "127.0.0.1",
+    on_ready: Callable[[], None] | None = None,
+    **kwargs,
+) -> ServeCounters:
+    """:func:`serve_events` in a child process (see the module docstring); same arguments and result.
+    The child is killed when this returns or raises (also on ``KeyboardInterrupt``)."""
+    import tempfile
+
+    from .npz import write_npz
+
+    ctx = multiprocessing.get_context("spawn")
+    with tempfile.TemporaryDirectory(prefix="evservo-stream-") as tmp:
+        path = os.path.join(tmp, "events.npz")
+        write_npz(path, events, sensor_size)
+        parent, child = ctx.Pipe(duplex=False)
+        proc = ctx.Process(
+            target=_serve_child,
+            args=(child, path, (sensor_size.width, sensor_size.height), port, host, kwargs),
+            daemon=True,
+        )
+        proc.start()
+        child.close()
+        try:
+            while True:
+                try:
+                    kind, payload = parent.recv()
+                except EOFError:
+                    raise ValueError(f"the stream's process ended without a word (exit code {proc.exitcode})") from None
+                if kind == "ready" and on_ready is not None:
+                    on_ready()
+                elif kind == "done":
+                    return ServeCounters(**payload)
+                elif kind == "error":
+                    raise ValueError(payload)
+        finally:
+            if proc.is_alive():
+                proc.kill()
+            proc.join(5.0)
+            parent.close()
