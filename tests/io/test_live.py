@@ -1,0 +1,189 @@
+"""The live path without hardware: `evservo stream` serves a recording over loopback, `evservo live` and
+:class:`evservo.io.live.LiveSource` read it in a child process (issue 20, items 1-3).
+
+References: the recording itself (every event sent arrives, in order, with the recording's own spacing) and
+`evservo replay` on the same file (the same figures, packet for packet). Faults are judged by counters
+(gaps, connects, failed connects), never by clocks; timeouts only catch a hang.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from evservo.cli import main
+from evservo.events import DVS128, SensorSize, make_events
+from evservo.io import open_events, read_npz, write_events
+from evservo.io.live import LiveConfig, LiveSource
+
+ROOT = Path(__file__).resolve().parents[2]
+RECORDING = ROOT.parent / "shared" / "data" / "dvs128" / "DVS128-2017-03-21-short.aedat"
+if not RECORDING.is_file():
+    RECORDING = Path("/work/shared/data/dvs128/DVS128-2017-03-21-short.aedat")
+PEN = ["--tau1", "5000", "--tau2", "60000"]  # the hand-moved pen's band (tests/runs/test_replay.py)
+HANG_S = 60  # only a hang takes this long
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def cut(tmp_path_factory) -> Path:
+    """1.5 s of the real DVS128 recording, its busiest (1.5 s to 3.0 s: 60,845 events), as .npz."""
+    events = open_events(RECORDING).read()
+    rel = events["t"] - events["t"][0]
+    part = events[(rel >= 1_500_000) & (rel < 3_000_000)]
+    path = tmp_path_factory.mktemp("live") / "cut.npz"
+    write_events(path, part, DVS128)
+    return path
+
+
+def _start_stream(path: Path, port: int, *extra: str) -> subprocess.Popen:
+    """`evservo stream` in its own process; returns once it listens (its first stdout line)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "evservo.cli", "stream", str(path), "--port", str(port), *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    line = proc.stdout.readline()
+    if not line.startswith("streaming"):
+        proc.kill()
+        raise AssertionError(f"evservo stream did not start: {line!r} {proc.stderr.read()!r}")
+    return proc
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+    proc.wait(HANG_S)
+
+
+def _windows_without_clock(summary: dict) -> list[dict]:
+    """Per-window figures that do not carry the sensor clock's origin (a stream stamps on the wall clock)."""
+    keys = ("events_read", "events_kept", "transitions", "clusters_max", "band_cluster_max_members", "avf_packets")
+    return [{k: w[k] for k in keys} | {"avf_centre": (w["avf"] or {}).get("centre_px")} for w in summary["windows"]]
+
+
+def _stream_live_and_replay(path: Path, tmp_path: Path, *flags: str) -> tuple[dict, dict, np.ndarray]:
+    port = _free_port()
+    proc = _start_stream(path, port)
+    try:
+        rec = tmp_path / "rec.npz"
+        code = main(["live", "--stream", f"127.0.0.1:{port}", "--duration", str(HANG_S), "--reconnects", "0",
+                     "--quiet-s", "2", "--record", str(rec), "--out", str(tmp_path / "live"), "--no-plots",
+                     "--no-progress", *flags])  # fmt: skip
+        assert code == 0
+        sent = proc.communicate(timeout=HANG_S)[0]
+    finally:
+        _stop(proc)
+    assert code == 0 and proc.returncode == 0, sent
+    assert main(["replay", str(path), "--out", str(tmp_path / "replay"), "--no-plots", "--no-progress", *flags]) == 0
+    live = json.loads((tmp_path / "live" / "summary.json").read_text())
+    replayed = json.loads((tmp_path / "replay" / "summary.json").read_text())
+    return live, replayed, read_npz(rec)[0]
+
+
+def test_every_event_streamed_arrives_in_order_and_live_figures_equal_replay(cut, tmp_path):
+    live, replayed, received = _stream_live_and_replay(cut, tmp_path, *PEN)
+    sent = read_npz(cut)[0]
+    # every event, in order: the stream stamps t' = start + (t - t0) at speed 1, so the spacing is the file's
+    assert received.size == sent.size == live["live"]["events"]
+    np.testing.assert_array_equal(received["t"] - received["t"][0], sent["t"] - sent["t"][0])
+    for f in "xyp":
+        np.testing.assert_array_equal(received[f], sent[f])
+    counts = live["live"]
+    assert (counts["gaps"], counts["connects"], counts["failed_connects"]) == (1, 1, 1)  # its end, a refused retry
+    assert live["source"]["sensor_size"] == [128, 128]
+    # packets are cut on the first event's time in both, so each 1 ms packet holds the same events:
+    # totals, per-window counts, cluster maxima, AVF packets and centres, the Δt histogram are all equal
+    for key in ("events_read", "events_kept", "transitions", "n_windows", "windows_with_band_clusters",
+                "windows_with_avf", "dt_histogram"):  # fmt: skip
+        assert live[key] == replayed[key], key
+    assert _windows_without_clock(live) == _windows_without_clock(replayed)
+    assert live["windows_with_avf"] > 0  # the pen is found: the comparison is not between two empty runs
+
+
+def test_a_davis346_stream_runs_at_its_own_size(tmp_path):
+    """Events made with numpy, written by dv-processing as a DAVIS 346 × 260 AEDAT4: an edge sweeping right."""
+    size = SensorSize(346, 260)
+    rng = np.random.default_rng(7)
+    n = 20_000
+    t = np.sort(rng.integers(0, 400_000, n))  # 0.4 s
+    x = np.clip((t / 400_000 * 300).astype(int) + rng.integers(0, 3, n), 0, 345)
+    y = rng.integers(100, 160, n)
+    path = write_events(tmp_path / "davis.aedat4", make_events(t, x, y, rng.integers(0, 2, n), size), size)
+    live, replayed, received = _stream_live_and_replay(path, tmp_path)
+    assert live["source"]["sensor_size"] == [346, 260] == replayed["source"]["sensor_size"]
+    assert received.size == n and received["x"].max() > 127  # beyond a DVS128's width
+    assert _windows_without_clock(live) == _windows_without_clock(replayed)
+
+
+def test_connection_refused_is_one_clear_line(capsys):
+    port = _free_port()  # nothing listens there
+    assert main(["live", "--stream", f"127.0.0.1:{port}", "--duration", "5", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith("evservo live: error: cannot connect to 127.0.0.1:") and str(port) in err
+
+
+def test_no_camera_is_one_clear_line(capsys):
+    dv = pytest.importorskip("dv_processing")
+    if dv.io.camera.discover():
+        pytest.skip("a camera is plugged in here")
+    assert main(["live", "--camera", "--duration", "5", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith("evservo live: error: no camera found")
+
+
+@pytest.mark.parametrize("address", ["localhost", "127.0.0.1:0", "127.0.0.1:http", ":7777"])
+def test_a_bad_stream_address_is_one_clear_line(address, capsys):
+    assert main(["live", "--stream", address, "--duration", "1", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "--stream must be HOST:PORT" in err and repr(address) in err
+
+
+def test_a_stream_that_stops_is_waited_for_then_reconnected(cut):
+    """The stream is killed after 5,000 events: the source reports waiting (a gap), and when a new stream
+    listens on the same port it reconnects and events flow again, in order."""
+    port = _free_port()
+    first = _start_stream(cut, port, "--loop")
+    procs = [first]
+    statuses = []
+
+    def on_status(status, detail):
+        statuses.append(status)
+        if status == "waiting" and len(procs) == 1:
+            procs.append(_start_stream(cut, port, "--loop"))
+
+    cfg = LiveConfig(stream=("127.0.0.1", port), quiet_s=1.0, backoff_s=0.2, backoff_max_s=1.0, max_reconnects=20)
+    received = []
+    try:
+        with LiveSource(cfg, on_status) as source:
+            assert source.connect() == DVS128
+            for ev in source.chunks(HANG_S):
+                received.append(ev)
+                if source.counters.events >= 5000 and first.poll() is None:
+                    _stop(first)
+                if source.counters.connects == 2 and sum(e.size for e in received) >= 10_000:
+                    break
+    finally:
+        for p in procs:
+            _stop(p)
+    c = source.counters
+    assert c.connects == 2 and c.gaps >= 1, c
+    assert statuses.index("waiting") < len(statuses) - 1 - statuses[::-1].index("live")  # live again after waiting
+    t = np.concatenate(received)["t"]
+    assert np.all(np.diff(t) >= 0) and c.dropped_backwards == 0
+    assert statuses[-1] == "ended"
