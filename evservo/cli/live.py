@@ -133,6 +133,10 @@ def _progress(source, t_start: float):
     return show
 
 
+def _ms(value) -> str:
+    return "-" if value is None else f"{value:.3g} ms"
+
+
 def _warm_up(cfg) -> None:
     """Run a few events through a small copy of the pipeline, so its first live packet is not a compile."""
     from dataclasses import replace
@@ -213,7 +217,8 @@ def main_live(args) -> int:
     print(
         f"{live_cfg.name} ({size.width}×{size.height}): {s['events_read']:,} events received in "
         f"{live['batches']:,} batches, {live['gaps']} gaps, "
-        f"lag p50 {live['lag_p50_ms']} ms p99 {live['lag_p99_ms']} ms; "
+        f"lag p50 {_ms(live['lag_p50_ms'])} p99 {_ms(live['lag_p99_ms'])} (arrival p50 "
+        f"{_ms(live['arrival_lag_p50_ms'])} p99 {_ms(live['arrival_lag_p99_ms'])}); "
         f"transitions fast/band/slow {t['fast']:,}/{t['band']:,}/{t['slow']:,}, band clusters in "
         f"{s['windows_with_band_clusters']}/{s['n_windows']} windows, AVF in {s['windows_with_avf']}"
         + (f", tracked in {s['windows_with_track']}" if s["tracker_run"] else "")

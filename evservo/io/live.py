@@ -97,22 +97,26 @@ class LiveCounters:
     failed_connects: int = 0
     dropped_backwards: int = 0
     lag_counts: np.ndarray = field(default_factory=lambda: np.zeros(LAG_EDGES_US.size + 1, np.int64))
+    arrival_lag_counts: np.ndarray = field(default_factory=lambda: np.zeros(LAG_EDGES_US.size + 1, np.int64))
+    """The same for the arrival in the parent (before any backlog behind the consumer): the transport's share."""
 
-    def add_lags(self, lag_us: np.ndarray) -> None:
-        self.lag_counts += np.bincount(
-            np.searchsorted(LAG_EDGES_US, lag_us, side="right"), minlength=LAG_EDGES_US.size + 1
-        )
+    def add_lags(self, lag_us: np.ndarray, arrival_lag_us: np.ndarray) -> None:
+        for counts, lags in ((self.lag_counts, lag_us), (self.arrival_lag_counts, arrival_lag_us)):
+            counts += np.bincount(np.searchsorted(LAG_EDGES_US, lags, side="right"), minlength=LAG_EDGES_US.size + 1)
 
-    def lag_quantile_us(self, q: float) -> float | None:
-        """The ``q`` quantile of the per-event lag (µs; the upper edge of its bin), or None before any event."""
-        total = int(self.lag_counts.sum())
+    def lag_quantile_us(self, q: float, arrival: bool = False) -> float | None:
+        """The ``q`` quantile of the per-event lag (µs; the upper edge of its bin), or None before any event;
+        ``arrival``: of the lag to the arrival in the parent instead of the delivery to the consumer."""
+        counts = self.arrival_lag_counts if arrival else self.lag_counts
+        total = int(counts.sum())
         if total == 0:
             return None
-        i = int(np.searchsorted(np.cumsum(self.lag_counts), q * total))
+        i = int(np.searchsorted(np.cumsum(counts), q * total))
         return float(LAG_EDGES_US[min(i, LAG_EDGES_US.size - 1)])
 
     def as_dict(self) -> dict:
         p50, p99 = self.lag_quantile_us(0.5), self.lag_quantile_us(0.99)
+        a50, a99 = self.lag_quantile_us(0.5, True), self.lag_quantile_us(0.99, True)
         return {
             "events": self.events,
             "batches": self.batches,
@@ -122,6 +126,8 @@ class LiveCounters:
             "dropped_backwards": self.dropped_backwards,
             "lag_p50_ms": None if p50 is None else p50 / 1000,
             "lag_p99_ms": None if p99 is None else p99 / 1000,
+            "arrival_lag_p50_ms": None if a50 is None else a50 / 1000,
+            "arrival_lag_p99_ms": None if a99 is None else a99 / 1000,
             "lag_note": "delivery to the pipeline minus the event's timestamp; upper edge of a 1/20-decade bin",
         }
 
@@ -193,9 +199,9 @@ def _drain(conn, inbox: queue.Queue) -> None:
         try:
             msg = conn.recv_bytes()
         except (EOFError, OSError):
-            inbox.put(b"")
+            inbox.put((_now_us(), b""))
             return
-        inbox.put(msg)
+        inbox.put((_now_us(), msg))
 
 
 class LiveSource:
@@ -304,7 +310,7 @@ class LiveSource:
             wait = min(2 * wait, self.config.backoff_max_s)
         return False
 
-    def _deliver(self, raw: bytes, arrival_us: int) -> np.ndarray | None:
+    def _deliver(self, raw: bytes, arrival_us: int, delivery_us: int) -> np.ndarray | None:
         ev = np.frombuffer(raw, dtype=EVENT_DTYPE, offset=1)
         if self._last_t is not None and ev.size and ev["t"][0] < self._last_t:
             keep = ev["t"] >= self._last_t
@@ -315,7 +321,7 @@ class LiveSource:
         self._last_t = int(ev["t"][-1])
         self.counters.events += int(ev.size)
         self.counters.batches += 1
-        self.counters.add_lags(arrival_us - ev["t"])
+        self.counters.add_lags(delivery_us - ev["t"], arrival_us - ev["t"])
         return ev
 
     def chunks(self, duration_s: float) -> Iterator[np.ndarray]:
@@ -327,13 +333,14 @@ class LiveSource:
         try:
             while time.monotonic() < deadline:
                 try:
-                    msg = self._inbox.get(timeout=min(self.config.quiet_s, max(1e-3, deadline - time.monotonic())))
+                    wait = min(self.config.quiet_s, max(1e-3, deadline - time.monotonic()))
+                    arrival_us, msg = self._inbox.get(timeout=wait)
                 except queue.Empty:
                     msg = None
                 if msg is None and time.monotonic() >= deadline:
                     break
                 if msg and msg[:1] == b"E":
-                    ev = self._deliver(msg, _now_us())
+                    ev = self._deliver(msg, arrival_us, _now_us())
                     if ev is not None:
                         yield ev
                     continue
