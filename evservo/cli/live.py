@@ -178,6 +178,8 @@ def main_live(args) -> int:
 
     if not 0 < args.duration < float("inf"):
         raise ValueError(f"--duration must be a number of seconds > 0, got {args.duration}")
+    if not 0 < args.quiet_s < float("inf"):
+        raise ValueError(f"--quiet-s must be a number of seconds > 0 (a gap: no events that long), got {args.quiet_s}")
     cfg = pipeline_config_from_args(args)
     rc = ReplayConfig(packet_us=args.packet_us, window_us=args.window_us, image_windows=args.images)
     live_cfg = LiveConfig(

@@ -143,8 +143,9 @@ def _open_reader(dv, stream, camera: str):
         try:
             reader = dv.io.NetworkReader(host, int(port))
         except Exception as exc:  # dv raises RuntimeError/OSError-like errors with the socket's message
+            why = str(exc).split(" [")[0]  # boost's source location follows in brackets
             raise ValueError(
-                f"cannot connect to {host}:{port} ({exc}); is DV's network output or `evservo stream` running there?"
+                f"cannot connect to {host}:{port} ({why}); is DV's network output or `evservo stream` running there?"
             ) from None
         if not reader.isEventStreamAvailable():
             raise ValueError(f"{host}:{port} sends no event stream (frames only?); point it at an event output")

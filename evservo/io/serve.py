@@ -94,7 +94,8 @@ def serve_events(
     try:
         writer = dv.io.NetworkWriter(host, int(port), stream)
     except Exception as exc:
-        raise ValueError(f"cannot listen on {host}:{port} ({exc}); pick a free --port") from None
+        why = str(exc).split(" [")[0]  # boost's source location follows in brackets
+        raise ValueError(f"cannot listen on {host}:{port} ({why}); pick a free --port") from None
     counters = ServeCounters()
     rel = events["t"] - events["t"][0]
     try:
