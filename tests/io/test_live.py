@@ -187,3 +187,17 @@ def test_a_stream_that_stops_is_waited_for_then_reconnected(cut):
     t = np.concatenate(received)["t"]
     assert np.all(np.diff(t) >= 0) and c.dropped_backwards == 0
     assert statuses[-1] == "ended"
+
+
+def test_lag_quantiles_bracket_known_lags():
+    """Analytic: 99 events 5 ms late and 1 event 2 s late; p50 is 5 ms, p99 still 5 ms, p100 2 s (bin edges
+    are 1/20 decade apart, so each quantile is its lag rounded up by less than 12.3 %)."""
+    from evservo.io.live import LiveCounters
+
+    c = LiveCounters()
+    assert c.lag_quantile_us(0.5) is None
+    lags = np.array([5_000] * 99 + [2_000_000])
+    c.add_lags(lags, lags // 2)
+    for q, lag in ((0.5, 5_000), (0.99, 5_000), (1.0, 2_000_000)):
+        assert lag <= c.lag_quantile_us(q) < lag * 10**0.05
+    assert 2_500 <= c.lag_quantile_us(0.5, arrival=True) < 2_500 * 10**0.05
