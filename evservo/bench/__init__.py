@@ -64,6 +64,12 @@ BENCHMARKS: list[Benchmark] = [
         "closed loop's view",
         "evservo.bench.render",
     ),
+    Benchmark(
+        "live",
+        "the live path over loopback: evservo stream --speed X into the live source and the pipeline, "
+        "lag p50/p99 and events received",
+        "evservo.bench.live",
+    ),
     Benchmark("io", "read/write speed of AEDAT 2.0, AEDAT4 and .npz on the real DVS128 recording", "evservo.bench.io"),
     Benchmark(
         "loop",
