@@ -51,10 +51,12 @@ class LiveConfig:
 
     ``stream``: ``(host, port)`` of a DV network stream, or None for a camera; ``camera``: a serial
     number, or ``""`` for the first camera found (used when ``stream`` is None). ``connect_timeout_s``
-    (s): how long a connection may take to report its resolution. ``quiet_s`` (s): no batch for this
+    (s): how long a connection may take to report its resolution (an assumption: a spawned child starts
+    in about 1-2 s here, a loopback connection in milliseconds). ``quiet_s`` (s): no batch for this
     long is a gap (an assumption: a DVS with background activity of ~0.1 Hz per pixel sends a batch every
     few ms, so 2 s of silence means the stream stopped). ``backoff_s``, ``backoff_max_s`` (s): the wait
-    before the first reconnection, doubled each failure up to the maximum. ``max_reconnects``: failed
+    before the first reconnection, doubled each failure up to the maximum (assumptions: quick after a
+    restart of the stream, no busy retrying of a camera that is gone). ``max_reconnects``: failed
     attempts in a row after which the source ends (None: keep trying until the duration is over).
     """
 

@@ -201,3 +201,26 @@ def test_lag_quantiles_bracket_known_lags():
     for q, lag in ((0.5, 5_000), (0.99, 5_000), (1.0, 2_000_000)):
         assert lag <= c.lag_quantile_us(q) < lag * 10**0.05
     assert 2_500 <= c.lag_quantile_us(0.5, arrival=True) < 2_500 * 10**0.05
+
+
+FRAMES_ONLY = """
+import sys, time
+import dv_processing as dv
+w = dv.io.NetworkWriter("127.0.0.1", int(sys.argv[1]), dv.io.Stream.FrameStream(0, "frames", "cam", (64, 48)))
+print("listening", flush=True)
+time.sleep(60)
+"""
+
+
+def test_a_stream_without_events_is_one_clear_line(capsys):
+    """A DV output of frames only: the live command says so and exits with 2 (no traceback, no hang)."""
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-c", FRAMES_ONLY, str(port)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "listening"
+        assert main(["live", "--stream", f"127.0.0.1:{port}", "--duration", "5", "--no-progress"]) == 2
+    finally:
+        proc.kill()
+        proc.wait(HANG_S)
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "sends no event stream" in err
