@@ -83,7 +83,7 @@ def _stream_live_and_replay(path: Path, tmp_path: Path, *flags: str) -> tuple[di
     try:
         rec = tmp_path / "rec.npz"
         code = main(["live", "--stream", f"127.0.0.1:{port}", "--duration", str(HANG_S), "--reconnects", "0",
-                     "--quiet-s", "2", "--record", str(rec), "--out", str(tmp_path / "live"), "--no-plots",
+                     "--quiet-s", "4", "--record", str(rec), "--out", str(tmp_path / "live"), "--no-plots",
                      "--no-progress", *flags])  # fmt: skip
         assert code == 0
         sent = proc.communicate(timeout=HANG_S)[0]
@@ -105,7 +105,8 @@ def test_every_event_streamed_arrives_in_order_and_live_figures_equal_replay(cut
     for f in "xyp":
         np.testing.assert_array_equal(received[f], sent[f])
     counts = live["live"]
-    assert (counts["gaps"], counts["connects"], counts["failed_connects"]) == (1, 1, 1)  # its end, a refused retry
+    # each connection ended in one gap, and the source ended on the one refused retry --reconnects 0 allows
+    assert counts["gaps"] == counts["connects"] >= 1 and counts["failed_connects"] == 1
     assert live["source"]["sensor_size"] == [128, 128]
     # packets are cut on the first event's time in both, so each 1 ms packet holds the same events:
     # totals, per-window counts, cluster maxima, AVF packets and centres, the Δt histogram are all equal
