@@ -77,11 +77,6 @@ class ReplayControls:
         self._tmp.cleanup()
 
     # ---------------------------------------------------------------- callbacks
-    def _expected_sensor(self):
-        """None: a recording of any sensor replays, its pipeline at the recording's own size (issue 20:
-        a DVXplorer or DAVIS file was refused with the simulated DVS128's size)."""
-        return None
-
     async def _on_upload(self, client: viser.ClientHandle | None) -> None:
         file = self.upload.value
         self.upload._impl.value = viser.UploadedFile("", b"")  # do not keep up to max_bytes alive in the handle
@@ -102,7 +97,8 @@ class ReplayControls:
             raise ValueError(scrub(describe(exc), where)) from exc
         where = {str(path): name, **where}  # a long name is stored shorter: messages still say the given one
         try:
-            return load_recording(path, self._expected_sensor(), name=name, max_bytes=self.max_bytes), where
+            # any sensor: the replay runs the pipeline at the recording's own size (issue 20)
+            return load_recording(path, None, name=name, max_bytes=self.max_bytes), where
         except (ValueError, OSError) as exc:
             raise ValueError(scrub(describe(exc), where)) from exc
         finally:
@@ -117,7 +113,7 @@ class ReplayControls:
         shown = self.data.shown_name(real)
         where = {str(real): shown, str(self.data.root): "(the data folder)"}
         try:
-            return load_recording(real, self._expected_sensor(), name=text, max_bytes=self.max_bytes), where
+            return load_recording(real, None, name=text, max_bytes=self.max_bytes), where
         except (ValueError, OSError) as exc:
             raise ValueError(scrub(describe(exc), where)) from exc
 
