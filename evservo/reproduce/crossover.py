@@ -3,7 +3,13 @@ feature source × seeds, each source at its own highest stable gain.
 
 Sources: the paper's active visual features (``events`` mode, ``source = "avf"``), the event tracker
 (``events`` mode, ``source = "tracker"``) and the frame camera (``classical`` mode) under each frame
-pipeline of :attr:`CrossoverParams.frame_configs` (rate, delay from exposure midpoint to features).
+pipeline of :attr:`CrossoverParams.frame_configs` (rate, delay from exposure midpoint to features); and
+the hybrids (issue 18, item 6): mode ``auto`` — detect on events, servo on an event source, hand over
+to the frame camera once the events fade — with the AVF as stage 2 (``hybrid-avf``: the paper's system)
+and with the event tracker (``hybrid-tracker``), under the first frame pipeline of ``frame_configs``
+(the model's own in the full report). A hybrid is not swept: it runs its parts' picked gains (the event
+source's on its top for stage 2, that frame pipeline's for stage 3), so the map shows the parts put
+together, not a third tuning.
 The event sources do not depend on the frame pipeline; the frame camera segments both tops alike
 (tests/loop/test_textured.py), so its runs are made on the two-tone top and stand for both.
 
@@ -42,9 +48,14 @@ SUMMARY_KEYS = (
 )
 
 
+HYBRIDS = tuple(f"hybrid-{src}" for src in EVENT_SOURCES)
+"""The hybrids' kinds: mode ``auto`` with each event source as stage 2 (module docstring)."""
+
+
 def configs(p: CrossoverParams) -> list[dict]:
-    """Every feature-source configuration: ``name``, ``mode``, ``source``, ``top``, frame ``rate_hz`` and
-    ``delay_s`` (None for the event sources)."""
+    """Every feature-source configuration: ``name``, ``kind``, ``mode``, ``source``, ``top``, frame
+    ``rate_hz`` and ``delay_s`` (None for the event sources); a hybrid also names its ``parts`` (the
+    configurations whose picked gains it runs: its event source's, its frame pipeline's)."""
     out = [
         {
             "name": f"{src}/{top}",
@@ -71,7 +82,28 @@ def configs(p: CrossoverParams) -> list[dict]:
         }
         for label, rate, delay in p.frame_configs
     ]
+    label, rate, delay = p.frame_configs[0]
+    out += [
+        {
+            "name": f"hybrid-{src}/{top}",
+            "kind": f"hybrid-{src}",
+            "mode": "auto",
+            "source": src,
+            "top": top,
+            "rate_hz": rate,
+            "delay_s": delay,
+            "label": label,
+            "parts": (f"{src}/{top}", f"frames/{label}"),
+        }
+        for src in EVENT_SOURCES
+        for top in p.tops
+    ]
     return out
+
+
+def swept(cfgs: list[dict]) -> list[dict]:
+    """The configurations with a λ sweep of their own: every one but the hybrids."""
+    return [c for c in cfgs if "parts" not in c]
 
 
 def config_of(run: dict) -> tuple:
@@ -79,12 +111,24 @@ def config_of(run: dict) -> tuple:
     return (run["config"], run["speed_m_s"], run["accel_m_s2"], run["seed"], run["gain_per_s"])
 
 
-def scenario(cfg: dict, speed_m_s: float, accel_m_s2: float, seed: int, gain_per_s: float, duration_s: float):
-    """The resolved sudden start of configuration ``cfg``, lasting ``duration_s`` past the onset."""
+def scenario(
+    cfg: dict,
+    speed_m_s: float,
+    accel_m_s2: float,
+    seed: int,
+    gain_per_s: float,
+    duration_s: float,
+    classical_gain_per_s: float | None = None,
+):
+    """The resolved sudden start of configuration ``cfg``, lasting ``duration_s`` past the onset.
+    ``gain_per_s``: the stage 2 gain (the classical one in ``classical`` mode); ``classical_gain_per_s``:
+    a hybrid's stage 3 gain (1/s)."""
     from ..loop import BUILTIN
 
     sc = BUILTIN[TOP_SCENARIOS[cfg["top"]]](speed_m_s, accel_m_s2)
     gain = {"lambda_classical_per_s": gain_per_s} if cfg["mode"] == "classical" else {"lambda_per_s": gain_per_s}
+    if classical_gain_per_s is not None:
+        gain["lambda_classical_per_s"] = classical_gain_per_s
     return sc.with_overrides(
         mode=cfg["mode"],
         source=cfg["source"],
@@ -104,9 +148,13 @@ def gains_within_bound(cfg: dict, p: CrossoverParams) -> list[float]:
     return [g for g in p.gains_per_s if g <= max_gain_per_s(rate_hz)]
 
 
-def _spec(cfg: dict, speed: float, accel: float, seed: int, lam: float, duration: float) -> RunSpec:
-    sc = scenario(cfg, speed, accel, seed, lam, duration)
+def _spec(
+    cfg: dict, speed: float, accel: float, seed: int, lam: float, duration: float, lam_classical: float | None = None
+) -> RunSpec:
+    sc = scenario(cfg, speed, accel, seed, lam, duration, lam_classical)
     params = dict(section="crossover", config=cfg["name"], speed_m_s=speed, accel_m_s2=accel, gain_per_s=lam, seed=seed)
+    if lam_classical is not None:
+        params["gain_classical_per_s"] = lam_classical
     return run_spec(sc, params, speed, traces=True, trace_keys=TRACE_KEYS)
 
 
@@ -121,6 +169,7 @@ def run_of(spec: RunSpec, record: dict) -> dict:
         accel_m_s2=q["accel_m_s2"],
         seed=q["seed"],
         gain_per_s=q["gain_per_s"],
+        gain_classical_per_s=q.get("gain_classical_per_s"),
         frame_rate_hz=s["frame_rate_hz"],
         frame_delay_ms=s["frame_delay_ms"],
         dvs_rate_hz=s["dvs_rate_hz"],
@@ -149,7 +198,7 @@ def plan(p: CrossoverParams):
             for lam in gains_within_bound(c, p)
             for seed in p.seeds
         ]
-        for c in cfgs
+        for c in swept(cfgs)
     }
     res = yield [s for specs in sweep_specs.values() for s in specs]
     sweep = {name: [run_of(s, res[s.key]) for s in specs] for name, specs in sweep_specs.items()}
@@ -160,12 +209,14 @@ def plan(p: CrossoverParams):
     picked = {name: v["gain"] for name, v in picks[p.stability_rule].items()}
     no_stable_gain = sorted(name for name, g in picked.items() if g is None)
     gains = {name: min(p.gains_per_s) if g is None else g for name, g in picked.items()}
+    hybrid_gains = {c["name"]: [gains[part] for part in c["parts"]] for c in cfgs if "parts" in c}
     grid: dict[str, RunSpec] = {}
     for c in cfgs:
+        lam, lam_c = hybrid_gains.get(c["name"], (gains.get(c["name"]), None))
         for accel in p.accels_m_s2:
             for speed in p.speeds_m_s:
                 for seed in p.seeds:
-                    spec = _spec(c, speed, accel, seed, gains[c["name"]], p.duration_s)
+                    spec = _spec(c, speed, accel, seed, lam, p.duration_s, lam_c)
                     grid[spec.key] = spec
     res = yield list(grid.values())
     runs = {k: run_of(spec, res[k]) for k, spec in grid.items()}
@@ -173,6 +224,7 @@ def plan(p: CrossoverParams):
         "configs": cfgs,
         "sweep": sweep,
         "gains": gains,
+        "hybrid_gains": hybrid_gains,
         "picks": picks,
         "no_stable_gain": no_stable_gain,
         "runs": runs,

@@ -7,7 +7,14 @@ the max error; and toward the target (issue 18: ``first_toward_command_s``, the 
 along the target's true direction of motion; ``toward_2mm_s``; ``backward_excursion_mm``). *Responds
 first*: the source with the lowest median latency of its first command toward the target
 (``first_toward_command_ms``; ``command_latency_ms`` for runs stored before it) among those that
-responded in every seed; *holds*: every seed kept the target.
+responded in every seed (the hybrids are left out of that race: before the hand-over a hybrid is its
+event source, so its first command is that source's); *holds*: every seed kept the target.
+
+Two bounds beside every verdict (issue 18, item 5): the **arm's bound**, the highest camera speed the arm
+held over 20 ms in any run of the map whatever its sensor (:func:`sustained_speed_m_s`; a start faster
+than it can be followed only while the target is still in view, so a cell above it is marked); and **over what
+"held" holds**: per speed, how far the target travels within the run and how long of it at full speed,
+from the scenario's own path (the cruise is 0.45 m, so a fast start's "held" spans a short cruise).
 """
 
 from __future__ import annotations
@@ -19,11 +26,19 @@ import numpy as np
 
 from ..control.stages import EVENT_SOURCES
 from .common import cell, md_table, save_figure, save_run_record
-from .crossover import config_of, configs
+from .crossover import HYBRIDS, config_of, configs, scenario
 from .params import CrossoverParams
 
 TRACE_DIR = Path("traces") / "crossover"
-SOURCE_LABELS = {"avf": "AVF (paper)", "tracker": "event tracker", "frames": "frame camera"}
+SOURCE_LABELS = {
+    "avf": "AVF (paper)",
+    "tracker": "event tracker",
+    "frames": "frame camera",
+    "hybrid-avf": "hybrid: AVF → frames (paper's system)",
+    "hybrid-tracker": "hybrid: tracker → frames",
+}
+HOLD_LETTERS = {"avf": "A", "tracker": "T", "frames": "F", "hybrid-avf": "a", "hybrid-tracker": "t"}
+"""The map's letters for the sources that held in every seed (lower case: the hybrids)."""
 WINNER_CODE = {"avf": 0, "tracker": 1, "frames": 2, None: 3}
 WINNER_COLOURS = ("#2b7bba", "#3aa655", "#e08a1e", "#bbbbbb")
 
@@ -61,23 +76,70 @@ def _source_cell(runs: list[dict]) -> dict:
     }
 
 
+ARM_BOUND_WINDOW_S = 0.02
+"""The window over which the arm's bound averages the camera's speed (s): ten of the drive's 2 ms command
+cycles, so that a step's jitter in the 1 ms trace is not taken for speed (an assumption of this report)."""
+
+
+def sustained_speed_m_s(trace: dict, window_s: float = ARM_BOUND_WINDOW_S) -> float:
+    """The camera's highest horizontal speed held over ``window_s`` (m/s): the largest displacement
+    between two trace rows ``window_s`` apart, over that time."""
+    t, xy = np.asarray(trace["time_s"], dtype=float), np.asarray(trace["camera_xy_m"], dtype=float)
+    if t.size < 2 or t[-1] - t[0] < window_s:
+        return 0.0
+    j = np.searchsorted(t, t + window_s - 1e-9)
+    ok = j < t.size
+    i, j = np.nonzero(ok)[0], j[ok]
+    return float(np.max(np.linalg.norm(xy[j] - xy[i], axis=1) / (t[j] - t[i])))
+
+
+def target_span(p: CrossoverParams, speed_m_s: float, accel_m_s2: float, step_s: float = 1e-3) -> dict:
+    """Over what a run at ``speed_m_s`` judges "held": the target's travel within the run (m) and the time
+    it spends at its full speed there (s; speed ≥ 99 % of the top), sampled every ``step_s`` on the
+    scenario's own path."""
+    sc = scenario(configs(p)[0], speed_m_s, accel_m_s2, 0, 1.0, p.duration_s)
+    path, onset = sc.target, sc.target.motion_onset_s
+    t = np.arange(onset, sc.duration_s + step_s / 2, step_s)
+    states = [path.state_at(x) for x in t]
+    start = path.state_at(0.0)
+    end = states[-1]
+    at_top = sum(1 for st in states if st.speed_m_s >= 0.99 * speed_m_s)
+    return {
+        "travel_m": float(np.hypot(end.x_m - start.x_m, end.y_m - start.y_m)),
+        "at_top_speed_s": at_top * step_s,
+        "run_after_onset_s": float(sc.duration_s - onset),
+    }
+
+
 def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
-    """Results of the section (JSON-ready): gains, sweep, every run and the map's cells."""
+    """Results of the section (JSON-ready): gains, sweep, every run, the map's cells and its bounds."""
     records = {k: save_run_record(k, r, out_dir, TRACE_DIR) for k, r in value["runs"].items()}
     by_config = {config_of(r): r for r in records.values()}
     gains = value["gains"]
+    hybrid_gains = value.get("hybrid_gains", {})
     cfgs = {c["name"]: c for c in configs(p)}
+    hybrids = [c for c in cfgs.values() if "parts" in c and c["name"] in hybrid_gains]
+    arm_bound = max((sustained_speed_m_s(r["trace"]) for r in value["runs"].values()), default=None)
+    spans = {(a, v): target_span(p, v, a) for a in p.accels_m_s2 for v in p.speeds_m_s}
     cells = []
     for top in p.tops:
         for accel in p.accels_m_s2:
             for frame in (c for c in cfgs.values() if c["kind"] == "frames"):
                 for speed in p.speeds_m_s:
                     per = {}
-                    for kind, cname in [(s, f"{s}/{top}") for s in EVENT_SOURCES] + [("frames", frame["name"])]:
-                        lam = gains[cname]
+                    members = [(s, f"{s}/{top}") for s in EVENT_SOURCES] + [("frames", frame["name"])]
+                    members += [
+                        (h["kind"], h["name"]) for h in hybrids if h["top"] == top and h["label"] == frame["label"]
+                    ]
+                    for kind, cname in members:
+                        lam = hybrid_gains[cname][0] if cname in hybrid_gains else gains[cname]
                         runs = [by_config[(cname, speed, accel, seed, lam)] for seed in p.seeds]
                         per[kind] = _source_cell(runs)
-                    ok = {k: v[v["verdict_key"]]["median"] for k, v in per.items() if v["responded_every_seed"]}
+                    ok = {
+                        k: v[v["verdict_key"]]["median"]
+                        for k, v in per.items()
+                        if v["responded_every_seed"] and k not in HYBRIDS
+                    }
                     first = min(ok, key=ok.get) if ok else None
                     cells.append(
                         {
@@ -88,6 +150,8 @@ def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
                             "sources": per,
                             "responds_first": first,
                             "holds": [k for k, v in per.items() if v["held"] == v["seeds"]],
+                            "above_arm_bound": arm_bound is not None and speed > arm_bound,
+                            **spans[(accel, speed)],
                         }
                     )
     sweep = {
@@ -96,6 +160,8 @@ def analyse(p: CrossoverParams, value: dict, out_dir: Path) -> dict:
     return {
         "params": {"seeds": list(p.seeds), "max_reversals": p.max_reversals, "stability_rule": p.stability_rule},
         "gains": gains,
+        "hybrid_gains": hybrid_gains,
+        "arm_bound_m_s": arm_bound,
         "picks": value.get("picks", {}),
         "no_stable_gain": list(value.get("no_stable_gain", [])),
         "sweep": sweep,
@@ -116,14 +182,27 @@ def plot_map(res: dict, p: CrossoverParams, top: str, accel: float, path: Path) 
             continue
         i, j = frames.index(c["frames"]), p.speeds_m_s.index(c["speed_m_s"])
         grid[i, j] = WINNER_CODE[c["responds_first"]]
-        lat = sorted(v[v["verdict_key"]]["median"] for v in c["sources"].values() if v["responded_every_seed"])
+        lat = sorted(
+            v[v["verdict_key"]]["median"]
+            for k, v in c["sources"].items()
+            if v["responded_every_seed"] and k not in HYBRIDS  # a hybrid responds as its event source
+        )
         text = "none" if not lat else f"{lat[0]:.0f}" + (f"\n+{lat[1] - lat[0]:.0f}" if len(lat) > 1 else "")
-        held = "".join(k[0].upper() for k in c["holds"])
+        held = "".join(HOLD_LETTERS[k] for k in c["holds"])
         ax.text(j, i, f"{text}\n{held or '-'}", ha="center", va="center", fontsize=7)
     ax.imshow(grid, cmap=plt.matplotlib.colors.ListedColormap(WINNER_COLOURS), vmin=0, vmax=3, aspect="auto")
-    ax.set_xticks(range(len(p.speeds_m_s)), [f"{v:g}" for v in p.speeds_m_s])
+    bound = res.get("arm_bound_m_s")
+    above = [j for j, v in enumerate(p.speeds_m_s) if bound is not None and v > bound]
+    for j in above:  # beyond what the arm can follow: hatched
+        ax.add_patch(plt.Rectangle((j - 0.5, -0.5), 1, len(frames), fill=False, hatch="///", edgecolor="#555555", lw=0))
+    ax.set_xticks(
+        range(len(p.speeds_m_s)), [f"{v:g}" + ("*" if j in above else "") for j, v in enumerate(p.speeds_m_s)]
+    )
     ax.set_yticks(range(len(frames)), frames)
-    ax.set_xlabel("robot speed (m/s)")
+    ax.set_xlabel(
+        "robot speed (m/s)"
+        + ("" if bound is None else f"; * hatched: above the arm's bound, {bound:.2f} m/s held over 20 ms")
+    )
     handles = [plt.Rectangle((0, 0), 1, 1, color=col) for col in WINNER_COLOURS]
     ax.legend(
         handles,
@@ -133,8 +212,8 @@ def plot_map(res: dict, p: CrossoverParams, top: str, accel: float, path: Path) 
         fontsize=7,
     )
     ax.set_title(
-        f"first to respond (median first command toward the target, ms; lead) · {top} top · {accel:g} m/s² · "
-        "letters: sources that held in every seed",
+        f"first to respond (median first command toward the target, ms; lead) · {top} top · {accel:g} m/s²\n"
+        "letters: held in every seed (A AVF, T tracker, F frames; a, t: the hybrids AVF/tracker → frames)",
         fontsize=8,
     )
     fig.tight_layout()
@@ -175,6 +254,10 @@ def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
         md_table(head, rows),
         "",
     ]
+    for name, (lam, lam_c) in res.get("hybrid_gains", {}).items():
+        md += [f"- `{name}` runs its parts' gains: λ = {lam:g} /s in stage 2, {lam_c:g} /s in stage 3 (not swept)."]
+    if res.get("hybrid_gains"):
+        md.append("")
     if res["no_stable_gain"]:
         md += [
             "No grid gain was stable for " + ", ".join(res["no_stable_gain"]) + "; those run at the grid's lowest.",
@@ -201,7 +284,7 @@ def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
                 [
                     c["top"],
                     cell(c["accel_m_s2"], 0),
-                    c["frames"] if kind == "frames" else "–",
+                    c["frames"] if kind == "frames" or kind in HYBRIDS else "–",
                     cell(c["speed_m_s"], 1),
                     SOURCE_LABELS[kind],
                     f"{v['held']}/{v['seeds']}",
@@ -238,6 +321,32 @@ def markdown(p: CrossoverParams, res: dict, figs: dict, command: str) -> str:
                 "max err",
             ],
             table,
+        ),
+        "",
+    ]
+    bound = res.get("arm_bound_m_s")
+    spans = {}
+    for c in res["cells"]:
+        spans.setdefault((c["accel_m_s2"], c["speed_m_s"]), c)
+    md += [
+        '**Table 5.3 — over what "held" holds**: per acceleration and speed, the target\'s travel within a run '
+        "(m), the time of it at full speed (s), and whether the speed is above the arm's bound — the highest "
+        "camera speed the arm held over 20 ms in any run of the map, whatever its sensor: "
+        + ("none measured" if bound is None else f"**{bound:.2f} m/s**")
+        + ". Above it no sensor can keep up; a start there is held only while the target stays in view.",
+        "",
+        md_table(
+            ["a (m/s²)", "v (m/s)", "travel (m)", "at full speed (s)", "above the arm's bound"],
+            [
+                [
+                    cell(a, 0),
+                    cell(v, 1),
+                    cell(c["travel_m"], 2),
+                    cell(c["at_top_speed_s"], 2),
+                    "yes" if c["above_arm_bound"] else "no",
+                ]
+                for (a, v), c in sorted(spans.items())
+            ],
         ),
         "",
     ]

@@ -195,6 +195,32 @@ def test_sudden_start_summaries_and_envelopes_are_recomputed_from_the_traces(rep
         assert [r["stable"] for r in rows] == [good for _, good in stable]
 
 
+def test_the_maps_arm_bound_and_hybrids_are_recomputed_from_the_traces(report):
+    """The arm's bound (issue 18, item 5): the highest camera speed held over 20 ms in any run of the map,
+    recomputed with a plain loop over the saved traces; the hybrids run their parts' picked gains."""
+    out, _, res = report
+    cx = res["crossover"]
+    best = 0.0
+    for r in cx["runs"]:
+        tr = np.load(out / r["trace_file"])
+        t, xy = tr["time_s"], tr["camera_xy_m"]
+        j = 0
+        for i in range(len(t)):
+            while j < len(t) and t[j] < t[i] + 0.02 - 1e-9:
+                j += 1
+            if j == len(t):
+                break
+            best = max(best, float(np.hypot(*(xy[j] - xy[i]))) / (t[j] - t[i]))
+    assert cx["arm_bound_m_s"] == pytest.approx(best, rel=1e-9)
+    for c in cx["cells"]:
+        assert c["above_arm_bound"] == (c["speed_m_s"] > best)
+    for name, (lam, lam_c) in cx["hybrid_gains"].items():
+        source_top = name.removeprefix("hybrid-")
+        assert lam == cx["gains"][source_top]
+        runs = [r for r in cx["runs"] if r["config"] == name]
+        assert runs and all(r["gain_per_s"] == lam and r["gain_classical_per_s"] == lam_c for r in runs)
+
+
 def test_figs45_window_statistics_are_recomputed_from_the_trace(report):
     out, _, res = report
     f = res["figs45"]
