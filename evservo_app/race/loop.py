@@ -9,9 +9,10 @@ and tracker parameters are the shared ones.
 The runner sees a :class:`RaceLoop` as one loop: its :attr:`~RaceLoop.snapshot` is arm A's (so the status line
 and the usual panels keep working), and :attr:`~RaceLoop.race` is a :class:`RaceState` with arm B's snapshot and
 display window, the error curves and the verdict. The verdict is the time from the robot's motion
-onset to each arm's first command (:func:`evservo.runs.run.command_latency_s`: the commanded camera
-speed reaching :data:`evservo.runs.run.COMMAND_SPEED_M_S`), computed on every step, not on what the
-GUI happens to sample.
+onset to each arm's first command *toward the target* (the headless runs' ``first_toward_command_s``,
+:mod:`evservo.runs.latency`: the commanded camera velocity's component along the target's direction of
+motion reaching :data:`evservo.runs.latency.TOWARD_COMMAND_M_S`; a first command the wrong way is not a
+response), computed on every step, not on what the GUI happens to sample.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from evservo.runs.run import COMMAND_SPEED_M_S
+from evservo.runs.latency import TOWARD_COMMAND_M_S, motion_direction
 
 from ..logic.text import md_text
 from ..logic.view import DisplayWindow
@@ -66,13 +67,33 @@ def side_settings(settings: LoopSettings, side: RaceSide) -> LoopSettings:
 
 
 def first_command_s(
-    time_s: Sequence[float] | np.ndarray, command_speed_m_s: Sequence[float] | np.ndarray, onset_s: float | None
+    time_s: Sequence[float] | np.ndarray,
+    command_xy_m_s: Sequence[Sequence[float]] | np.ndarray,
+    direction_xy: np.ndarray | None,
+    onset_s: float | None,
 ) -> float | None:
-    """Seconds from ``onset_s`` to the first sample (at or after it) whose commanded camera speed reaches
-    :data:`COMMAND_SPEED_M_S` (None: not yet, or no onset). The same rule as the headless runs'."""
-    from evservo.runs.run import command_latency_s
+    """Seconds from ``onset_s`` to the first sample (at or after it) whose commanded camera velocity
+    (world x, y, m/s) has a component of :data:`TOWARD_COMMAND_M_S` along the target's direction of
+    motion ``direction_xy`` (unit, world); None: not yet, no onset or no direction. The headless runs'
+    rule (:func:`evservo.runs.latency.first_toward_command_s`)."""
+    if onset_s is None or direction_xy is None:
+        return None
+    t = np.asarray(time_s, dtype=float)
+    along = np.asarray(command_xy_m_s, dtype=float).reshape(-1, 2) @ np.asarray(direction_xy, dtype=float)
+    hit = np.flatnonzero((t >= onset_s - 1e-9) & (along >= TOWARD_COMMAND_M_S))
+    return float(t[hit[0]] - onset_s) if hit.size else None
 
-    return command_latency_s(time_s, command_speed_m_s, onset_s, COMMAND_SPEED_M_S)
+
+def target_direction(scenario: Scenario, speed_scale: float, onset_s: float | None) -> np.ndarray | None:
+    """The tracked robot's direction of motion (unit (2,), world) at its start, read from its path as the
+    headless runs read it from the trace (:func:`evservo.runs.latency.motion_direction`), sampled every
+    1 ms over the first second after ``onset_s`` (sim time; path time runs ``speed_scale`` × faster)."""
+    if onset_s is None:
+        return None
+    t = onset_s + np.arange(0.0, 1.0, 1e-3)
+    path = scenario.target
+    xy = np.array([(st.x_m, st.y_m) for st in (path.state_at(x * speed_scale) for x in t)])
+    return motion_direction(t, xy, onset_s)
 
 
 def held_text(labels: tuple[str, str], held: tuple[tuple[float | None, bool], tuple[float | None, bool]]) -> str:
@@ -92,7 +113,7 @@ def verdict(
     since_onset_s: float | None,
     held: tuple[tuple[float | None, bool], tuple[float | None, bool]] | None = None,
 ) -> str:
-    """Which arm responded first (time to first arm command) and by how much, then (with ``held``,
+    """Which arm responded first (time to its first command toward the target) and by how much, then (with ``held``,
     once the robot has started) who held the target: responding first is not holding.
 
     ``first_s``: each arm's time from the onset to its first command (None: not yet);
@@ -111,18 +132,18 @@ def _first_text(
     if since_onset_s is None or since_onset_s < 0:
         return "Race: waiting for the robot's sudden start"
     if fa is None and fb is None:
-        return f"Race: neither arm has commanded yet ({since_onset_s * 1e3:.0f} ms after the start)"
+        return f"Race: neither arm has commanded toward the target yet ({since_onset_s * 1e3:.0f} ms after the start)"
     if fa is not None and fb is not None:
         if abs(fa - fb) < 1e-9:
-            return f"**A tie**: both arms commanded {fa * 1e3:.0f} ms after the start"
+            return f"**A tie**: both arms commanded toward the target {fa * 1e3:.0f} ms after the start"
         (w, lw, tw), (loser, ll, tl) = sorted((("A", la, fa), ("B", lb, fb)), key=lambda r: r[2])
         return (
-            f"**{w} ({lw}) responded first**, {(tl - tw) * 1e3:.0f} ms sooner: first arm command "
+            f"**{w} ({lw}) responded first**, {(tl - tw) * 1e3:.0f} ms sooner: first command toward the target "
             f"{tw * 1e3:.0f} ms after the start, {loser} ({ll}) {tl * 1e3:.0f} ms"
         )
     w, lw, tw, loser, ll = ("A", la, fa, "B", lb) if fa is not None else ("B", lb, fb, "A", la)
     return (
-        f"**{w} ({lw}) responded first**: first arm command {tw * 1e3:.0f} ms after the start; "
+        f"**{w} ({lw}) responded first**: first command toward the target {tw * 1e3:.0f} ms after the start; "
         f"{loser} ({ll}) not yet, so at least {(since_onset_s - tw) * 1e3:.0f} ms later"
     )
 
@@ -262,6 +283,7 @@ class RaceLoop:
         onset = self.scenario.target.motion_onset_s
         scale = float(self.settings.robot_speed_scale)
         self._onset = None if onset is None else onset / scale
+        self._direction = target_direction(self.scenario, scale, self._onset)
         self._first: list[float | None] = [None, None]
         self._largest: list[float | None] = [None, None]  # each arm's largest image error since the onset (px)
         self._lost = [False, False]  # each arm lost the target at some step since the onset
@@ -285,8 +307,9 @@ class RaceLoop:
                     self._largest[i] = err
                 self._lost[i] = self._lost[i] or bool(snap.lost)
                 if self._first[i] is None:
-                    speed = float(np.linalg.norm(np.asarray(snap.twist_cmd)[:3]))
-                    self._first[i] = first_command_s([t], [speed], self._onset)
+                    R = snap.camera_poses[snap.active_camera][:3, :3]  # the twist is in the active camera's frame
+                    world = R @ np.asarray(snap.twist_cmd[:3], dtype=float)
+                    self._first[i] = first_command_s([t], [world[:2]], self._direction, self._onset)
         if t >= self._next_sample - 1e-9:
             self._curve.add(t, float(sa.error_px), float(sb.error_px))
             self._next_sample = t + CURVE_PERIOD_S

@@ -25,7 +25,7 @@ from evservo_app.race.budget import (
     frames_delay,
     loop_budgets,
 )
-from evservo_app.race.loop import FRAMES, RACE_PAIRS, TRACKER, RaceLoop, first_command_s, verdict
+from evservo_app.race.loop import FRAMES, RACE_PAIRS, TRACKER, RaceLoop, first_command_s, target_direction, verdict
 from evservo_app.race.plan import LoopPlan, build_loop
 from evservo_app.race.presets import FRAME_GAIN_PER_S, PRESETS
 
@@ -134,15 +134,30 @@ def test_a_preset_builds_the_race_it_names():
 
 
 # ----------------------------------------------------------------- verdict
-def test_first_command_on_a_synthetic_trace():
+def test_first_command_toward_the_target_on_a_synthetic_trace():
     t = np.arange(0, 1.0, 0.001)
-    speed = np.where(t >= 0.512, 0.05, 0.0)
-    assert first_command_s(t, speed, 0.5) == pytest.approx(0.012)
-    assert first_command_s(t, np.zeros_like(t), 0.5) is None
-    assert first_command_s(t, speed, None) is None
+    u = np.array([0.0, -1.0])  # the target moves along world −y
+    toward = np.where(t >= 0.512, 0.05, 0.0)[:, None] * u
+    assert first_command_s(t, toward, u, 0.5) == pytest.approx(0.012)
+    assert first_command_s(t, np.zeros_like(toward), u, 0.5) is None
+    assert first_command_s(t, toward, u, None) is None
+    assert first_command_s(t, toward, None, 0.5) is None
     # a command before the onset (a drift at rest) does not count as the response
-    early = np.where((t > 0.1) & (t < 0.2), 1.0, speed)
-    assert first_command_s(t, early, 0.5) == pytest.approx(0.012)
+    early = np.where(((t > 0.1) & (t < 0.2))[:, None], 1.0 * u, toward)
+    assert first_command_s(t, early, u, 0.5) == pytest.approx(0.012)
+    # nor does a first command the wrong way (the backward start), nor one across the motion
+    backward = np.where(((t >= 0.505) & (t < 0.512))[:, None], -u, toward)
+    assert first_command_s(t, backward, u, 0.5) == pytest.approx(0.012)
+    across = np.where(((t >= 0.505) & (t < 0.512))[:, None], np.array([0.05, 0.0]), toward)
+    assert first_command_s(t, across, u, 0.5) == pytest.approx(0.012)
+
+
+def test_the_target_direction_is_the_paths_own():
+    sc = load_scenario("sudden-start")  # heading −90°: along world −y
+    onset = sc.target.motion_onset_s
+    assert target_direction(sc, 1.0, onset) == pytest.approx([0.0, -1.0], abs=1e-6)
+    assert target_direction(sc, 2.0, onset / 2) == pytest.approx([0.0, -1.0], abs=1e-6)
+    assert target_direction(sc, 1.0, None) is None
 
 
 def test_the_verdict_names_the_first_and_by_how_much():
@@ -165,6 +180,13 @@ class _Snap:
     error_px: float
     pipeline_result: object = None
     lost: bool = False
+    active_camera: str = "dvs"
+    camera_poses: dict = None  # name → T_world_camera; the fake's camera x axis points along ``_DIRECTION``
+
+
+_DIRECTION = np.array([0.0, -1.0])  # the sudden start's (heading −90°)
+_CAMERA_POSE = np.eye(4)
+_CAMERA_POSE[:2, :2] = [[_DIRECTION[0], -_DIRECTION[1]], [_DIRECTION[1], _DIRECTION[0]]]  # camera x → _DIRECTION
 
 
 class _FakeArm:
@@ -173,7 +195,7 @@ class _FakeArm:
     def __init__(self, t_cmd: float) -> None:
         self.t_cmd, self.dt_s, self.k = t_cmd, 0.001, 0
         self.settings = LoopSettings()
-        self.snapshot = _Snap(0.0, np.zeros(6), 0.0)
+        self.snapshot = _Snap(0.0, np.zeros(6), 0.0, camera_poses={"dvs": _CAMERA_POSE})
 
     def apply(self, settings) -> None:
         self.settings = settings
@@ -182,7 +204,7 @@ class _FakeArm:
         self.k += 1
         t = self.k * self.dt_s
         v = 2 * COMMAND_SPEED_M_S if t >= self.t_cmd - 1e-9 else 0.0
-        self.snapshot = _Snap(t, np.array([v, 0, 0, 0, 0, 0.0]), 10.0 * t)
+        self.snapshot = _Snap(t, np.array([v, 0, 0, 0, 0, 0.0]), 10.0 * t, camera_poses={"dvs": _CAMERA_POSE})
         return self.snapshot
 
     def reset(self):
