@@ -3,7 +3,7 @@ imports the GUI layer (viser, evservo_app), not even lazily inside a function.
 
 Layers, lowest first (a package may import only what it lists)::
 
-    events, images, _lazy               the event dtype; colour → intensity; lazy package exports
+    events, images, axis, _lazy         the event dtype; colour → intensity; axis confidence; lazy exports
     io, world, sensor, pipeline         event files; the simulated world; the DVS model; the event pipeline
     control                             IBVS, arm, kinematics, classical features, stages, s_d (uses world's assets)
     loop                                the closed loop, its settings and scenarios
@@ -24,11 +24,12 @@ from import_graph import imports_of, module_name
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "evservo"
 
-BASE = {"events", "images", "_lazy"}
+BASE = {"events", "images", "axis", "_lazy"}
 ALLOWED = {
     "evservo": BASE,
     "events": set(),
     "images": set(),
+    "axis": set(),
     "_lazy": set(),
     "io": BASE,
     "world": BASE,

@@ -33,6 +33,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..axis import elongation
+
 
 @dataclass(frozen=True)
 class ClassicalConfig:
@@ -75,13 +77,16 @@ class ClassicalConfig:
 class ClassicalFeatures:
     """Four points (px) ``P1, P2, V1, V2`` (rows of ``points_px``, shape (4, 2)), the robot's
     centroid ``centre_px`` (2,), its heading ``orientation_rad`` in (−π, π] (direction of the
-    front, pixel frame), its area in pixels and the semi-major axis ``semi_major_px``."""
+    front, pixel frame), its area in pixels, the semi-major axis ``semi_major_px`` and
+    ``axis_confidence`` in [0, 1], the blob's elongation 1 − λ_min/λ_max (:mod:`evservo.axis`;
+    0.56 for the robot's whole 0.18 × 0.12 m top)."""
 
     points_px: np.ndarray
     centre_px: np.ndarray
     orientation_rad: float
     area_px: int
     semi_major_px: float
+    axis_confidence: float
 
 
 def rot90_px(v) -> np.ndarray:
@@ -161,4 +166,5 @@ def classical_features(
         orientation_rad=float(theta),
         area_px=int(round(area)),
         semi_major_px=float(a),
+        axis_confidence=elongation(mu20, mu11, mu02),
     )

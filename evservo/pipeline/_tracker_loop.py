@@ -18,6 +18,9 @@ import numpy as np
 
 from ._tracker_kernels import (
     BIRTH_T,
+    CXX,
+    CXY,
+    CYY,
     E_POS,
     E_SUP,
     EXPIRE,
@@ -140,10 +143,11 @@ def track_packet(events, width, height, ids, fs, ist, ctl, clock, growth, par):
 def report(ids, fs, ist, ctl, clock, par, t, out, features):
     """Clusters live at t into ``out`` (TRACKER_CLUSTER_DTYPE), sorted by id, and the tracked one's features.
 
-    Returns (number of live clusters, the tracked cluster's id or −1). ``features`` (14,) float64
+    Returns (number of live clusters, the tracked cluster's id or −1). ``features`` (17,) float64
     receives the tracked cluster's centre x, y (px), orientation (rad), axis length 2a (px), velocity
-    vx, vy (px/s) and the points P1, P2, V1, V2 (x, y each; P1, P2 = M ± a (cos θ, sin θ),
-    V1, V2 = M ± R90 (P1 − M) with R90 (dx, dy) = (−dy, dx), the construction of ``avf_from_points``).
+    vx, vy (px/s), the points P1, P2, V1, V2 (x, y each; P1, P2 = M ± a (cos θ, sin θ),
+    V1, V2 = M ± R90 (P1 − M) with R90 (dx, dy) = (−dy, dx), the construction of ``avf_from_points``)
+    and its second moments cxx, cxy, cyy (px², unclamped: the axis confidence's input).
     Positions are extrapolated and supports decayed to t; the state is not changed.
     """
     if ctl[LAST_EVENT_T] == NO_EVENT_US:
@@ -184,4 +188,5 @@ def report(ids, fs, ist, ctl, clock, par, t, out, features):
     features[4], features[5] = fs[tracked, VX], fs[tracked, VY]
     features[6], features[7], features[8], features[9] = mx + hx, my + hy, mx - hx, my - hy
     features[10], features[11], features[12], features[13] = mx - hy, my + hx, mx + hy, my - hx
+    features[14], features[15], features[16] = fs[tracked, CXX], fs[tracked, CXY], fs[tracked, CYY]
     return n, ids[tracked]

@@ -64,6 +64,9 @@ class WindowMembers(NamedTuple):
 
     ``hist_x[slot, g, x]``/``hist_y[slot, g, y]`` count the members in the window with
     group g (0 ON→OFF, 1 OFF→ON) at column x / row y; ``count[slot]`` is their total.
+    The same members one by one, for moments the histograms cannot give (the AVF's axis
+    confidence needs the x–y covariance): the ring ``ring_xyg[X|Y|GROUP, k]``, its slots
+    ``ring_slot[k]`` (−1 once the cluster is gone) and ``ring_state`` (oldest entry, count).
     """
 
     ids: np.ndarray
@@ -72,6 +75,9 @@ class WindowMembers(NamedTuple):
     hist_x: np.ndarray
     hist_y: np.ndarray
     lifetime_us: int
+    ring_xyg: np.ndarray
+    ring_slot: np.ndarray
+    ring_state: np.ndarray
 
 
 class ClusterTracker:
@@ -234,5 +240,13 @@ class ClusterTracker:
         """Recent members of the member class's clusters (for the AVF)."""
         mc, state, m = self._member_class, self._state, self._members
         return WindowMembers(
-            state.ids[mc], state.ist[K.LAST_T, mc], m.win_count, m.hist_x, m.hist_y, int(self._cfg.lifetime_us)
+            state.ids[mc],
+            state.ist[K.LAST_T, mc],
+            m.win_count,
+            m.hist_x,
+            m.hist_y,
+            int(self._cfg.lifetime_us),
+            m.wb_xyg,
+            m.wb_slot,
+            m.wring,
         )

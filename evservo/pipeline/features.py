@@ -18,6 +18,12 @@ From its members in the window (image frame: pixels, x right, y down):
   same order and rotation as ``evservo.control.classical.points_from_axis``, so the AVF
   and the classical features describe the object the same way.
 
+``axis_confidence`` (:mod:`evservo.axis`): how well the AVF measures its orientation, the
+elongation along P1P2 of the groups' moments about M, ``A = ¼ d dᵀ + ½ (C₁ + C₂)`` with
+``d = P1 − P2`` and ``C_g`` the covariance of group g's members (px²): near 1 when the two
+groups are compact and far apart, 0 when their spread across P1P2 reaches their separation
+(a median that moves along a long edge then turns the axis).
+
 The AVF is valid only when both groups hold at least ``min_per_group`` members and
 P1 ≠ P2; otherwise there is none (``None``). For a two-tone object whose bright half
 leads (see docs), ON→OFF members lie on the bright/dark boundary and OFF→ON members on
@@ -32,6 +38,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from ..axis import axis_confidence as _axis_confidence
 from .clusters import WindowMembers
 from .config import FeatureConfig
 
@@ -45,6 +52,8 @@ class AVF:
     """Active visual features at time ``t_us`` (µs): four image points in pixels.
 
     ``points_px`` (4, 2) float64 rows P1, P2, V1, V2 as (x, y); ``centre_px`` (2,) is M.
+    ``axis_confidence`` in [0, 1]: how well the features measure ``orientation_rad``
+    (:mod:`evservo.axis`; 0 when unknown, e.g. an AVF built from two points alone).
     """
 
     points_px: np.ndarray
@@ -55,6 +64,7 @@ class AVF:
     n_on_off: int
     n_off_on: int
     t_us: int
+    axis_confidence: float = 0.0
 
     @property
     def feature_vector_px(self) -> np.ndarray:
@@ -62,8 +72,11 @@ class AVF:
         return self.points_px.reshape(-1)
 
 
-def avf_from_points(p1, p2, cluster_id: int = -1, n_on_off: int = 0, n_off_on: int = 0, t_us: int = 0) -> AVF | None:
-    """The AVF built from the two median points P1 (ON→OFF) and P2 (OFF→ON), pixels; None if P1 = P2."""
+def avf_from_points(
+    p1, p2, cluster_id: int = -1, n_on_off: int = 0, n_off_on: int = 0, t_us: int = 0, axis_confidence: float = 0.0
+) -> AVF | None:
+    """The AVF built from the two median points P1 (ON→OFF) and P2 (OFF→ON), pixels; None if P1 = P2.
+    ``axis_confidence`` in [0, 1] is stored as given (the caller knows the moments behind the points)."""
     p1x, p1y = float(p1[0]), float(p1[1])
     p2x, p2y = float(p2[0]), float(p2[1])
     dx, dy = p1x - p2x, p1y - p2y
@@ -76,7 +89,17 @@ def avf_from_points(p1, p2, cluster_id: int = -1, n_on_off: int = 0, n_off_on: i
     centre = np.array([mx, my])
     points.setflags(write=False)
     centre.setflags(write=False)
-    return AVF(points, centre, math.atan2(dy, dx), length, int(cluster_id), int(n_on_off), int(n_off_on), int(t_us))
+    return AVF(
+        points,
+        centre,
+        math.atan2(dy, dx),
+        length,
+        int(cluster_id),
+        int(n_on_off),
+        int(n_off_on),
+        int(t_us),
+        float(axis_confidence),
+    )
 
 
 @nb.njit(cache=True, nogil=True)
@@ -122,6 +145,39 @@ def _select_and_medians(ids, last_t, count, hist_x, hist_y, now, lifetime, previ
     return chosen
 
 
+@nb.njit(cache=True, nogil=True)
+def _group_moments(ring_xyg, ring_slot, ring_state, slot, out):
+    """Per group g of slot ``slot``'s members in the ring: ``out[g]`` = (n, Σx, Σy, Σx², Σxy, Σy²) (px)."""
+    out[:] = 0.0
+    mask = ring_slot.shape[0] - 1
+    head, size = ring_state[0], ring_state[1]
+    for j in range(size):
+        k = (head + j) & mask
+        if ring_slot[k] != slot:
+            continue
+        x, y, g = np.float64(ring_xyg[0, k]), np.float64(ring_xyg[1, k]), ring_xyg[2, k]
+        out[g, 0] += 1.0
+        out[g, 1] += x
+        out[g, 2] += y
+        out[g, 3] += x * x
+        out[g, 4] += x * y
+        out[g, 5] += y * y
+
+
+def avf_axis_confidence(p1, p2, sums) -> float:
+    """The AVF's axis confidence (module docstring) from P1, P2 (px) and the groups' sums ``sums``
+    (2, 6): (n, Σx, Σy, Σx², Σxy, Σy²) of the ON→OFF and the OFF→ON members (px)."""
+    d = np.asarray(p1, dtype=float) - np.asarray(p2, dtype=float)
+    A = 0.25 * np.outer(d, d)
+    for n, sx, sy, sxx, sxy, syy in np.asarray(sums, dtype=float):
+        if n <= 0:
+            return 0.0
+        mx, my = sx / n, sy / n
+        cov = np.array([[sxx / n - mx * mx, sxy / n - mx * my], [sxy / n - mx * my, syy / n - my * my]])
+        A += 0.5 * cov
+    return _axis_confidence(A, d)
+
+
 class FeatureExtractor:
     """Keeps the tracked cluster across packets and builds its AVF at the end of each packet."""
 
@@ -129,6 +185,7 @@ class FeatureExtractor:
         self._cfg = cfg
         self._tracked_id = -1
         self._out = np.zeros(6, dtype=np.float64)
+        self._sums = np.zeros((2, 6), dtype=np.float64)
 
     @property
     def tracked_id(self) -> int:
@@ -164,4 +221,6 @@ class FeatureExtractor:
         n_on_off, n_off_on = int(out[4]), int(out[5])
         if min(n_on_off, n_off_on) < self._cfg.min_per_group:
             return None
-        return avf_from_points(out[0:2], out[2:4], self._tracked_id, n_on_off, n_off_on, now_us)
+        _group_moments(members.ring_xyg, members.ring_slot, members.ring_state, np.int32(slot), self._sums)
+        confidence = avf_axis_confidence(out[0:2], out[2:4], self._sums)
+        return avf_from_points(out[0:2], out[2:4], self._tracked_id, n_on_off, n_off_on, now_us, confidence)

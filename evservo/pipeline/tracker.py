@@ -66,6 +66,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..axis import elongation
 from ..events import EVENT_DTYPE, SensorSize, validate_events
 from . import _tracker_kernels as K
 from ._tracker_loop import report, track_packet
@@ -124,7 +125,9 @@ class TrackerResult:
     none). Of the tracked cluster, None when no cluster is supported: ``centre_px`` (2,) M;
     ``orientation_rad`` of P2 → P1 in (−π, π], image frame; ``velocity_px_s`` (2,);
     ``axis_length_px`` |P1 − P2|; ``points_px`` (4, 2) rows P1, P2, V1, V2 as (x, y), the AVF's
-    construction. ``n_events``: events of this packet.
+    construction; ``axis_confidence`` in [0, 1], how well the orientation is measured: the
+    elongation 1 − λ_min/λ_max of the cluster's second moments (unclamped; :mod:`evservo.axis`).
+    ``n_events``: events of this packet.
     """
 
     t_us: int
@@ -136,6 +139,7 @@ class TrackerResult:
     axis_length_px: float | None
     points_px: np.ndarray | None
     n_events: int
+    axis_confidence: float | None = None
 
     @property
     def feature_vector_px(self) -> np.ndarray | None:
@@ -146,7 +150,9 @@ class TrackerResult:
         """The tracked cluster's features as an :class:`AVF` (its transition counts are 0: none are used)."""
         if self.points_px is None:
             return None
-        return avf_from_points(self.points_px[0], self.points_px[1], self.tracked_id, 0, 0, self.t_us)
+        return avf_from_points(
+            self.points_px[0], self.points_px[1], self.tracked_id, 0, 0, self.t_us, self.axis_confidence or 0.0
+        )
 
 
 class EventTracker:
@@ -232,7 +238,7 @@ class EventTracker:
 
     def _report(self, t_us: int, n_events: int) -> TrackerResult:
         out = np.empty(self._config.max_clusters, dtype=TRACKER_CLUSTER_DTYPE)
-        features = np.empty(14, dtype=np.float64)
+        features = np.empty(17, dtype=np.float64)
         n, tracked_id = report(
             self._ids, self._fs, self._ist, self._ctl, self._clock, self._par, np.int64(t_us), out, features
         )
@@ -250,4 +256,5 @@ class EventTracker:
             float(features[3]),
             features[6:14].reshape(4, 2),
             n_events,
+            elongation(float(features[14]), float(features[15]), float(features[16])),
         )
