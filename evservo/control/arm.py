@@ -12,8 +12,14 @@
   negligible for a well-conditioned ``J``;
 - ``ξ_hold`` (:func:`hold_correction_twist`) holds the camera height above the table and keeps
   the optical axis vertical (pointing down, world −z), computed from the current camera pose;
-- the joint speed limits scale the *whole* ``q̇`` by one factor (never clip one joint alone),
-  so the direction of the command is kept.
+- the joint speed limits scale the command, never clip one joint alone (``limit_scaling``):
+  ``"separate"`` (the default) splits the twist's rotation ``ξ_ω = (0, 0, 0, ωx, ωy, ωz)`` off:
+  ``q̇_v = J⁺ (ξ − ξ_ω + ξ_hold) + N k (q_posture − q)`` (translation, the holds, the posture) is
+  scaled by one factor to the limits first, then ``q̇_ω = J⁺ ξ_ω`` by the largest factor in [0, 1]
+  that keeps ``q̇_v + b q̇_ω`` within them (:func:`headroom_fraction`): a saturated wrist slows
+  the rotation only, never the translation. ``"together"`` (the old rule) scales the whole
+  ``q̇`` by one factor, so the direction of the whole command is kept and a large ωz shrinks
+  the translation with it. For a twist without rotation both give the same ``q̇``, bit for bit.
 
 With a zero twist and a zero correction (camera at the desired height, axis vertical) only the
 posture term is left; it vanishes at the posture target.
@@ -27,6 +33,9 @@ import numpy as np
 
 from ._kernels import dls_qdot
 
+LIMIT_SCALINGS = ("separate", "together")
+"""Choices of :attr:`ArmControllerConfig.limit_scaling` (module docstring)."""
+
 
 @dataclass(frozen=True)
 class ArmControllerConfig:
@@ -39,6 +48,9 @@ class ArmControllerConfig:
     ``desired_height_m``: camera height above the table to hold (m, > 0), or ``None`` for no
     height hold unless one is passed to :func:`camera_twist_to_qdot`.
     ``speed_limit_scale``: fraction of the URDF joint velocity limits allowed, in (0, 1].
+    ``limit_scaling``: how the command meets the joint speed limits, one of :data:`LIMIT_SCALINGS`
+    — ``"separate"`` (translation first, rotation in the headroom left) or ``"together"`` (the
+    whole q̇ by one factor; the old rule) (module docstring).
     """
 
     damping: float = 0.02
@@ -48,6 +60,7 @@ class ArmControllerConfig:
     axis_gain_per_s: float = 2.0
     desired_height_m: float | None = None
     speed_limit_scale: float = 1.0
+    limit_scaling: str = "separate"
 
     def __post_init__(self) -> None:
         for name in ("damping", "posture_gain_per_s", "height_gain_per_s", "axis_gain_per_s"):
@@ -64,6 +77,11 @@ class ArmControllerConfig:
             )
         if not 0 < self.speed_limit_scale <= 1:
             raise ValueError(f"ArmControllerConfig.speed_limit_scale must be in (0, 1], got {self.speed_limit_scale!r}")
+        if self.limit_scaling not in LIMIT_SCALINGS:
+            raise ValueError(
+                f'ArmControllerConfig.limit_scaling must be one of {LIMIT_SCALINGS} ("separate": translation '
+                f'first, rotation in the headroom; "together": one factor for all), got {self.limit_scaling!r}'
+            )
 
 
 def dls_pseudoinverse(J, damping: float) -> np.ndarray:
@@ -115,6 +133,22 @@ def scale_to_joint_limits(qdot, qdot_max) -> np.ndarray:
     return qdot / ratio if ratio > 1 else qdot
 
 
+def headroom_fraction(qdot_base, qdot_extra, qdot_max) -> float:
+    """The largest ``b`` in [0, 1] with ``|q̇_base + b q̇_extra| ≤ q̇max`` for every joint, for a
+    ``q̇_base`` already within the limits (rad/s, shape (7,) each); per joint the bound is
+    ``(q̇max − q̇_base)/q̇_extra`` for a positive ``q̇_extra``, ``(q̇max + q̇_base)/|q̇_extra|`` for a negative."""
+    base = np.asarray(qdot_base, dtype=float)
+    extra = np.asarray(qdot_extra, dtype=float)
+    limits = np.asarray(qdot_max, dtype=float)
+    if base.shape != extra.shape or limits.shape != base.shape or not (limits > 0).all():
+        raise ValueError(f"qdot_max must be positive with shape {base.shape}, got {limits}")
+    room = np.where(extra > 0, limits - base, limits + base)
+    moving = extra != 0
+    if not moving.any():
+        return 1.0
+    return float(min(1.0, max(0.0, (np.maximum(room[moving], 0.0) / np.abs(extra[moving])).min())))
+
+
 def camera_twist_to_qdot(
     kin,
     q,
@@ -148,6 +182,12 @@ def camera_twist_to_qdot(
     if cfg.posture_gain_per_s > 0:
         q_posture = np.asarray(kin.home_q if cfg.posture_q_rad is None else cfg.posture_q_rad, dtype=float)
         posture = cfg.posture_gain_per_s * (q_posture - q)
-    qdot = dls_qdot(J, twist, float(cfg.damping), posture)  # J⁺ (ξ + ξ_hold) + (I − J⁺ J) k (q_p − q)
     limits = cfg.speed_limit_scale * np.asarray(kin.velocity_limits, dtype=float)
-    return scale_to_joint_limits(qdot, limits)
+    rotation = np.asarray(twist_camera, dtype=float)[3:]
+    if cfg.limit_scaling == "together" or not rotation.any():
+        qdot = dls_qdot(J, twist, float(cfg.damping), posture)  # J⁺ (ξ + ξ_hold) + (I − J⁺ J) k (q_p − q)
+        return scale_to_joint_limits(qdot, limits)
+    xi_w = np.concatenate((np.zeros(3), rotation))
+    qdot_v = scale_to_joint_limits(dls_qdot(J, twist - xi_w, float(cfg.damping), posture), limits)
+    qdot_w = dls_qdot(J, xi_w, float(cfg.damping), np.zeros(J.shape[1]))
+    return qdot_v + headroom_fraction(qdot_v, qdot_w, limits) * qdot_w

@@ -95,13 +95,17 @@ def test_zero_twist_and_zero_correction_leaves_only_the_posture_term():
 
 
 def test_speed_limits_scale_uniformly_and_keep_the_direction():
+    """The "together" rule (the whole q̇ by one factor); "separate" is tests/control/test_limit_scaling.py."""
     J, _ = well_conditioned_jacobian(4)
     limits = np.array([1.0, 1.0, 2.0, 2.0, 3.0, 3.0, 3.0])
     kin = FakeKinematics(J, limits=limits)
     twist = np.array([3.0, -2.0, 1.0, 2.0, 0.5, -4.0])
-    free = camera_twist_to_qdot(FakeKinematics(J, limits=np.full(7, 1e6)), np.zeros(7), twist, NO_HOLD)
+    together = dict(height_gain_per_s=0.0, axis_gain_per_s=0.0, limit_scaling="together")
+    free = camera_twist_to_qdot(
+        FakeKinematics(J, limits=np.full(7, 1e6)), np.zeros(7), twist, ArmControllerConfig(**together)
+    )
     for scale in (1.0, 0.5):
-        cfg = ArmControllerConfig(height_gain_per_s=0.0, axis_gain_per_s=0.0, speed_limit_scale=scale)
+        cfg = ArmControllerConfig(speed_limit_scale=scale, **together)
         limited = camera_twist_to_qdot(kin, np.zeros(7), twist, cfg)
         assert np.max(np.abs(limited) / (scale * limits)) == pytest.approx(1.0)
         np.testing.assert_allclose(limited / np.linalg.norm(limited), free / np.linalg.norm(free), atol=1e-12)
