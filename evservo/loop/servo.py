@@ -7,6 +7,12 @@ No features: zero twist. The twist becomes q̇ by damped least squares within th
 (:func:`evservo.control.arm.camera_twist_to_qdot`, which also holds the camera's height and axis);
 the arm's drive (:mod:`evservo.control.arm_drive`) takes a new q̇ every command period and holds it.
 
+Rotation (``LoopSettings.rotation_rule``, :mod:`evservo.control.rotation`): every source's IBVS
+commands (vx, vy), and ωz too when the rule says so — under ``"gated"`` when the features' axis
+confidence (``axis_confidence`` of the AVF, the tracker's result, the frame's classical features)
+reaches ``axis_confidence_min``. The joint limits then scale translation and rotation apart
+(``ArmControllerConfig.limit_scaling``).
+
 Feed-forward (``LoopSettings.feedforward``), for both sources alike: the target's image velocity
 measured by the source itself, low-passed with ``feedforward_smoothing_s`` — for the AVF its change
 from packet to packet, for the event tracker its own velocity estimate, for the frame camera its
@@ -26,6 +32,7 @@ from ..control.arm import camera_twist_to_qdot
 from ..control.arm_drive import ArmDriveConfig, limit_acceleration
 from ..control.desired import TRACKER_SD, DesiredFeatures
 from ..control.ibvs import IBVSConfig, ibvs_twist, interaction_matrix, pixels_to_normalised
+from ..control.rotation import commanded_dofs
 from ..pipeline.chain import PipelineResult
 from ..world import assets
 from .frame_source import FrameSource
@@ -71,9 +78,12 @@ class Servo:
         self.twist = np.zeros(6)
         """The camera twist behind the newest command, in its source's camera frame (m/s, rad/s)."""
         self.s_px: np.ndarray | None = None
+        self.rotating = False
+        """Whether the newest command let IBVS command ωz (the rotation rule's decision)."""
         self._next_tick_s = 0.0
         self._held_frame_mid: float | None = None
         self._held_twist = np.zeros(6)
+        self._held_rotating = False
         self._ff_prev: tuple[np.ndarray, np.ndarray] | None = None
         self._ff_est: dict[str, np.ndarray | None] = {DVS: None, RGB: None}
         self._arm_cache = None  # (the settings' arm, that arm with the start posture)
@@ -94,6 +104,7 @@ class Servo:
     def command(self, inputs: ServoInput, intrinsics: dict[str, np.ndarray]) -> None:
         """The new command from ``inputs``; ``intrinsics``: camera name → its K (px)."""
         self.s_px = None
+        self.rotating = False
         stage, s = inputs.stage, inputs.settings
         if stage == 1:
             self.twist = np.zeros(6)
@@ -131,7 +142,7 @@ class Servo:
             self._ff_prev, self._ff_est[DVS] = None, None
             return np.zeros(6)
         self.s_px = avf.points_px
-        cfg = self._ibvs_config(s.lambda_per_s, "planar" if s.avf_rotation else "translation")
+        cfg = self._ibvs_config(s.lambda_per_s, self._dofs(s, avf.axis_confidence))
         sn = pixels_to_normalised(avf.points_px, K).ravel()
         ff = self._avf_feedforward(sn, Z, T_dvs, s.feedforward_smoothing_s) if s.feedforward else None
         return ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
@@ -142,7 +153,7 @@ class Servo:
             self._ff_prev, self._ff_est[DVS] = None, None
             return np.zeros(6)
         self.s_px = tracked.points_px
-        cfg = self._ibvs_config(s.lambda_per_s, "planar" if s.avf_rotation else "translation")
+        cfg = self._ibvs_config(s.lambda_per_s, self._dofs(s, tracked.axis_confidence))
         sn = pixels_to_normalised(tracked.points_px, K).ravel()
         ff = None
         if s.feedforward:
@@ -177,7 +188,7 @@ class Servo:
             return np.zeros(6)
         self.s_px = current.features.points_px
         if self._held_frame_mid != current.mid_s:  # a new frame: a new command
-            cfg = self._ibvs_config(s.lambda_classical_per_s, IBVSConfig.dofs)
+            cfg = self._ibvs_config(s.lambda_classical_per_s, self._dofs(s, current.features.axis_confidence))
             sn = pixels_to_normalised(current.features.points_px, K).ravel()
             ff = None
             if s.feedforward:
@@ -185,7 +196,16 @@ class Servo:
                 ff = None if raw is None else self._smooth(RGB, raw, frames.config.period_s, s.feedforward_smoothing_s)
             self._held_twist = ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
             self._held_frame_mid = current.mid_s
+            self._held_rotating = self.rotating
+        self.rotating = self._held_rotating
         return self._held_twist
+
+    def _dofs(self, s: LoopSettings, axis_confidence: float | None) -> str:
+        """The twist components the rotation rule commands for features of ``axis_confidence``;
+        ``rotating`` records it."""
+        dofs = commanded_dofs(s.rotation_rule, axis_confidence, s.axis_confidence_min)
+        self.rotating = dofs == "planar"
+        return dofs
 
     def _arm_config(self, arm):
         """``arm`` with the null-space posture held at the start pose when it names none; built once

@@ -10,8 +10,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from ..axis import AXIS_CONFIDENCE_MIN, check_axis_confidence_min
 from ..control.arm import ArmControllerConfig
 from ..control.classical import ClassicalConfig
+from ..control.rotation import check_rotation_rule
 from ..control.stages import EVENT_SOURCES, MODES, StageConfig
 from ..pipeline.config import PipelineConfig
 
@@ -48,8 +50,13 @@ class LoopSettings:
     - ``render_rgb``: render the frame camera at its frame rate even when the classical source
       is not needed (for display).
     - ``feedforward_smoothing_s``: time constant of the low-pass on the measured target velocity.
-    - ``avf_rotation``: the AVF stage commands ωz too (the paper's (vx, vy, ωz)); False keeps
-      only (vx, vy) there (the AVF's orientation flips with the direction of relative motion).
+    - ``rotation_rule``: when IBVS commands ωz besides (vx, vy), for every source alike (the AVF, the
+      event tracker, the frame camera; :mod:`evservo.control.rotation`): ``"gated"`` (default) only
+      while the features' axis confidence is at least ``axis_confidence_min`` (in [0, 1],
+      dimensionless; the default :data:`evservo.axis.AXIS_CONFIDENCE_MIN` rests on stated
+      assumptions, see :mod:`evservo.axis`), ``"always"`` (the paper's (vx, vy, ωz), the old
+      behaviour) or ``"never"`` (translation only). It replaces the AVF-only ``avf_rotation`` flag
+      (``avf_rotation=False`` was ``"never"`` for the event sources, the frame camera kept ωz).
     """
 
     pipeline: PipelineConfig = DEFAULT_PIPELINE
@@ -65,7 +72,8 @@ class LoopSettings:
     classical: ClassicalConfig = field(default_factory=ClassicalConfig)
     render_rgb: bool = False
     feedforward_smoothing_s: float = 0.03
-    avf_rotation: bool = True
+    rotation_rule: str = "gated"
+    axis_confidence_min: float = AXIS_CONFIDENCE_MIN
 
     def __post_init__(self) -> None:
         for name, cls in (
@@ -92,6 +100,8 @@ class LoopSettings:
             raise ValueError(f"LoopSettings.source must be one of {EVENT_SOURCES}, got {self.source!r}")
         if self.forced_stage not in (None, 1, 2, 3):
             raise ValueError(f"LoopSettings.forced_stage must be 1, 2, 3 or None, got {self.forced_stage!r}")
-        for name in ("feedforward", "render_rgb", "avf_rotation"):
+        check_rotation_rule(self.rotation_rule, "LoopSettings.rotation_rule")
+        check_axis_confidence_min(self.axis_confidence_min, "LoopSettings.axis_confidence_min")
+        for name in ("feedforward", "render_rgb"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"LoopSettings.{name} must be true or false, got {getattr(self, name)!r}")
