@@ -28,6 +28,9 @@ import sys
 import time
 from pathlib import Path
 
+from ..axis import check_axis_confidence_min
+from ..control.arm import LIMIT_SCALINGS
+from ..control.rotation import ROTATION_RULES
 from ..control.stages import EVENT_SOURCES, MODES
 from ..world.renderers import RENDERERS
 from .live import add_live_parsers, main_live, main_stream
@@ -64,6 +67,17 @@ def _modes(text: str) -> list[str]:
     if not modes or bad:
         raise argparse.ArgumentTypeError(f"--modes must be a comma-separated subset of {MODES}, got {text!r}")
     return modes
+
+
+def _axis_confidence_min(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--axis-confidence-min must be a number in [0, 1], got {text!r}") from None
+    try:
+        return check_axis_confidence_min(value, "--axis-confidence-min")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _scenario_options(p: argparse.ArgumentParser) -> None:
@@ -107,6 +121,28 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--renderer", choices=RENDERERS, help="what draws the cameras' images")
     p.add_argument(
         "--source", choices=EVENT_SOURCES, help="stage 2's features: the paper's AVF or the event tracker (default avf)"
+    )
+    p.add_argument(
+        "--rotation-rule",
+        dest="rotation_rule",
+        choices=ROTATION_RULES,
+        help="when IBVS commands ωz, for every source: gated (default: only while the features' axis "
+        "confidence >= --axis-confidence-min), always (the paper's (vx, vy, ωz), the old rule), never",
+    )
+    p.add_argument(
+        "--axis-confidence-min",
+        dest="axis_confidence_min",
+        type=_axis_confidence_min,
+        metavar="C",
+        help="the gate's threshold on the axis confidence 1 − λmin/λmax, in [0, 1] (default 0.5, an "
+        "assumption: evservo/axis.py)",
+    )
+    p.add_argument(
+        "--limit-scaling",
+        dest="limit_scaling",
+        choices=LIMIT_SCALINGS,
+        help="how q̇ meets the joint speed limits: separate (default: translation first, rotation in the "
+        "headroom left) or together (one factor for the whole q̇, the old rule)",
     )
     p.add_argument("--out", type=Path, help="output directory")
 
@@ -208,6 +244,9 @@ def _scenario(args, mode=None, speed=None):
         frame_delay_s=None if args.frame_delay_ms is None else args.frame_delay_ms / 1000.0,
         renderer=args.renderer,
         source=args.source,
+        rotation_rule=args.rotation_rule,
+        axis_confidence_min=args.axis_confidence_min,
+        limit_scaling=args.limit_scaling,
     )
 
 

@@ -183,11 +183,16 @@ class Scenario:
         frame_rate_hz: float | None = None,
         frame_delay_s: float | None = None,
         renderer: str | None = None,
+        rotation_rule: str | None = None,
+        axis_confidence_min: float | None = None,
+        limit_scaling: str | None = None,
     ) -> Scenario:
         """A copy with the command line's overrides (None: unchanged), through
         :func:`evservo.loop.overrides.override_scenario` like every other override. ``speed_m_s``: see
         :meth:`with_speed`. ``frame_rate_hz`` and ``frame_delay_s`` change the frame camera's pipeline
-        (the exposure is kept, shortened to one frame period when the new rate needs it)."""
+        (the exposure is kept, shortened to one frame period when the new rate needs it).
+        ``rotation_rule``, ``axis_confidence_min``: the settings' rotation rule and its threshold;
+        ``limit_scaling``: the arm's (``settings.arm.limit_scaling``)."""
         given = {
             "seed": seed,
             "duration_s": duration_s,
@@ -199,6 +204,9 @@ class Scenario:
             "lambda_classical_per_s": lambda_classical_per_s,
             "feedforward": feedforward,
             "frame_camera.delay_s": frame_delay_s,
+            "rotation_rule": rotation_rule,
+            "axis_confidence_min": axis_confidence_min,
+            "arm.limit_scaling": limit_scaling,
             SPEED_KEY: speed_m_s,
         }
         changes = {k: v for k, v in given.items() if v is not None}

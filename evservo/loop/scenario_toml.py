@@ -38,7 +38,16 @@ SCENARIO_KEYS = (
     "renderer",
 )
 """Top-level keys that are :class:`Scenario` fields."""
-SETTINGS_KEYS = ("mode", "source", "forced_stage", "lambda_per_s", "lambda_classical_per_s", "feedforward")
+SETTINGS_KEYS = (
+    "mode",
+    "source",
+    "forced_stage",
+    "lambda_per_s",
+    "lambda_classical_per_s",
+    "feedforward",
+    "rotation_rule",
+    "axis_confidence_min",
+)
 """Top-level keys that are :class:`LoopSettings` fields (the run's starting tunables)."""
 SCALAR_KEYS = SCENARIO_KEYS + SETTINGS_KEYS
 SCENARIO_TABLES = ("sensor", "dvs_sampling", "frame_camera", "arm_drive")
@@ -155,7 +164,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if not isinstance(data[ROOT], dict):
         raise ValueError(f"{source}: [scenario] must be a table of keys (see docs/scenarios.md), got {data[ROOT]!r}")
     table = dict(data[ROOT])
-    _unknown(table, SCALAR_KEYS + ("extends", "robots", "pipeline", "stages") + SCENARIO_TABLES, ROOT)
+    _unknown(table, SCALAR_KEYS + ("extends", "robots", "pipeline", "stages", "arm") + SCENARIO_TABLES, ROOT)
     extends = table.pop("extends", None)
     if extends is not None and (not isinstance(extends, str) or extends not in BUILTIN):
         raise ValueError(f"{ROOT}.extends must name a built-in scenario {sorted(BUILTIN)}, got {extends!r}")
@@ -177,6 +186,8 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         "lambda_classical_per_s": 0.0,
         "dvs_rate_hz": 0.0,
         "feedforward": False,
+        "rotation_rule": "",
+        "axis_confidence_min": 0.0,
         "camera_start_xy_m": None,
         "robot_top": "",
         "renderer": "",
@@ -206,6 +217,8 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         if isinstance(table["stages"], dict) and "mode" in table["stages"]:
             raise ValueError(f"{ROOT}.stages.mode is not a key: set {ROOT}.mode instead")
         tunables["stages"] = _config(settings.stages, table["stages"], f"{ROOT}.stages")
+    if "arm" in table:
+        tunables["arm"] = _config(settings.arm, table["arm"], f"{ROOT}.arm")
     if tunables:
         changes["settings"] = _located(ROOT, "LoopSettings", replace_paths, settings, tunables)
     if base is not None:
