@@ -20,9 +20,14 @@ relative shear ``ε = |u⊥ᵀ δA u| / λ_max`` this is ``|Δθ| ≈ ε / c``: 
 an error below ``θ_max`` needs ``c ≥ ε / θ_max``. :data:`AXIS_CONFIDENCE_MIN` is that bound for
 ``ε = 0.1`` and ``θ_max = 0.2 rad`` (11.5°): **both are assumptions**, not measurements — ε says the
 events of a moving target reproduce its moments to about 10 % of the major one, θ_max is the axis
-error at which commanding ωz stops paying. It gates rotation off for the event clusters of the
-textured and two-tone tops moving along their heading (their events lie on lines across the robot,
-c ≈ 0.3–0.4) and on for the frame camera's full-top blob (0.56); ``--axis-confidence-min`` changes it.
+error at which commanding ωz stops paying. The frame camera's full-top blob has c = 0.56 (above
+it). Measured in cruise (sudden start, events mode, seed 0): the tracker on the textured top at
+λ = 8 /s, c median 0.26 (10–90 %: 0.12–0.38), above 0.5 in 1.2 % of steps; the AVF on the two-tone
+top at λ = 2 /s, median 0.42 (0.36–0.55), above 0.5 in 9 %. In the same tracker run the spread of
+the orientation (camera yaw within 2.9°) did *not* fall with c (47° at c 0.2–0.35, 72° at 0.35–0.5):
+for event clouds the shear is not small — their shape follows the motion, not only the object — so
+ε = 0.1 is not borne out there, and the gate works on them because their c stays low.
+``--axis-confidence-min`` changes the threshold.
 """
 
 from __future__ import annotations
