@@ -414,6 +414,7 @@ class ClosedLoop:
             timing_total_s=dict(self._timing_total),
             lambda_per_s=s.lambda_per_s,
             lambda_classical_per_s=s.lambda_classical_per_s,
+            feature_state=sv.feature_state if stage != 1 else "none",
         )
 
 

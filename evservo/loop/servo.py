@@ -12,6 +12,13 @@ measured by the source itself, low-passed with ``feedforward_smoothing_s`` — f
 from packet to packet, for the event tracker its own velocity estimate, for the frame camera its
 change from frame to frame, each less what the camera's own motion (from the arm's kinematics)
 explains.
+
+The estimator (``LoopSettings.estimator = "kalman"``), for both sources alike: each source's features
+go through its own constant-velocity Kalman filter on the target's centre
+(:mod:`evservo.control.target_estimate`; events every packet, the frame camera once per frame at the
+frame's exposure midpoint). Its velocity replaces the low-pass as the feed-forward, and when a packet
+(or a frame) has no features its prediction stands in for them for up to ``max_bridge_s``; then zero
+twist, as without it. All of it goes through :meth:`Servo._estimated` and :meth:`Servo._estimated_ff`.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ from ..control.arm import camera_twist_to_qdot
 from ..control.arm_drive import ArmDriveConfig, limit_acceleration
 from ..control.desired import TRACKER_SD, DesiredFeatures
 from ..control.ibvs import IBVSConfig, ibvs_twist, interaction_matrix, pixels_to_normalised
+from ..control.target_estimate import TargetEstimate
 from ..pipeline.chain import PipelineResult
 from ..world import assets
 from .frame_source import FrameSource
@@ -78,6 +86,12 @@ class Servo:
         self._ff_est: dict[str, np.ndarray | None] = {DVS: None, RGB: None}
         self._arm_cache = None  # (the settings' arm, that arm with the start posture)
         self._ibvs_cache: dict[tuple[float, str], IBVSConfig] = {}
+        self._estimates: dict[str, TargetEstimate | None] = {DVS: None, RGB: None}
+        self._measured: dict[str, object] = {DVS: None, RGB: None}  # the newest measured features
+        self._frame_estimated: tuple | None = None  # (frame mid, its features, their state) with the estimator
+        self._now: tuple[float, dict[str, np.ndarray]] = (0.0, {})  # the command's time (s) and camera poses
+        self.feature_state = "none"
+        """The newest command's features: ``"measured"``, ``"bridged"`` (the estimator's prediction) or ``"none"``."""
 
     def latch(self, t_s: float) -> np.ndarray:
         """Latch the newest command into the drive at ``t_s`` when a drive tick is due (acceleration
@@ -95,6 +109,7 @@ class Servo:
         """The new command from ``inputs``; ``intrinsics``: camera name → its K (px)."""
         self.s_px = None
         stage, s = inputs.stage, inputs.settings
+        self._now, self.feature_state = (inputs.t_s, inputs.camera_poses), "none"
         if stage == 1:
             self.twist = np.zeros(6)
             self._forget_feedforward()
@@ -126,7 +141,7 @@ class Servo:
         )
 
     def _avf_twist(self, result, K, Z, goal, T_dvs, s) -> np.ndarray:
-        avf = result.avf if result is not None else None
+        avf = self._estimated(DVS, result.avf if result is not None else None, K, Z, s)
         if avf is None or goal is None:
             self._ff_prev, self._ff_est[DVS] = None, None
             return np.zeros(6)
@@ -134,10 +149,11 @@ class Servo:
         cfg = self._ibvs_config(s.lambda_per_s, "planar" if s.avf_rotation else "translation")
         sn = pixels_to_normalised(avf.points_px, K).ravel()
         ff = self._avf_feedforward(sn, Z, T_dvs, s.feedforward_smoothing_s) if s.feedforward else None
+        ff = self._estimated_ff(DVS, sn, Z, s, ff)
         return ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
 
     def _tracker_twist(self, result, K, Z, goal, T_dvs, s) -> np.ndarray:
-        tracked = result.tracker if result is not None else None
+        tracked = self._estimated(DVS, _tracked(result), K, Z, s)
         if tracked is None or tracked.points_px is None or goal is None:
             self._ff_prev, self._ff_est[DVS] = None, None
             return np.zeros(6)
@@ -147,6 +163,7 @@ class Servo:
         ff = None
         if s.feedforward:
             ff = self._tracker_feedforward(sn, tracked.velocity_px_s, K, Z, T_dvs, s.feedforward_smoothing_s)
+        ff = self._estimated_ff(DVS, sn, Z, s, ff)
         return ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
 
     def _tracker_feedforward(self, sn, velocity_px_s, K, Z, T_dvs, tau_s) -> np.ndarray | None:
@@ -172,20 +189,76 @@ class Servo:
 
     def _frame_twist(self, frames, K, Z, goal, s) -> np.ndarray:
         current = frames.current
-        if current is None or current.features is None or goal is None:
+        features = self._frame_features(current, K, Z, s)
+        if features is None or goal is None:
             self._held_frame_mid = None
             return np.zeros(6)
-        self.s_px = current.features.points_px
+        self.s_px = features.points_px
         if self._held_frame_mid != current.mid_s:  # a new frame: a new command
             cfg = self._ibvs_config(s.lambda_classical_per_s, IBVSConfig.dofs)
-            sn = pixels_to_normalised(current.features.points_px, K).ravel()
+            sn = pixels_to_normalised(features.points_px, K).ravel()
             ff = None
-            if s.feedforward:
+            if s.feedforward and s.estimator == "none":
                 raw = frames.target_velocity(K, Z)
                 ff = None if raw is None else self._smooth(RGB, raw, frames.config.period_s, s.feedforward_smoothing_s)
+            ff = self._estimated_ff(RGB, sn, Z, s, ff)
             self._held_twist = ibvs_twist(sn, pixels_to_normalised(goal.points_px, K).ravel(), Z, cfg, s_dot_target=ff)
             self._held_frame_mid = current.mid_s
         return self._held_twist
+
+    def _estimated(self, camera: str, measured, K, Z, s, t_s=None, T_measured=None):
+        """The features to servo on for ``camera``: ``measured`` (an AVF, a tracker result or classical
+        features; None: none) as it is without the estimator; with it, the filter takes them, or, when
+        there are none, its prediction (a copy of the newest measured ones with the predicted points)
+        while it may bridge. ``t_s``, ``T_measured``: when and from where they were measured (default:
+        the command's time and camera pose); ``Z``: the top's depth in the camera now (m)."""
+        t_now, poses = self._now
+        if s.estimator == "none":
+            self._estimates[camera] = self._measured[camera] = None
+            self.feature_state = "none" if measured is None else "measured"
+            return measured
+        config = s.estimator_events if camera == DVS else s.estimator_frames
+        est = self._estimates[camera]
+        if est is None:
+            est = self._estimates[camera] = TargetEstimate(config)
+        elif est.config is not config:
+            est.reconfigure(config)
+        T = poses[camera] if T_measured is None else T_measured
+        points = None if measured is None else measured.points_px
+        out = est.observe(t_now if t_s is None else t_s, points, K, T, poses[camera][2, 3] - Z)
+        if out is None:
+            est.reset()
+            self._measured[camera] = None
+            return None
+        if not est.bridged:
+            self._measured[camera], self.feature_state = measured, "measured"
+            return measured
+        self.feature_state = "bridged"
+        out.setflags(write=False)
+        return replace(self._measured[camera], points_px=out, centre_px=out.mean(axis=0))
+
+    def _estimated_ff(self, camera: str, sn, Z, s, ff):
+        """The feed-forward: the estimator's target velocity as image motion with the estimator
+        (:meth:`TargetEstimate.image_velocity`), else ``ff`` (the low-pass's); None without ``feedforward``."""
+        if not s.feedforward:
+            return None
+        if s.estimator == "none" or self._estimates[camera] is None:
+            return ff
+        return self._estimates[camera].image_velocity(sn, Z, self._now[1][camera])
+
+    def _frame_features(self, current, K, Z, s):
+        """The frame camera's features in use: those of the newest usable frame, through the estimator
+        once per frame (at its exposure midpoint and pose) when it is on."""
+        if current is None:
+            self._frame_estimated = None
+            return None
+        if s.estimator == "none":
+            return self._estimated(RGB, current.features, K, Z, s)
+        if self._frame_estimated is None or self._frame_estimated[0] != current.mid_s:
+            feats = self._estimated(RGB, current.features, K, Z, s, current.mid_s, current.T_world_camera)
+            self._frame_estimated = (current.mid_s, feats, self.feature_state)
+        self.feature_state = self._frame_estimated[2]
+        return self._frame_estimated[1]
 
     def _arm_config(self, arm):
         """``arm`` with the null-space posture held at the start pose when it names none; built once
@@ -216,6 +289,14 @@ class Servo:
     def _forget_feedforward(self) -> None:
         self._ff_prev = None
         self._ff_est = {DVS: None, RGB: None}
+        self._estimates, self._measured = {DVS: None, RGB: None}, {DVS: None, RGB: None}
+        self._frame_estimated = None
+
+
+def _tracked(result):
+    """The tracker's result of ``result`` when it holds a tracked cluster's points, else None."""
+    tracked = result.tracker if result is not None else None
+    return tracked if tracked is not None and tracked.points_px is not None else None
 
 
 def _with_posture(arm, q_start):

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from ..control.arm import ArmControllerConfig
 from ..control.classical import ClassicalConfig
+from ..control.estimator import ESTIMATORS, EstimatorConfig
 from ..control.stages import EVENT_SOURCES, MODES, StageConfig
 from ..pipeline.config import PipelineConfig
 
@@ -20,6 +21,14 @@ DEFAULT_PIPELINE = PipelineConfig()
 dv-processing's BackgroundActivityNoiseFilter). With the DVS sampled every 1 ms or finer the edges'
 events come continuously; 20 ms, which a 125 Hz sampling once needed, changes the sudden start's
 latency and error by under 1 % (0.1 and 0.5 m/s, events mode)."""
+DEFAULT_ESTIMATOR_EVENTS = EstimatorConfig(sigma_px=5.0)
+"""The event features' estimator: σ 5 DVS px, between the centre's spread about the true image position
+measured on the sudden start at 0.3 m/s (two-tone top, seed 0; ``scripts/measure_feature_sigma.py``,
+docs/results.md): AVF 7.0 px at λ 2 /s and 4.3 px at 8 /s, the event tracker 2.4 px at 4 /s. Most of
+it is slow (the AVF's centre shifts with the motion); the packet-to-packet part is 0.2–0.6 px."""
+DEFAULT_ESTIMATOR_FRAMES = EstimatorConfig(sigma_px=0.15)
+"""The frame camera's estimator: σ 0.15 frame-camera px, its centroid's spread about the true centre at
+the frame's exposure midpoint, measured likewise (0.14 px, classical mode at 30 /s)."""
 
 
 @dataclass(frozen=True)
@@ -48,6 +57,13 @@ class LoopSettings:
     - ``render_rgb``: render the frame camera at its frame rate even when the classical source
       is not needed (for display).
     - ``feedforward_smoothing_s``: time constant of the low-pass on the measured target velocity.
+    - ``estimator``: one of :data:`~evservo.control.estimator.ESTIMATORS`. ``"kalman"``: a
+      constant-velocity Kalman filter per source (:mod:`evservo.control.target_estimate`) whose
+      velocity is the feed-forward (when ``feedforward``) and whose prediction stands in for missing
+      features for up to its ``max_bridge_s``; ``"none"``: the features as measured and the low-pass
+      feed-forward of ``feedforward_smoothing_s``. Both sensors get it or neither does.
+    - ``estimator_events``, ``estimator_frames``: the filter's parameters for the event features
+      (stage 2, DVS px) and for the frame camera's (stage 3, its px).
     - ``avf_rotation``: the AVF stage commands ωz too (the paper's (vx, vy, ωz)); False keeps
       only (vx, vy) there (the AVF's orientation flips with the direction of relative motion).
     """
@@ -66,6 +82,9 @@ class LoopSettings:
     render_rgb: bool = False
     feedforward_smoothing_s: float = 0.03
     avf_rotation: bool = True
+    estimator: str = "none"
+    estimator_events: EstimatorConfig = DEFAULT_ESTIMATOR_EVENTS
+    estimator_frames: EstimatorConfig = DEFAULT_ESTIMATOR_FRAMES
 
     def __post_init__(self) -> None:
         for name, cls in (
@@ -73,6 +92,8 @@ class LoopSettings:
             ("stages", StageConfig),
             ("arm", ArmControllerConfig),
             ("classical", ClassicalConfig),
+            ("estimator_events", EstimatorConfig),
+            ("estimator_frames", EstimatorConfig),
         ):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(
@@ -90,6 +111,8 @@ class LoopSettings:
             raise ValueError(f"LoopSettings.mode must be one of {MODES}, got {self.mode!r}")
         if self.source not in EVENT_SOURCES:
             raise ValueError(f"LoopSettings.source must be one of {EVENT_SOURCES}, got {self.source!r}")
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"LoopSettings.estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
         if self.forced_stage not in (None, 1, 2, 3):
             raise ValueError(f"LoopSettings.forced_stage must be 1, 2, 3 or None, got {self.forced_stage!r}")
         for name in ("feedforward", "render_rgb", "avf_rotation"):

@@ -31,7 +31,9 @@ class Snapshot:
       frame camera image (H, W, 3) uint8 or None; ``rgb_time_s`` when it was taken.
     - ``active_camera``: the camera whose features drive the arm, ``"dvs_optical"`` (stages 1–2) or
       ``"rgb_optical"`` (stage 3); ``s_px`` (4, 2) the features in use (None: none, so zero twist);
-      ``s_d_px`` their s_d; ``s_d_px_by_source`` every source's s_d (source name → (4, 2), the keys of
+      ``feature_state``: whether they were ``"measured"`` this step, ``"bridged"`` (the estimator's
+      prediction, ``LoopSettings.estimator``) or there are ``"none"``; ``s_d_px`` their s_d;
+      ``s_d_px_by_source`` every source's s_d (source name → (4, 2), the keys of
       :data:`evservo.control.desired.SOURCES`).
     - ``target_px`` camera name → the tracked robot's true centre (2,) in that image (ground truth);
       ``error_px``: distance of the true centre from its desired place in the DVS image (px);
@@ -77,3 +79,4 @@ class Snapshot:
     timing_total_s: dict[str, float]
     lambda_per_s: float
     lambda_classical_per_s: float
+    feature_state: str = "none"

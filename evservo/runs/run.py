@@ -17,7 +17,10 @@ asking the camera for ``COMMAND_SPEED_M_S`` (:func:`command_latency_s`); ``stage
 ``frame_exposure_ms``, ``frame_delay_ms``, ``frames`` and ``frame_renders`` (the frame camera's pipeline
 and what it took), ``arm_command_period_ms``, ``renderer``, ``feedforward``, ``peak_camera_speed_m_s``
 (:func:`peak_speed_m_s`), ``lost_at_s`` (first lost step), ``camera_reversals`` (:func:`velocity_reversals`),
-``max_axis_tilt_deg`` and ``camera_height_range_m`` (the hold terms at work) and ``steps``.
+``max_axis_tilt_deg`` and ``camera_height_range_m`` (the hold terms at work) and ``steps``. The estimator
+(``LoopSettings.estimator``): ``estimator`` (its kind), and over the servoing steps (stages 2–3) from the
+motion onset, ``no_features_fraction`` (steps whose source measured no features) and ``bridged_fraction``
+(steps served by the estimator's prediction instead; :func:`feature_fractions`).
 
 Stability and response (:func:`response_figures`): ``oscillating`` — the true image error oscillates
 outside the target's start and stop windows (:mod:`evservo.runs.stability`; None when the run is too
@@ -58,7 +61,8 @@ class Trace:
     features), ``s_d_px`` (n, 4, 2), ``active_camera`` (0 DVS, 1 frame camera), ``error_px``, ``lost``,
     ``q`` (n, 7), ``camera_xyz_m`` (n, 3) of the DVS, ``camera_yaw_rad``, ``camera_axis_tilt_deg``
     (angle of the optical axis from straight down), ``object_pose`` (n, R, 3) x, y, yaw per robot,
-    ``target_px`` (n, 2) true centre in the DVS image, ``command_world_m_s`` (n, 3) the commanded camera
+    ``target_px`` (n, 2) true centre in the DVS image, ``feature_state`` (:data:`FEATURE_STATES`: the
+    index of the features' state, none, measured or bridged), ``command_world_m_s`` (n, 3) the commanded camera
     velocity in the world frame (m/s), ``class_counts`` (n, 3) transitions per
     class, ``n_events``, ``tau1_us``, ``tau2_us``, ``dt_us``/``dt_stage`` (every transition's Δt
     and the stage at its packet)."""
@@ -77,6 +81,8 @@ class RunResult:
     """The simulated DVS stream (every packet, before the noise filter) when recorded, else None."""
 
 
+FEATURE_STATES = ("none", "measured", "bridged")
+"""The trace's ``feature_state`` codes: the index of :attr:`Snapshot.feature_state <evservo.loop.Snapshot>`."""
 _NO_POINTS = np.full((4, 2), np.nan)
 _NO_COUNTS = np.zeros(3, int)
 
@@ -102,6 +108,7 @@ class TraceRecorder:
                 "camera_axis_tilt_deg",  # filled in by trace()
                 "object_pose",
                 "target_px",
+                "feature_state",
                 "class_counts",
                 "n_events",
                 "command_speed_m_s",
@@ -132,6 +139,7 @@ class TraceRecorder:
         self._axes.append((T[1, 0], T[0, 0], T[2, 2]))
         r["object_pose"].append(snap.robot_poses)
         r["target_px"].append(snap.target_px[DVS])
+        r["feature_state"].append(FEATURE_STATES.index(snap.feature_state))
         res = snap.pipeline_result
         r["class_counts"].append(_NO_COUNTS if res is None else res.class_counts)
         r["n_events"].append(snap.n_events)
@@ -155,6 +163,21 @@ class TraceRecorder:
         arrays["dt_us"] = np.concatenate(self.dt_us) if self.dt_us else np.zeros(0, np.int64)
         arrays["dt_stage"] = np.concatenate(self.dt_stage) if self.dt_stage else np.zeros(0, np.int8)
         return Trace(arrays)
+
+
+def feature_fractions(stage, feature_state, time_s, onset_s: float | None) -> tuple[float | None, float | None]:
+    """Of the servoing steps (stage 2 or 3) at or after ``onset_s`` (all of them without an onset):
+    the fraction whose source measured no features, and the fraction the estimator bridged; None
+    without such steps."""
+    stage, state, t = np.asarray(stage), np.asarray(feature_state), np.asarray(time_s)
+    mask = stage >= 2
+    if onset_s is not None:
+        mask &= t >= onset_s - 1e-9
+    n = int(np.count_nonzero(mask))
+    if n == 0:
+        return None, None
+    bridged = FEATURE_STATES.index("bridged")
+    return float(np.count_nonzero(state[mask] != 1)) / n, float(np.count_nonzero(state[mask] == bridged)) / n
 
 
 def response_latency_s(time_s, camera_xy, onset_s: float | None, threshold_m: float = MOTION_THRESHOLD_M):
@@ -262,6 +285,7 @@ def summarise(
     lost = tr["lost"].astype(bool)
     snap = loop.snapshot
     wall_steps = sum(snap.timing_total_s.values())
+    no_features, bridged = feature_fractions(tr["stage"], tr["feature_state"], tr["time_s"], onset)
     return {
         "scenario": sc.name,
         "mode": s.mode,
@@ -279,6 +303,9 @@ def summarise(
         "arm_command_period_ms": 1e3 * sc.arm_drive.command_period_s,
         "renderer": sc.renderer,
         "feedforward": bool(s.feedforward),
+        "estimator": s.estimator,
+        "no_features_fraction": no_features,
+        "bridged_fraction": bridged,
         "peak_camera_speed_m_s": peak_speed_m_s(tr["time_s"], tr["camera_xyz_m"][:, :2]) if err.size else 0.0,
         "lost": bool(lost.any()),
         "lost_at_s": float(tr["time_s"][np.argmax(lost)]) if lost.any() else None,
