@@ -104,11 +104,67 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
         default=None,
         help="add the target's image velocity, measured by each source itself, to both servos",
     )
+    _estimator_options(p)
     p.add_argument("--renderer", choices=RENDERERS, help="what draws the cameras' images")
     p.add_argument(
         "--source", choices=EVENT_SOURCES, help="stage 2's features: the paper's AVF or the event tracker (default avf)"
     )
     p.add_argument("--out", type=Path, help="output directory")
+
+
+def _positive(flag: str, unit: str, allow_zero: bool = False):
+    """An argparse type: a finite number > 0 (>= 0 with ``allow_zero``), the error naming ``flag``."""
+    import math
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
+            bound = ">= 0" if allow_zero else "> 0"
+            raise argparse.ArgumentTypeError(f"{flag} must be a finite number {bound} ({unit}), got {text!r}")
+        return value
+
+    return parse
+
+
+def _estimator_options(p: argparse.ArgumentParser) -> None:
+    """``--estimator`` and its noise (evservo/control/estimator.py; defaults in evservo/loop/settings.py)."""
+    from ..control.estimator import ESTIMATORS
+
+    p.add_argument(
+        "--estimator",
+        choices=ESTIMATORS,
+        help="kalman: a constant-velocity Kalman filter on each source's features gives the feed-forward's "
+        "velocity and bridges packets or frames without features (default none)",
+    )
+    flags = (
+        ("--estimator-sigma-px", "estimator_sigma_px", "px", False, "the event features' centre σ (DVS px; default 5)"),
+        (
+            "--estimator-sigma-classical-px",
+            "estimator_sigma_classical_px",
+            "px",
+            False,
+            "the frame camera's features' centre σ (its px; default 0.15)",
+        ),
+        (
+            "--estimator-accel-psd",
+            "estimator_accel_psd",
+            "m²/s³",
+            False,
+            "the target's white-acceleration spectral density, both sensors (m²/s³; default 0.05)",
+        ),
+        (
+            "--estimator-bridge-s",
+            "estimator_bridge_s",
+            "s",
+            True,
+            "the longest prediction standing in for missing features, both sensors (s; default 0.1)",
+        ),
+    )
+    for flag, dest, unit, zero, text in flags:
+        p.add_argument(flag, dest=dest, type=_positive(flag, unit, zero), metavar=unit.upper(), help=text)
 
 
 def _stability_options(p: argparse.ArgumentParser) -> None:
@@ -208,6 +264,11 @@ def _scenario(args, mode=None, speed=None):
         frame_delay_s=None if args.frame_delay_ms is None else args.frame_delay_ms / 1000.0,
         renderer=args.renderer,
         source=args.source,
+        estimator=args.estimator,
+        estimator_sigma_px=args.estimator_sigma_px,
+        estimator_sigma_classical_px=args.estimator_sigma_classical_px,
+        estimator_accel_psd_m2_s3=args.estimator_accel_psd,
+        estimator_max_bridge_s=args.estimator_bridge_s,
     )
 
 

@@ -183,11 +183,19 @@ class Scenario:
         frame_rate_hz: float | None = None,
         frame_delay_s: float | None = None,
         renderer: str | None = None,
+        estimator: str | None = None,
+        estimator_sigma_px: float | None = None,
+        estimator_sigma_classical_px: float | None = None,
+        estimator_accel_psd_m2_s3: float | None = None,
+        estimator_max_bridge_s: float | None = None,
     ) -> Scenario:
         """A copy with the command line's overrides (None: unchanged), through
         :func:`evservo.loop.overrides.override_scenario` like every other override. ``speed_m_s``: see
         :meth:`with_speed`. ``frame_rate_hz`` and ``frame_delay_s`` change the frame camera's pipeline
-        (the exposure is kept, shortened to one frame period when the new rate needs it)."""
+        (the exposure is kept, shortened to one frame period when the new rate needs it). ``estimator``
+        and its parameters (:class:`~evservo.control.estimator.EstimatorConfig`): ``estimator_sigma_px``
+        the event features' σ (DVS px), ``estimator_sigma_classical_px`` the frame camera's (its px); the
+        process noise and the bridge set both sensors' alike."""
         given = {
             "seed": seed,
             "duration_s": duration_s,
@@ -199,8 +207,14 @@ class Scenario:
             "lambda_classical_per_s": lambda_classical_per_s,
             "feedforward": feedforward,
             "frame_camera.delay_s": frame_delay_s,
+            "estimator": estimator,
+            "estimator_events.sigma_px": estimator_sigma_px,
+            "estimator_frames.sigma_px": estimator_sigma_classical_px,
             SPEED_KEY: speed_m_s,
         }
+        for table in ("estimator_events", "estimator_frames"):
+            given[f"{table}.accel_psd_m2_s3"] = estimator_accel_psd_m2_s3
+            given[f"{table}.max_bridge_s"] = estimator_max_bridge_s
         changes = {k: v for k, v in given.items() if v is not None}
         if frame_rate_hz is not None:
             if not (_num(frame_rate_hz) and frame_rate_hz > 0):

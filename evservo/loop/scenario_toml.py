@@ -38,11 +38,22 @@ SCENARIO_KEYS = (
     "renderer",
 )
 """Top-level keys that are :class:`Scenario` fields."""
-SETTINGS_KEYS = ("mode", "source", "forced_stage", "lambda_per_s", "lambda_classical_per_s", "feedforward")
+SETTINGS_KEYS = (
+    "mode",
+    "source",
+    "forced_stage",
+    "lambda_per_s",
+    "lambda_classical_per_s",
+    "feedforward",
+    "feedforward_smoothing_s",
+    "estimator",
+)
 """Top-level keys that are :class:`LoopSettings` fields (the run's starting tunables)."""
 SCALAR_KEYS = SCENARIO_KEYS + SETTINGS_KEYS
 SCENARIO_TABLES = ("sensor", "dvs_sampling", "frame_camera", "arm_drive")
 """Tables that are :class:`Scenario` fields (frozen configs; a table changes only the keys it names)."""
+SETTINGS_TABLES = ("estimator_events", "estimator_frames")
+"""Tables that are :class:`LoopSettings` fields, like ``stages`` (which has its own check)."""
 PIPELINE_PARTS = ("filter", "classify", "histogram", "cluster", "feature", "tracker")
 ROBOT_KEYS = ("start_x_m", "start_y_m", "start_yaw_deg", "segments")
 
@@ -155,7 +166,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if not isinstance(data[ROOT], dict):
         raise ValueError(f"{source}: [scenario] must be a table of keys (see docs/scenarios.md), got {data[ROOT]!r}")
     table = dict(data[ROOT])
-    _unknown(table, SCALAR_KEYS + ("extends", "robots", "pipeline", "stages") + SCENARIO_TABLES, ROOT)
+    _unknown(table, SCALAR_KEYS + ("extends", "robots", "pipeline", "stages") + SCENARIO_TABLES + SETTINGS_TABLES, ROOT)
     extends = table.pop("extends", None)
     if extends is not None and (not isinstance(extends, str) or extends not in BUILTIN):
         raise ValueError(f"{ROOT}.extends must name a built-in scenario {sorted(BUILTIN)}, got {extends!r}")
@@ -177,6 +188,8 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         "lambda_classical_per_s": 0.0,
         "dvs_rate_hz": 0.0,
         "feedforward": False,
+        "feedforward_smoothing_s": 0.0,
+        "estimator": "",
         "camera_start_xy_m": None,
         "robot_top": "",
         "renderer": "",
@@ -206,6 +219,9 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         if isinstance(table["stages"], dict) and "mode" in table["stages"]:
             raise ValueError(f"{ROOT}.stages.mode is not a key: set {ROOT}.mode instead")
         tunables["stages"] = _config(settings.stages, table["stages"], f"{ROOT}.stages")
+    for name in SETTINGS_TABLES:
+        if name in table:
+            tunables[name] = _config(getattr(settings, name), table[name], f"{ROOT}.{name}")
     if tunables:
         changes["settings"] = _located(ROOT, "LoopSettings", replace_paths, settings, tunables)
     if base is not None:
