@@ -47,11 +47,15 @@ SETTINGS_KEYS = (
     "feedforward",
     "rotation_rule",
     "axis_confidence_min",
+    "feedforward_smoothing_s",
+    "estimator",
 )
 """Top-level keys that are :class:`LoopSettings` fields (the run's starting tunables)."""
 SCALAR_KEYS = SCENARIO_KEYS + SETTINGS_KEYS
 SCENARIO_TABLES = ("sensor", "dvs_sampling", "frame_camera", "arm_drive")
 """Tables that are :class:`Scenario` fields (frozen configs; a table changes only the keys it names)."""
+SETTINGS_TABLES = ("estimator_events", "estimator_frames")
+"""Tables that are :class:`LoopSettings` fields, like ``stages`` (which has its own check)."""
 PIPELINE_PARTS = ("filter", "classify", "histogram", "cluster", "feature", "tracker")
 ROBOT_KEYS = ("start_x_m", "start_y_m", "start_yaw_deg", "segments")
 
@@ -164,7 +168,11 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if not isinstance(data[ROOT], dict):
         raise ValueError(f"{source}: [scenario] must be a table of keys (see docs/scenarios.md), got {data[ROOT]!r}")
     table = dict(data[ROOT])
-    _unknown(table, SCALAR_KEYS + ("extends", "robots", "pipeline", "stages", "arm") + SCENARIO_TABLES, ROOT)
+    _unknown(
+        table,
+        SCALAR_KEYS + ("extends", "robots", "pipeline", "stages", "arm") + SCENARIO_TABLES + SETTINGS_TABLES,
+        ROOT,
+    )
     extends = table.pop("extends", None)
     if extends is not None and (not isinstance(extends, str) or extends not in BUILTIN):
         raise ValueError(f"{ROOT}.extends must name a built-in scenario {sorted(BUILTIN)}, got {extends!r}")
@@ -188,6 +196,8 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         "feedforward": False,
         "rotation_rule": "",
         "axis_confidence_min": 0.0,
+        "feedforward_smoothing_s": 0.0,
+        "estimator": "",
         "camera_start_xy_m": None,
         "robot_top": "",
         "renderer": "",
@@ -219,6 +229,9 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         tunables["stages"] = _config(settings.stages, table["stages"], f"{ROOT}.stages")
     if "arm" in table:
         tunables["arm"] = _config(settings.arm, table["arm"], f"{ROOT}.arm")
+    for name in SETTINGS_TABLES:
+        if name in table:
+            tunables[name] = _config(getattr(settings, name), table[name], f"{ROOT}.{name}")
     if tunables:
         changes["settings"] = _located(ROOT, "LoopSettings", replace_paths, settings, tunables)
     if base is not None:
