@@ -2,7 +2,8 @@
 
 :class:`ClosedLoop` runs a :class:`Scenario` (the experiment) step by step under
 :class:`LoopSettings` (the live tunables); each step returns a frozen :class:`Snapshot`.
-Scenarios are built-in (:data:`BUILTIN`) or read from TOML (:func:`load_scenario`).
+Scenarios are built-in (:data:`BUILTIN`) or read from TOML (:func:`load_scenario`) and written back
+(:func:`scenario_to_toml`).
 """
 
 from .._lazy import lazy_exports
@@ -29,6 +30,8 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "load_scenario": ".scenario_toml",
         "load_toml": ".scenario_toml",
         "scenario_from_dict": ".scenario_toml",
+        "scenario_from_text": ".scenario_toml",
+        "scenario_to_toml": ".scenario_dump",
         "DEFAULT_PIPELINE": ".settings",
         "LoopSettings": ".settings",
         "TIMING_PARTS": ".snapshot",

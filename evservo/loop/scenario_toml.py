@@ -38,8 +38,21 @@ SCENARIO_KEYS = (
     "renderer",
 )
 """Top-level keys that are :class:`Scenario` fields."""
-SETTINGS_KEYS = ("mode", "source", "forced_stage", "lambda_per_s", "lambda_classical_per_s", "feedforward")
+SETTINGS_KEYS = (
+    "mode",
+    "source",
+    "forced_stage",
+    "lambda_per_s",
+    "lambda_classical_per_s",
+    "feedforward",
+    "robot_speed_scale",
+    "render_rgb",
+    "feedforward_smoothing_s",
+    "avf_rotation",
+)
 """Top-level keys that are :class:`LoopSettings` fields (the run's starting tunables)."""
+SETTINGS_TABLES = ("stages", "arm", "classical")
+"""Tables that are :class:`LoopSettings` fields (besides ``pipeline``); a table changes only the keys it names."""
 SCALAR_KEYS = SCENARIO_KEYS + SETTINGS_KEYS
 SCENARIO_TABLES = ("sensor", "dvs_sampling", "frame_camera", "arm_drive")
 """Tables that are :class:`Scenario` fields (frozen configs; a table changes only the keys it names)."""
@@ -155,7 +168,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if not isinstance(data[ROOT], dict):
         raise ValueError(f"{source}: [scenario] must be a table of keys (see docs/scenarios.md), got {data[ROOT]!r}")
     table = dict(data[ROOT])
-    _unknown(table, SCALAR_KEYS + ("extends", "robots", "pipeline", "stages") + SCENARIO_TABLES, ROOT)
+    _unknown(table, SCALAR_KEYS + ("extends", "robots", "pipeline") + SETTINGS_TABLES + SCENARIO_TABLES, ROOT)
     extends = table.pop("extends", None)
     if extends is not None and (not isinstance(extends, str) or extends not in BUILTIN):
         raise ValueError(f"{ROOT}.extends must name a built-in scenario {sorted(BUILTIN)}, got {extends!r}")
@@ -177,6 +190,10 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         "lambda_classical_per_s": 0.0,
         "dvs_rate_hz": 0.0,
         "feedforward": False,
+        "robot_speed_scale": 0.0,
+        "render_rgb": False,
+        "feedforward_smoothing_s": 0.0,
+        "avf_rotation": False,
         "camera_start_xy_m": None,
         "robot_top": "",
         "renderer": "",
@@ -202,10 +219,11 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
             changes[name] = _config(getattr(base or defaults, name), table[name], f"{ROOT}.{name}")
     if "pipeline" in table:
         tunables["pipeline"] = _pipeline(settings.pipeline, table["pipeline"], f"{ROOT}.pipeline")
-    if "stages" in table:
-        if isinstance(table["stages"], dict) and "mode" in table["stages"]:
-            raise ValueError(f"{ROOT}.stages.mode is not a key: set {ROOT}.mode instead")
-        tunables["stages"] = _config(settings.stages, table["stages"], f"{ROOT}.stages")
+    if isinstance(table.get("stages"), dict) and "mode" in table["stages"]:
+        raise ValueError(f"{ROOT}.stages.mode is not a key: set {ROOT}.mode instead")
+    for name in SETTINGS_TABLES:
+        if name in table:
+            tunables[name] = _config(getattr(settings, name), table[name], f"{ROOT}.{name}")
     if tunables:
         changes["settings"] = _located(ROOT, "LoopSettings", replace_paths, settings, tunables)
     if base is not None:
@@ -239,21 +257,26 @@ def _read_text(path: Path) -> str:
         raise ValueError(f"scenario file {path} cannot be read: {exc.strerror or exc}") from None
 
 
-def load_toml(path: Path | str) -> Scenario:
-    """Read a scenario file; errors name the file and the key."""
-    path = Path(path)
-    text = _read_text(path)
+def scenario_from_text(text: str, source: str = "<text>") -> Scenario:
+    """Parse scenario TOML ``text``; errors start with ``source`` (a file's path or name) and name the line
+    (malformed TOML) or the key (a wrong key or value)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+        raise ValueError(f"{source}: not valid TOML: {exc}; fix the file there (schema: docs/scenarios.md)") from None
     except RecursionError:  # tomllib recurses once per level of nested arrays and inline tables
-        raise ValueError(f"{path}: not a scenario: its arrays or tables nest too deeply to parse") from None
+        raise ValueError(f"{source}: not a scenario: its arrays or tables nest too deeply to parse") from None
     try:
-        return scenario_from_dict(data, str(path))
+        return scenario_from_dict(data, source)
     except ValueError as exc:
-        text = str(exc)
-        raise ValueError(text if text.startswith(str(path)) else f"{path}: {text}") from None
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+
+
+def load_toml(path: Path | str) -> Scenario:
+    """Read a scenario file; errors name the file and the key."""
+    path = Path(path)
+    return scenario_from_text(_read_text(path), str(path))
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
