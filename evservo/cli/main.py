@@ -1,11 +1,12 @@
 """The ``evservo`` command line.
 
-    evservo run SCENARIO_OR_TOML [--mode auto|events|classical] [--speed M_PER_S] [--seed N]
+    evservo run SCENARIO_OR_TOML | --config FILE.toml [--mode auto|events|classical] [--speed M_PER_S] [--seed N]
                 [--duration S] [--out DIR] [--lambda L] [--lambda-classical L] [--no-plots]
     evservo compare SCENARIO --speeds 0.1,0.2,... [--modes auto,classical] [--out DIR] [--jobs N | --scheduler A] ...
     evservo sweep GRID.toml [--out DIR] [--workers N | --scheduler tcp://HOST:PORT] ...  (evservo/cli/sweep.py)
     evservo sweep-plot DIR [--view lines|heatmap] [--x KEY --y KEY --color KEY]         (evservo/cli/sweep.py)
-    evservo replay FILE [--tau1 US --tau2 US --eps US --r PX --filter KIND ...] [--out DIR]  (evservo/cli/replay.py)
+    evservo replay FILE [--config FILE.toml] [--tau1 US --tau2 US --eps US --r PX --filter KIND ...] [--out DIR]
+                                                                         (evservo/cli/replay.py)
     evservo stream FILE --port N [--loop] [--speed X]                       (evservo/cli/live.py)
     evservo live --stream HOST:PORT | --camera [SERIAL] --duration S [--record FILE] [--out DIR] (evservo/cli/live.py)
     evservo reproduce [--out report/] [--quick] [--jobs N] [--only SECTIONS]  (evservo/cli/reproduce.py)
@@ -149,7 +150,14 @@ def build_parser(extra_commands=()) -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scenario headless: trace, summary, plots")
     run.add_argument(
         "scenario",
+        nargs="?",
         help="a built-in name (sudden-start, line, circle, stop-and-go, two-robots, arm-still) or a .toml file",
+    )
+    run.add_argument(
+        "--config",
+        type=Path,
+        metavar="FILE.toml",
+        help="a scenario file (as the positional one; e.g. the app's 'Export settings'); flags override it",
     )
     run.add_argument("--mode", choices=MODES)
     run.add_argument("--speed", type=float, help="top speed of the tracked robot (m/s); other robots scale alike")
@@ -190,12 +198,29 @@ def build_parser(extra_commands=()) -> argparse.ArgumentParser:
     return parser
 
 
+def scenario_source(args) -> str | Path:
+    """The scenario ``evservo run`` names: the positional name or file, or ``--config FILE.toml`` (one of them)."""
+    config = getattr(args, "config", None)
+    if config is not None and args.scenario is not None:
+        raise ValueError(
+            f"give the scenario once: either {args.scenario!r} or --config {config}, not both "
+            "(--config is the scenario file; override its values with the flags)"
+        )
+    if config is not None:
+        if config.suffix != ".toml":
+            raise ValueError(f"--config must be a scenario file ending in .toml, got {config}")
+        return config
+    if args.scenario is None:
+        raise ValueError("give a scenario: a built-in name, a .toml file, or --config FILE.toml")
+    return args.scenario
+
+
 def _scenario(args, mode=None, speed=None):
     from ..loop import load_scenario
 
     lam = args.lam
     lam_c = args.lam_c if args.lam_c is not None else args.lam
-    return load_scenario(args.scenario).with_overrides(
+    return load_scenario(scenario_source(args)).with_overrides(
         mode=mode,
         speed_m_s=speed,
         seed=args.seed,

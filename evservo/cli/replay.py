@@ -1,13 +1,15 @@
 """``evservo replay``: run the pipeline over an event file and write a summary and PNGs.
 
-    evservo replay FILE [--tau1 US] [--tau2 US] [--eps US] [--r PX]
+    evservo replay FILE [--config FILE.toml] [--tau1 US] [--tau2 US] [--eps US] [--r PX]
                         [--filter background_activity|median|none] [--correlation-us US]
                         [--source avf|tracker] [--packet-us US] [--window-us US] [--images N] [--out DIR]
                         [--no-plots] [--no-progress]
 
 Unset pipeline options keep :class:`~evservo.pipeline.PipelineConfig`'s defaults (made for the
-simulated robot: τ1 = 50 ms, τ2 = 1 s); a hand-moved pen in the real DVS128 recording wants
-about ``--tau1 5000 --tau2 60000`` (see tests/runs/test_replay.py). Writes DIR/summary.json and
+simulated robot: τ1 = 50 ms, τ2 = 1 s), or, with ``--config FILE.toml`` (a scenario file, e.g. the app's
+export), that file's pipeline and tracker parameters and stage-2 source; the flags override either.
+A hand-moved pen in the real DVS128 recording wants about ``--tau1 5000 --tau2 60000`` (see
+tests/runs/test_replay.py). Writes DIR/summary.json and
 event_windows.png, dt_histogram.png, cluster_tracks.png (and, with ``--source tracker``, the event
 tracker's track in tracker_track.png and per window in the summary); prints a one-line headline.
 Bad input (missing or malformed file, τ1 >= τ2, a non-positive ε or r, ...) prints one line
@@ -50,7 +52,15 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def add_pipeline_flags(p: argparse.ArgumentParser) -> None:
-    """The pipeline's and the replay cut's flags (``--tau1`` ... ``--images``), shared with ``evservo live``."""
+    """The pipeline's and the replay cut's flags (``--config``, ``--tau1`` ... ``--images``), shared with
+    ``evservo live``."""
+    p.add_argument(
+        "--config",
+        type=Path,
+        metavar="FILE.toml",
+        help="a scenario file (docs/scenarios.md; the app's 'Export settings'): its pipeline and tracker parameters "
+        "and its stage-2 source; the flags below override them",
+    )
     p.add_argument("--tau1", type=int, metavar="US", help="lower edge τ1 of the band of interest (µs)")
     p.add_argument("--tau2", type=int, metavar="US", help="upper edge τ2 of the band of interest (µs)")
     p.add_argument("--eps", type=int, metavar="US", help="cluster time tolerance ε (µs)")
@@ -61,10 +71,9 @@ def add_pipeline_flags(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--source",
-        default="avf",
         metavar="SOURCE",
-        help="feature source: avf (the paper's, always run) or tracker (the event tracker too, its track in "
-        "tracker_track.png)",
+        help="feature source: avf (the paper's, always run; the default) or tracker (the event tracker too, its "
+        "track in tracker_track.png)",
     )
     p.add_argument("--packet-us", type=int, default=1000, metavar="US", help="packet length (µs, default 1000)")
     p.add_argument(
@@ -100,16 +109,36 @@ def _check_flags(args) -> None:
         args.filter is None or args.filter in FILTER_CHOICES,
         f"--filter must be one of {', '.join(FILTER_CHOICES)}, got {args.filter!r}",
     )
-    need(args.source in SOURCE_CHOICES, f"--source must be one of {', '.join(SOURCE_CHOICES)}, got {args.source!r}")
+    need(
+        args.source is None or args.source in SOURCE_CHOICES,
+        f"--source must be one of {', '.join(SOURCE_CHOICES)}, got {args.source!r}",
+    )
     need(0 <= args.images <= 24, f"--images must be in 0..24, got {args.images}")
 
 
+def config_pipeline(path: Path | None):
+    """(PipelineConfig, stage-2 source) of the scenario file ``path`` (``--config``), or the defaults for None."""
+    from ..pipeline import PipelineConfig
+
+    if path is None:
+        return PipelineConfig(), "avf"
+    if Path(path).suffix != ".toml":
+        raise ValueError(f"--config must be a scenario file ending in .toml (docs/scenarios.md), got {path}")
+    from ..loop.scenario_toml import load_toml
+
+    settings = load_toml(path).settings
+    return settings.pipeline, settings.source
+
+
 def pipeline_config_from_args(args):
-    """The :class:`~evservo.pipeline.PipelineConfig` the flags ask for (unset flags keep the defaults)."""
-    from ..pipeline import PipelineConfig, TrackerConfig
+    """The :class:`~evservo.pipeline.PipelineConfig` the flags ask for: unset flags keep ``--config``'s values,
+    else the defaults. The tracker runs when the source (``--source``, else the file's) is ``tracker``, with the
+    file's tracker parameters when it has them."""
+    from ..pipeline import TrackerConfig
 
     _check_flags(args)
-    cfg = PipelineConfig()
+    cfg, file_source = config_pipeline(getattr(args, "config", None))
+    source = args.source if args.source is not None else file_source
     tau1 = cfg.classify.tau1_us if args.tau1 is None else args.tau1
     tau2 = cfg.classify.tau2_us if args.tau2 is None else args.tau2
     if not tau1 < tau2:
@@ -124,7 +153,7 @@ def pipeline_config_from_args(args):
         cl = replace(cl, eps_us=args.eps)
     if args.r is not None:
         cl = replace(cl, r_px=args.r)
-    tracker = TrackerConfig() if args.source == "tracker" else None
+    tracker = (cfg.tracker or TrackerConfig()) if source == "tracker" else None
     return replace(
         cfg, filter=flt, classify=replace(cfg.classify, tau1_us=tau1, tau2_us=tau2), cluster=cl, tracker=tracker
     )
