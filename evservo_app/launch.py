@@ -6,6 +6,8 @@
 - The address: 127.0.0.1 by default. Anything else (``0.0.0.0`` in a container) is reachable from
   the network, and the app has no login: a warning says what anyone who reaches it can then do.
 - The data folder (:mod:`evservo_app.logic.data_folder`): the only place server-path replay reads from.
+- The URL: printed once, when the page shows the simulation's first step (viser's own banner, printed as
+  its server is built and before the app is set up, is kept quiet: :func:`evservo_app.main._quiet_server`).
 """
 
 from __future__ import annotations
@@ -119,8 +121,11 @@ def serve(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None
         print(warning, file=sys.stderr, flush=True)
         log.warning(warning)
     folder = f"; server files from {data.root}" if data.enabled else "; server-path replay off (no --data-dir)"
-    print(f"evservo app running at {app.url}  (Ctrl-C to stop){folder}", flush=True)
     try:
+        while not stop.is_set() and not app.wait_ready(0.2):
+            pass  # the page says "warming up" meanwhile; the URL is printed once it shows the simulation
+        if not stop.is_set():
+            print(f"evservo app running at {app.url}  (Ctrl-C to stop){folder}", flush=True)
         while not stop.is_set():
             time.sleep(0.2)
     except KeyboardInterrupt:

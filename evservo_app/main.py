@@ -33,11 +33,13 @@ from .gui.controls import Controls
 from .gui.panels import Panels
 from .gui.replay_controls import ReplayControls
 from .gui.scene import Scene3D
+from .gui.settings_file import SettingsFileControls
 from .gui.upload_guard import UploadGuard
 from .logic.data_folder import NO_DATA_FOLDER, DataFolder
 from .logic.notify import Notifier
 from .logic.replay_source import ReplaySnapshot, replay_status_markdown
 from .logic.runner import Published, SimRunner
+from .logic.settings_file import ScenarioBook
 from .logic.status import status_markdown
 from .logic.view import DVS, RGB, view_of
 from .race.gui import RaceGUI
@@ -80,6 +82,7 @@ class App:
         scene_every: int = 2,
         data: DataFolder = NO_DATA_FOLDER,
         plan: PlanHolder | None = None,
+        book: ScenarioBook | None = None,
     ) -> None:
         if scenario not in scenarios:
             raise ValueError(f"scenario must be one of {scenarios}, got {scenario!r}")
@@ -88,7 +91,9 @@ class App:
         self.gui_hz = gui_hz
         self._plan = plan or PlanHolder()  # what make_loop builds beyond the scenario (race, latency budget)
         self.scene_every = max(1, int(scene_every))
-        self.server = server or viser.ViserServer(host=host, port=port, label="evservo", verbose=False)
+        self.book = book or ScenarioBook()  # scenarios loaded from settings files (make_loop must read it too)
+        self.ready = threading.Event()  # set once the page shows the simulation's first step (not "warming up")
+        self.server = server or _quiet_server(host, port)
         self.notifier = Notifier(self.server)
         self.runner = SimRunner(make_loop, scenario, settings, realtime=realtime, on_error=self.notify)
         self.runner.repeat = repeat
@@ -96,9 +101,14 @@ class App:
         gui.configure_theme(control_width="large", show_share_button=False, show_logo=False)
         gui.main_panel.dock_right()
         self.status = gui.add_markdown("starting …")
-        self.controls = Controls(gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd)
+        self.controls = Controls(
+            gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd, defaults=self.book.settings
+        )
         self.replay = ReplayControls(gui, self.runner, self.notify, data=data)
         self.upload_guard = UploadGuard(self.server, self.replay.upload, self.replay.max_bytes, self.notify)
+        self.settings_file = SettingsFileControls(
+            self.server, self.runner, self.controls, self.book, self.notify, lambda: self.replay.data
+        )
         number_hint.install(self.server)  # a word when text typed into a number box vanishes
         with gui.add_folder("View", expand_by_default=False):
             rates = {f"{gui_hz / k:g} Hz": k for k in (1, 2, 5, 25) if gui_hz / k >= 1}
@@ -218,6 +228,8 @@ class App:
                 self.status.content = replay_status_markdown(pub.snapshot, pub.playing)
             else:
                 self.status.content = status_markdown(view, pub, self.gui_rate_hz)
+            if not self.ready.is_set() and (pub.steps > 0 or pub.error is not None or not pub.playing):
+                self.ready.set()  # the page shows the running (or paused, or failed) simulation now
         except Exception as exc:
             log.exception("status update failed")
             self.notify(None, "Status update failed", str(exc), throttle_s=10.0)
@@ -229,6 +241,11 @@ class App:
             self._gui_times.pop(0)
         if len(self._gui_times) >= 2:
             self.gui_rate_hz = (len(self._gui_times) - 1) / (self._gui_times[-1] - self._gui_times[0])
+
+    def wait_ready(self, timeout_s: float | None = None) -> bool:
+        """Block until the page shows the simulation's first step (or its pause, or its error): what
+        ``evservo app`` waits for before it prints the URL. False when ``timeout_s`` passed first."""
+        return self.ready.wait(timeout_s)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -250,6 +267,19 @@ class App:
         self.notifier(client, title, body, throttle_s=throttle_s)
 
 
+def _quiet_server(host: str, port: int) -> viser.ViserServer:
+    """A viser server without viser's own banner: it prints its URL as it is built, before the app is set up;
+    ``evservo app`` prints the one that counts once the page shows the simulation (:meth:`App.wait_ready`)."""
+    import rich
+
+    console = rich.get_console()
+    quiet, console.quiet = console.quiet, True
+    try:
+        return viser.ViserServer(host=host, port=port, label="evservo", verbose=False)
+    finally:
+        console.quiet = quiet
+
+
 def default_app(
     host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None, data: DataFolder | None = None, **kwargs
 ) -> App:
@@ -269,8 +299,9 @@ def default_app(
             raise ValueError(f"--scenario must be one of {', '.join(names)} or a .toml file; got {chosen!r}")
         names = (chosen,) + names  # a TOML scenario file joins the dropdown
     plan = PlanHolder()
+    book = kwargs.pop("book", None) or ScenarioBook()
     return App(
-        make_loop_factory(lambda: plan.plan),
+        make_loop_factory(lambda: plan.plan, book.scenario),
         default_settings(chosen),
         names,
         chosen,
@@ -278,5 +309,6 @@ def default_app(
         port=port,
         data=data,
         plan=plan,
+        book=book,
         **kwargs,
     )

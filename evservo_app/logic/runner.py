@@ -67,7 +67,8 @@ class Published:
     ``race`` the loop's :class:`evservo_app.race.loop.RaceState` in race mode (None otherwise);
     ``generation`` grows by one whenever a new loop replaces the old one (a scenario loaded, a
     rebuild), so the GUI knows to show that loop's settings; ``time_scale`` the chosen pace
-    (× real time) that ``rtf`` is to be read against.
+    (× real time) that ``rtf`` is to be read against; ``steps`` the steps done since the runner started (0:
+    the first step, which may compile the numba kernels, has not finished: the page says "warming up").
     """
 
     seq: int
@@ -84,6 +85,7 @@ class Published:
     race: RaceState | None = None
     generation: int = 0
     time_scale: float = 1.0
+    steps: int = 0
 
 
 RTF_WINDOW_S = 2.0
@@ -482,4 +484,5 @@ class SimRunner:
             race=getattr(self._loop, "race", None),
             generation=self._generation,
             time_scale=self._time_scale,
+            steps=self.steps_done,
         )

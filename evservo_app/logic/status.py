@@ -40,9 +40,29 @@ def rtf_text(pub: Published) -> str:
     return text
 
 
+WARMING_UP = "Warming up"
+"""The status line's first words until the simulation's first step is done (a test waits for them)."""
+
+
+def warming_up(pub: Published) -> bool:
+    """Whether the page should say it is warming up: playing, no error, and no step finished yet."""
+    return pub.playing and pub.steps == 0 and pub.error is None
+
+
 def status_markdown(view: View, pub: Published, gui_hz: float | None) -> str:
     """Markdown for the status block at the top of the control panel: six lines whatever they say (a
-    forced stage says so on the first)."""
+    forced stage says so on the first; before the first step they say the loop is warming up)."""
+    if warming_up(pub):
+        return "  \n".join(
+            [
+                f"**{WARMING_UP} …** · scenario {md_text(pub.scenario)}",
+                "The simulation's first step is running: the loop's numba kernels load from their cache",
+                "(or compile, when `evservo warmup` has not run: up to a minute).",
+                "The panels go live with the first snapshot.",
+                "Real-time factor: –",
+                "Last error: none",
+            ]
+        )
     stage = f"{view.stage} · {STAGE_NAMES[view.stage]}" if view.stage in STAGE_NAMES else "–"
     if view.stage_forced:
         stage += " (forced)"

@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from evservo.loop import ClosedLoop, load_scenario
+from evservo.loop import ClosedLoop, Scenario, load_scenario
 
 from .budget import LatencyBudget, apply_budget
 from .loop import RACE_PAIRS, RaceLoop
@@ -35,19 +35,22 @@ class PlanHolder:
         self.plan = plan or LoopPlan()
 
 
-def build_loop(name: str, plan: LoopPlan = LoopPlan()):
-    """A :class:`ClosedLoop` (or, with ``plan.race``, a :class:`RaceLoop`) for scenario ``name``."""
-    scenario = apply_budget(load_scenario(name), plan.budget)
+def build_loop(name: str, plan: LoopPlan = LoopPlan(), scenario_of: Callable[[str], Scenario] = load_scenario):
+    """A :class:`ClosedLoop` (or, with ``plan.race``, a :class:`RaceLoop`) for scenario ``name``, found by
+    ``scenario_of`` (default: a built-in or a TOML path; the app adds the files it loaded)."""
+    scenario = apply_budget(scenario_of(name), plan.budget)
     if plan.race is None:
         return ClosedLoop(scenario)
     return RaceLoop(ClosedLoop, scenario, RACE_PAIRS[plan.race], scenario.settings, plan.race)
 
 
-def make_loop_factory(plan_of: Callable[[], LoopPlan] = LoopPlan) -> Callable[[str], ClosedLoop]:
-    """``factory(name)`` builds the loop for the built-in scenario (or TOML file) ``name`` with the plan
-    ``plan_of()`` returns at that moment."""
+def make_loop_factory(
+    plan_of: Callable[[], LoopPlan] = LoopPlan, scenario_of: Callable[[str], Scenario] = load_scenario
+) -> Callable[[str], ClosedLoop]:
+    """``factory(name)`` builds the loop for the scenario ``name`` (``scenario_of``: a built-in or TOML file by
+    default) with the plan ``plan_of()`` returns at that moment."""
 
     def factory(name: str):
-        return build_loop(name, plan_of())
+        return build_loop(name, plan_of(), scenario_of)
 
     return factory
