@@ -128,7 +128,6 @@ class SettingsFileControls:
         self._runner.rebuild(scenario.settings, client, name=label)
         _confirm(client, "Scenario loaded", f"{name}: scenario {label!r} starts from t = 0")
 
-
     def _entry_of(self, scenario: Scenario, entries: tuple[str, ...]) -> str | None:
         """The dropdown's entry whose world ``scenario`` is (a built-in's exported file is that built-in), or None."""
         for name in entries:
