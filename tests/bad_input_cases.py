@@ -377,6 +377,40 @@ CALL_ERRORS = {
     },
     **{f"app: λ box {v!r}": _slider(v) for v in [float("nan"), float("inf"), "abc", -1.0, 1e6]},
 }
+def _settings_file(name: str):
+    """Load the corpus file ``name`` as the app's 'Load settings' does (its reading and checks, no server)."""
+
+    def load(d: Path):
+        from evservo_app.logic.settings_file import read_settings_file
+
+        return read_settings_file(name, (d / name).read_bytes())
+
+    return load
+
+
+CALL_ERRORS.update(
+    {
+        f"app: load settings {n}": _settings_file(n)
+        for n in [
+            "broken.toml",
+            "unknown.toml",
+            "negative.toml",
+            "forever.toml",
+            "bigint.toml",
+            "nan.toml",
+            "fastgain.toml",
+            "offtable.toml",
+            "deep.toml",
+            "types.toml",
+            "table.toml",
+            "empty.toml",
+            "latin.toml",
+            "huge.toml",
+            "grid.toml",  # a sweep's grid, not a scenario
+            "garbage.aedat",  # not a .toml
+        ]
+    }
+)
 CASES = (
     [(n, "cli", a, "error") for n, a in CLI_ERRORS.items()]
     + [(n, "cli", a, "accepted") for n, a in CLI_ACCEPTED.items()]

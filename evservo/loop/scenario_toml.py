@@ -10,6 +10,7 @@ naming the key by its path in the file, e.g.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 from pathlib import Path
 
 try:
@@ -74,8 +75,15 @@ def _located(where: str, owner: str, fn, *args, **kwargs):
 
 
 def _unknown(table: dict, known, where: str) -> None:
+    """A key of ``table`` that is not in ``known``: an error naming it, the likely key meant (a typo) or else
+    every key of ``where``."""
     for key in table:
         if key not in known:
+            close = difflib.get_close_matches(str(key), [str(k) for k in known], n=1, cutoff=0.75)
+            if close:
+                raise ValueError(
+                    f"{where}.{key} is not a known key; did you mean {where}.{close[0]}? (docs/scenarios.md)"
+                )
             raise ValueError(f"{where}.{key} is not a known key; the keys of {where} are {sorted(known)}")
 
 

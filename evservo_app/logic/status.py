@@ -56,8 +56,8 @@ def status_markdown(view: View, pub: Published, gui_hz: float | None) -> str:
         return "  \n".join(
             [
                 f"**{WARMING_UP} …** · scenario {md_text(pub.scenario)}",
-                "The simulation's first step is running: the loop's numba kernels load from their cache",
-                "(or compile, when `evservo warmup` has not run: up to a minute).",
+                "The simulation's first step is running.",
+                "Its numba kernels load from their cache; without `evservo warmup` they compile (up to a minute).",
                 "The panels go live with the first snapshot.",
                 "Real-time factor: –",
                 "Last error: none",

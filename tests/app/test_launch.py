@@ -1,5 +1,6 @@
 """``evservo app``: a busy port is an error (0: any free port), a network address is a warning that
-says what it exposes, a bad --data-dir is a clear error, and SIGTERM stops it cleanly."""
+says what it exposes, a bad --data-dir is a clear error, the URL is printed once (when the page shows the
+simulation; viser's own banner stays quiet), and SIGTERM stops it cleanly."""
 
 from __future__ import annotations
 
@@ -78,9 +79,12 @@ def test_on_a_network_address_it_warns_prints_its_port_and_stops_on_sigterm(tmp_
         cwd=tmp_path,
     )
     try:
+        before = []
         line = proc.stdout.readline()
-        while line and not line.startswith("evservo app"):  # viser's banner comes first
+        while line and not line.startswith("evservo app"):
+            before.append(line)
             line = proc.stdout.readline()
+        assert not any("http://" in b or "ws://" in b for b in before), before  # viser's own banner stays quiet
         assert line.startswith("evservo app running at http://127.0.0.1:") and "server-path replay off" in line
         port = int(line.split("127.0.0.1:")[1].split()[0])
         assert port != 0
@@ -89,6 +93,7 @@ def test_on_a_network_address_it_warns_prints_its_port_and_stops_on_sigterm(tmp_
         time.sleep(0.5)
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(60) == 0
+        assert "http://" not in proc.stdout.read()  # the URL is printed once
         err = proc.stderr.read()
         assert "WARNING: evservo app listens on 0.0.0.0:" in err and "no login" in err
         assert "Traceback" not in err

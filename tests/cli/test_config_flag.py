@@ -113,6 +113,9 @@ def test_config_errors_are_one_clear_line(config, tmp_path, capsys):
     bad.write_text('[scenario]\nextends = "sudden-start"\n[scenario.pipeline.cluster]\nrr_px = 3\n')
     assert main(["replay", str(tmp_path / "x.aedat"), "--config", str(bad), "--out", str(tmp_path / "y")]) == 2
     err = capsys.readouterr().err
-    assert "scenario.pipeline.cluster.rr_px is not a known key" in err and err.count("\n") == 1
+    assert (
+        "scenario.pipeline.cluster.rr_px is not a known key; did you mean scenario.pipeline.cluster.r_px" in err
+        and err.count("\n") == 1
+    )
     assert main(["replay", str(tmp_path / "x.aedat"), "--config", str(tmp_path / "a.json")]) == 2
     assert "ending in .toml" in capsys.readouterr().err
