@@ -377,6 +377,8 @@ CALL_ERRORS = {
     },
     **{f"app: λ box {v!r}": _slider(v) for v in [float("nan"), float("inf"), "abc", -1.0, 1e6]},
 }
+
+
 def _settings_file(name: str):
     """Load the corpus file ``name`` as the app's 'Load settings' does (its reading and checks, no server)."""
 
