@@ -10,6 +10,7 @@ naming the key by its path in the file, e.g.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 from pathlib import Path
 
 try:
@@ -47,15 +48,17 @@ SETTINGS_KEYS = (
     "feedforward",
     "rotation_rule",
     "axis_confidence_min",
+    "robot_speed_scale",
+    "render_rgb",
     "feedforward_smoothing_s",
     "estimator",
 )
 """Top-level keys that are :class:`LoopSettings` fields (the run's starting tunables)."""
+SETTINGS_TABLES = ("stages", "arm", "classical", "estimator_events", "estimator_frames")
+"""Tables that are :class:`LoopSettings` fields (besides ``pipeline``); a table changes only the keys it names."""
 SCALAR_KEYS = SCENARIO_KEYS + SETTINGS_KEYS
 SCENARIO_TABLES = ("sensor", "dvs_sampling", "frame_camera", "arm_drive")
 """Tables that are :class:`Scenario` fields (frozen configs; a table changes only the keys it names)."""
-SETTINGS_TABLES = ("estimator_events", "estimator_frames")
-"""Tables that are :class:`LoopSettings` fields, like ``stages`` (which has its own check)."""
 PIPELINE_PARTS = ("filter", "classify", "histogram", "cluster", "feature", "tracker")
 ROBOT_KEYS = ("start_x_m", "start_y_m", "start_yaw_deg", "segments")
 
@@ -74,8 +77,15 @@ def _located(where: str, owner: str, fn, *args, **kwargs):
 
 
 def _unknown(table: dict, known, where: str) -> None:
+    """A key of ``table`` that is not in ``known``: an error naming it, the likely key meant (a typo) or else
+    every key of ``where``."""
     for key in table:
         if key not in known:
+            close = difflib.get_close_matches(str(key), [str(k) for k in known], n=1, cutoff=0.75)
+            if close:
+                raise ValueError(
+                    f"{where}.{key} is not a known key; did you mean {where}.{close[0]}? (docs/scenarios.md)"
+                )
             raise ValueError(f"{where}.{key} is not a known key; the keys of {where} are {sorted(known)}")
 
 
@@ -168,11 +178,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if not isinstance(data[ROOT], dict):
         raise ValueError(f"{source}: [scenario] must be a table of keys (see docs/scenarios.md), got {data[ROOT]!r}")
     table = dict(data[ROOT])
-    _unknown(
-        table,
-        SCALAR_KEYS + ("extends", "robots", "pipeline", "stages", "arm") + SCENARIO_TABLES + SETTINGS_TABLES,
-        ROOT,
-    )
+    _unknown(table, SCALAR_KEYS + ("extends", "robots", "pipeline") + SETTINGS_TABLES + SCENARIO_TABLES, ROOT)
     extends = table.pop("extends", None)
     if extends is not None and (not isinstance(extends, str) or extends not in BUILTIN):
         raise ValueError(f"{ROOT}.extends must name a built-in scenario {sorted(BUILTIN)}, got {extends!r}")
@@ -196,6 +202,8 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         "feedforward": False,
         "rotation_rule": "",
         "axis_confidence_min": 0.0,
+        "robot_speed_scale": 0.0,
+        "render_rgb": False,
         "feedforward_smoothing_s": 0.0,
         "estimator": "",
         "camera_start_xy_m": None,
@@ -223,12 +231,8 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
             changes[name] = _config(getattr(base or defaults, name), table[name], f"{ROOT}.{name}")
     if "pipeline" in table:
         tunables["pipeline"] = _pipeline(settings.pipeline, table["pipeline"], f"{ROOT}.pipeline")
-    if "stages" in table:
-        if isinstance(table["stages"], dict) and "mode" in table["stages"]:
-            raise ValueError(f"{ROOT}.stages.mode is not a key: set {ROOT}.mode instead")
-        tunables["stages"] = _config(settings.stages, table["stages"], f"{ROOT}.stages")
-    if "arm" in table:
-        tunables["arm"] = _config(settings.arm, table["arm"], f"{ROOT}.arm")
+    if isinstance(table.get("stages"), dict) and "mode" in table["stages"]:
+        raise ValueError(f"{ROOT}.stages.mode is not a key: set {ROOT}.mode instead")
     for name in SETTINGS_TABLES:
         if name in table:
             tunables[name] = _config(getattr(settings, name), table[name], f"{ROOT}.{name}")
@@ -265,21 +269,26 @@ def _read_text(path: Path) -> str:
         raise ValueError(f"scenario file {path} cannot be read: {exc.strerror or exc}") from None
 
 
-def load_toml(path: Path | str) -> Scenario:
-    """Read a scenario file; errors name the file and the key."""
-    path = Path(path)
-    text = _read_text(path)
+def scenario_from_text(text: str, source: str = "<text>") -> Scenario:
+    """Parse scenario TOML ``text``; errors start with ``source`` (a file's path or name) and name the line
+    (malformed TOML) or the key (a wrong key or value)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+        raise ValueError(f"{source}: not valid TOML: {exc}; fix the file there (schema: docs/scenarios.md)") from None
     except RecursionError:  # tomllib recurses once per level of nested arrays and inline tables
-        raise ValueError(f"{path}: not a scenario: its arrays or tables nest too deeply to parse") from None
+        raise ValueError(f"{source}: not a scenario: its arrays or tables nest too deeply to parse") from None
     try:
-        return scenario_from_dict(data, str(path))
+        return scenario_from_dict(data, source)
     except ValueError as exc:
-        text = str(exc)
-        raise ValueError(text if text.startswith(str(path)) else f"{path}: {text}") from None
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+
+
+def load_toml(path: Path | str) -> Scenario:
+    """Read a scenario file; errors name the file and the key."""
+    path = Path(path)
+    return scenario_from_text(_read_text(path), str(path))
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
