@@ -1,5 +1,5 @@
 # make demo: create .venv, install, start the app and print its URL.
-# make test: create .venv, install, lint, run every test (CI runs this).
+# make test: create .venv, install, lint, run every test (CI runs this): without a browser on 2 workers, then the browser's.
 # make test-fast: lint and the tests without closed-loop runs or the browser (about a minute).
 # make soak: the app with 3 browser tabs for SOAK_S seconds (default 30 minutes): soak/soak.csv, soak.png.
 # make corpus: every bad input of tests/bad_input_cases.py, counted (clear, accepted, traceback, hang, leftover).
@@ -39,8 +39,11 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# the tests without a browser on both cores, a module to a worker (its fixtures run once); then the
+# browser tests alone, as a user's machine runs the app and chromium's software WebGL
 test: lint browser
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadscope -m "not browser"
+	$(PY) -m pytest -q -m browser
 
 test-fast: lint
 	$(PY) -m pytest -q -m "not slow and not browser"
