@@ -230,6 +230,16 @@ CLI_ERRORS = {
             ("lambda", "1e9"),  # above 2 × the 1 kHz packet rate
             ("lambda-classical", "90"),  # above 2 × the 30 fps frame rate
             ("mode", "frames"),
+            ("rotation-rule", "sometimes"),  # issue 18: gated, always or never
+            ("axis-confidence-min", "1.5"),  # outside [0, 1]
+            ("axis-confidence-min", "-0.1"),
+            ("limit-scaling", "apart"),
+            ("estimator", "particle"),  # none or kalman
+            ("estimator-sigma-px", "0"),  # a noise must be > 0
+            ("estimator-sigma-px", "-2"),
+            ("estimator-accel-psd", "nan"),
+            ("estimator-bridge-s", "-0.1"),
+            ("stability-segment-s", "100"),  # a window longer than the run
         ]
     },
     "run: --out is a file": ["run", "sudden-start", "--out", "{d}/a_file"],
