@@ -35,6 +35,8 @@ LAG_EDGES_US = np.logspace(0, 8, 161)
 """Edges of the lag histogram: 1 µs to 100 s, twenty log-spaced bins per decade."""
 KILL_GRACE_S = 5.0
 """How long to wait for a killed reader child to be reaped (s)."""
+STOP_POLL_S = 0.1
+"""While connecting, how often :class:`LiveSource` looks whether :meth:`LiveSource.stop` was called (s)."""
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -211,7 +213,7 @@ class LiveSource:
     """One live source; see the module docstring. Use as a context manager (the child is always killed).
 
     ``on_status(status, detail)`` is called with ``"connecting"``, ``"live"``, ``"waiting"`` and
-    ``"ended"``; :attr:`status` holds the last one.
+    ``"ended"``; :attr:`status` holds the last one. :meth:`stop` (any thread) ends :meth:`chunks` soon.
     """
 
     def __init__(self, config: LiveConfig, on_status: Callable[[str, str], None] | None = None) -> None:
@@ -225,6 +227,21 @@ class LiveSource:
         self._conn = None
         self._inbox: queue.Queue | None = None
         self._last_t: int | None = None
+        self._stopping = threading.Event()
+
+    def stop(self) -> None:
+        """Ask :meth:`chunks` to end (from any thread, e.g. an app's): it stops waiting and reconnecting and
+        ends within about :data:`STOP_POLL_S` (or ``quiet_s`` while it waits for a batch); the child is killed
+        now. Idempotent."""
+        self._stopping.set()
+        proc = self._proc
+        if proc is not None and proc.is_alive():
+            proc.kill()  # its pipe closes: the drain thread wakes the consumer
+
+    @property
+    def stopping(self) -> bool:
+        """Whether :meth:`stop` was called."""
+        return self._stopping.is_set()
 
     def _set(self, status: str, detail: str = "") -> None:
         self.status = status
@@ -251,6 +268,8 @@ class LiveSource:
     def _start(self, deadline: float) -> str | None:
         """Start a child and wait for its resolution; None when connected, else the reason it failed."""
         self.close()
+        if self._stopping.is_set():
+            return f"{self.config.name}: stopped"
         self._set("connecting", self.config.name)
         ctx = multiprocessing.get_context("spawn")
         parent, child = ctx.Pipe(duplex=False)
@@ -259,11 +278,17 @@ class LiveSource:
         child.close()
         self._proc, self._conn = proc, parent
         wait = min(self.config.connect_timeout_s, max(0.0, deadline - time.monotonic()))
+        end = time.monotonic() + wait
         try:
-            ready = parent.poll(wait)
+            ready = parent.poll(min(STOP_POLL_S, wait))
+            while not ready and not self._stopping.is_set() and time.monotonic() < end:
+                ready = parent.poll(min(STOP_POLL_S, max(0.0, end - time.monotonic())))
             msg = parent.recv_bytes() if ready else None
         except (EOFError, OSError):
             msg = b""
+        if self._stopping.is_set():
+            self.close()
+            return f"{self.config.name}: stopped"
         if msg is None:
             self.close()
             return f"{self.config.name}: no answer within {wait:g} s"
@@ -303,7 +328,8 @@ class LiveSource:
         wait, failures = self.config.backoff_s, 0
         while time.monotonic() + wait < deadline:
             self._set("waiting", f"no events for {self.config.quiet_s:g} s; reconnecting in {wait:g} s")
-            time.sleep(wait)
+            if self._stopping.wait(wait):
+                return False
             if self._start(deadline) is None:
                 return True
             failures += 1
@@ -334,13 +360,13 @@ class LiveSource:
             self.connect()
         deadline = time.monotonic() + duration_s
         try:
-            while time.monotonic() < deadline:
+            while time.monotonic() < deadline and not self._stopping.is_set():
                 try:
                     wait = min(self.config.quiet_s, max(1e-3, deadline - time.monotonic()))
                     arrival_us, msg = self._inbox.get(timeout=wait)
                 except queue.Empty:
                     msg = None
-                if msg is None and time.monotonic() >= deadline:
+                if (msg is None and time.monotonic() >= deadline) or self._stopping.is_set():
                     break
                 if msg and msg[:1] == b"E":
                     ev = self._deliver(msg, arrival_us, _now_us())
