@@ -27,6 +27,8 @@ import numpy as np
 
 from ..events import SensorSize
 
+PARENT_POLL_S = 0.5
+"""How often the serving child looks whether its parent is still there (s)."""
 DRAIN_TIMEOUT_S = 10.0
 """How long to wait for the writer's queue to empty before closing (s; only a stuck client takes it)."""
 
@@ -137,8 +139,19 @@ def serve_events(
         _KEPT.append(writer)  # never destroyed here: its destructor blocks while a client is connected
 
 
+def _exit_with_parent(parent_pid: int) -> None:
+    """Child side, a daemon thread: end this process when the parent is gone (killed outright, SIGKILL: its
+    ``finally`` that kills us never ran; tried here, the orphan went on serving a looping stream for good)."""
+    while os.getppid() == parent_pid:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
+
+
 def _serve_child(conn, events_path: str, sensor: tuple[int, int], port: int, host: str, kwargs: dict) -> None:
     """Child process: read the events (.npz), serve them, report ``ready`` and ``done``; then ``os._exit``."""
+    import threading
+
+    threading.Thread(target=_exit_with_parent, args=(kwargs.pop("_parent_pid"),), daemon=True).start()
     code = 0
     try:
         from .npz import read_npz
@@ -176,7 +189,14 @@ def serve_in_child(
         parent, child = ctx.Pipe(duplex=False)
         proc = ctx.Process(
             target=_serve_child,
-            args=(child, path, (sensor_size.width, sensor_size.height), port, host, kwargs),
+            args=(
+                child,
+                path,
+                (sensor_size.width, sensor_size.height),
+                port,
+                host,
+                {**kwargs, "_parent_pid": os.getpid()},
+            ),
             daemon=True,
         )
         proc.start()
