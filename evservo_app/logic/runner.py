@@ -368,8 +368,8 @@ class SimRunner:
         self.published = self._publish(snap)
 
     def _pace(self) -> None:
-        if not self._realtime:
-            return
+        if not self._realtime or getattr(self._loop, "paced_by_source", False):
+            return  # a live source paces itself by its data (evservo_app.logic.live_source)
         now = time.perf_counter()
         sim = float(self.published.snapshot.sim_time_s)
         if self._anchor is None:

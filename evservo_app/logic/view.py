@@ -62,7 +62,9 @@ class DisplayWindow:
         self._results.clear()
 
     def add(self, result: PipelineResult | None, window_us: int) -> tuple[PipelineResult, ...]:
-        if result is not None:
+        """Add ``result`` (None, or the very result added last — a live step that waited for a packet republishes
+        it — adds nothing) and return the window."""
+        if result is not None and not (self._results and result is self._results[-1]):
             if self._results and result.t_us < self._results[-1].t_us:
                 self._results.clear()  # time went back: a reset or a new scenario
             self._results.append(result)
