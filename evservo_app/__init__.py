@@ -25,7 +25,8 @@ Entry points
     - :mod:`evservo_app.logic.text` — text from outside (file names, errors) made safe for viser's markdown;
     - :mod:`evservo_app.logic.notify` — errors → a notification in the tab that caused them and the log;
     - :mod:`evservo_app.logic.data_folder` — what server files replay may read;
-    - :mod:`evservo_app.logic.replay_source` — a recording replayed through the pipeline as a loop.
+    - :mod:`evservo_app.logic.replay_source` — a recording replayed through the pipeline as a loop;
+    - :mod:`evservo_app.logic.live_source` — a live camera or DV stream (read in a child) as a loop; its status.
 
 :mod:`evservo_app.race` — race mode, in one place
     - :mod:`evservo_app.race.loop` — two closed loops in lockstep, their error curves and the verdict;
@@ -41,6 +42,7 @@ Entry points
     - :mod:`evservo_app.gui.panels` — the image and chart panels;
     - :mod:`evservo_app.gui.scene` — the 3D scene (PA10, table, mobile robots, camera frustums, paths);
     - :mod:`evservo_app.gui.replay_controls` — the Replay folder: upload or server path → a replay;
+    - :mod:`evservo_app.gui.live_controls` — the Live camera folder: connect, record a clip (download), disconnect;
     - :mod:`evservo_app.gui.upload_guard` — refuses an upload over the limit before it is transferred;
     - :mod:`evservo_app.gui.number_hint` — a word when text typed into a number box vanishes.
 """

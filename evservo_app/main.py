@@ -30,11 +30,13 @@ import viser
 
 from .gui import number_hint
 from .gui.controls import Controls
+from .gui.live_controls import LiveControls
 from .gui.panels import Panels
 from .gui.replay_controls import ReplayControls
 from .gui.scene import Scene3D
 from .gui.upload_guard import UploadGuard
 from .logic.data_folder import NO_DATA_FOLDER, DataFolder
+from .logic.live_source import LiveSnapshot, live_status_markdown
 from .logic.notify import Notifier
 from .logic.replay_source import ReplaySnapshot, replay_status_markdown
 from .logic.runner import Published, SimRunner
@@ -98,6 +100,7 @@ class App:
         self.status = gui.add_markdown("starting …")
         self.controls = Controls(gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd)
         self.replay = ReplayControls(gui, self.runner, self.notify, data=data)
+        self.live = LiveControls(self.server, self.runner, self.notify)
         self.upload_guard = UploadGuard(self.server, self.replay.upload, self.replay.max_bytes, self.notify)
         number_hint.install(self.server)  # a word when text typed into a number box vanishes
         with gui.add_folder("View", expand_by_default=False):
@@ -163,6 +166,7 @@ class App:
         self.runner.stop()
         self.server.stop()
         self.replay.close()
+        self.live.close()
 
     # --------------------------------------------------------------- GUI thread
     def run_gui(self) -> None:
@@ -214,7 +218,10 @@ class App:
             self.controls.sync(pub.playing)
             self.controls.flush_writes()
             self.replay.sync(self.runner.replaying)
-            if isinstance(pub.snapshot, ReplaySnapshot):
+            self.live.sync(pub.snapshot)
+            if isinstance(pub.snapshot, LiveSnapshot):
+                self.status.content = live_status_markdown(pub.snapshot, pub.playing)
+            elif isinstance(pub.snapshot, ReplaySnapshot):
                 self.status.content = replay_status_markdown(pub.snapshot, pub.playing)
             else:
                 self.status.content = status_markdown(view, pub, self.gui_rate_hz)

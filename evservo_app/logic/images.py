@@ -37,7 +37,9 @@ def render_events(view: View) -> np.ndarray:
         drawing.caption(img, "no supported tracker cluster" if tracker else "no valid AVF", row=1)
     elif tracker and view.tracker_clusters is not None:
         drawing.caption(img, f"tracker: {len(view.tracker_clusters)} clusters, arrows = 0.1 s of motion", row=1)
-    if view.s_d_px is None:
+    if view.mode == "live":  # no robot attached: no s_d, no servo
+        drawing.caption(img, "live camera: the arm is not driven", row=2)
+    elif view.s_d_px is None:
         drawing.caption(img, "s_d not captured yet", row=2)
     if view.lost:
         drawing.caption(img, "TARGET LOST from the active camera", row=3)
@@ -66,7 +68,11 @@ def render_rgb(view: View) -> np.ndarray:
     """The conventional camera's frame with the classical four points (stage 3's features)."""
     if view.rgb is None:
         img = drawing.blank((RGB_WIDTH * 3 // 4, RGB_WIDTH))
-        drawing.caption(img, "no frame yet (rendered when stage 3 may need it)")
+        if view.mode == "live":
+            drawing.caption(img, "live camera: events only; no frame camera, the arm is not driven")
+            drawing.caption(img, "(no robot is attached)", row=1)
+        else:
+            drawing.caption(img, "no frame yet (rendered when stage 3 may need it)")
         return img
     img, k = drawing.fit_width(np.asarray(view.rgb, dtype=np.uint8), RGB_WIDTH)
     drawing.draw_desired(img, view.sd_rgb_px, k)
