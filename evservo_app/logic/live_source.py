@@ -148,6 +148,7 @@ class LiveFeed:
         self._recorded = 0
         self.record_full = False
         self._thread: threading.Thread | None = None
+        self._resumed_t = -(2**62)
 
     @classmethod
     def open(cls, config: LiveConfig, packet_us: int = LIVE_PACKET_US) -> LiveFeed:
@@ -181,7 +182,10 @@ class LiveFeed:
         self.status, self.detail = status, detail
 
     def _tap(self, chunks):
+        gaps = 0
         for ev in chunks:
+            if self.counters.gaps != gaps:  # the first chunk after a gap: packets before it are stale now
+                gaps, self._resumed_t = self.counters.gaps, int(ev["t"][0])
             rec = self._recording
             if rec is not None and not self.record_full:
                 room = MAX_RECORD_EVENTS - self._recorded
@@ -198,8 +202,9 @@ class LiveFeed:
         try:
             chunks = self._tap(self._source.chunks(FOREVER_S))
             for _, events, t_end in iter_packets(chunks, self.packet_us, where=self.name):
+                stale = t_end <= self._resumed_t  # held by the cutter through a gap
                 with self._lock:
-                    self._packets.append((events, t_end))
+                    self._packets.append((events, t_end, stale))
                     while len(self._packets) > MAX_BACKLOG_PACKETS:
                         self.dropped_events += int(self._packets.popleft()[0].size)
                 self._ready.set()
@@ -213,8 +218,10 @@ class LiveFeed:
             self.status = "ended"
             self._ready.set()
 
-    def take(self, timeout_s: float = STEP_WAIT_S) -> tuple[np.ndarray, int] | None:
-        """The oldest waiting packet ``(events, t_end_us)``, waiting up to ``timeout_s`` for one; else None."""
+    def take(self, timeout_s: float = STEP_WAIT_S) -> tuple[np.ndarray, int, bool] | None:
+        """The oldest waiting packet ``(events, t_end_us, stale)``, waiting up to ``timeout_s`` for one; else None.
+        ``stale``: the cutter held it through a gap in the stream (it ends before the first event after the gap),
+        so its events' lag says how long the gap was, not how late the stream is."""
         for attempt in (0, 1):
             with self._lock:
                 if self._packets:
@@ -355,11 +362,11 @@ class LiveLoop:
             self._lags.add(now, None)
             self.snapshot = self._snapshot(self.snapshot.pipeline_result, self.snapshot)
             return self.snapshot
-        events, t_end = got
+        events, t_end, stale = got
         if self._t0 is None:
             self._t0 = t_end - self.feed.packet_us
         result = self._pipeline.process(events, t_end)
-        self._lags.add(now, time.time_ns() // 1000 - events["t"])
+        self._lags.add(now, None if stale else time.time_ns() // 1000 - events["t"])
         self._events_run += int(events.size)
         self._j += 1
         self.snapshot = self._snapshot(result, None, (t_end - self._t0) / 1e6)
