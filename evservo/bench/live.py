@@ -1,6 +1,7 @@
 """The live path over loopback: ``evservo bench live [--speeds 5,20]``.
 
-For each speed X, serves the real DVS128 recording ``../shared/data/dvs128/DVS128-2017-03-21-short.aedat``
+For each speed X, serves (converted whole before its clock starts, so that any rate can be offered) the real
+DVS128 recording ``../shared/data/dvs128/DVS128-2017-03-21-short.aedat``
 (skipped with a message when absent) as ``evservo stream --speed X`` does (:func:`evservo.io.serve.serve_in_child`,
 a child process), reads it with :class:`evservo.io.live.LiveSource` (another child) and runs the pipeline over it
 with replay's code (:func:`evservo.runs.replay.replay_source`). Prints the offered rate (events over the
@@ -44,7 +45,7 @@ def measure_live(recording: Path, speed: float) -> dict:
     import numpy as np
 
     from ..io.live import LiveConfig, LiveSource
-    from ..io.serve import serve_in_child
+    from ..io.serve import _build_time_s, serve_in_child
     from ..pipeline import PipelineConfig
     from ..runs.replay import ChunkSource, _open, replay_source
 
@@ -54,12 +55,13 @@ def measure_live(recording: Path, speed: float) -> dict:
     ready, served = threading.Event(), {}
 
     def serve() -> None:
-        served["c"] = serve_in_child(events, src.sensor_size, port, on_ready=ready.set, speed=speed)
+        served["c"] = serve_in_child(events, src.sensor_size, port, on_ready=ready.set, speed=speed, prebuild_s=1e9)
 
     thread = threading.Thread(target=serve, daemon=True)
     thread.start()
     ready.wait(60)
-    cfg = LiveConfig(stream=("127.0.0.1", port), quiet_s=1.0, max_reconnects=0)
+    build_s = _build_time_s(events)  # the stream's clock waits for its whole pass to be converted: no gap then
+    cfg = LiveConfig(stream=("127.0.0.1", port), quiet_s=1.0 + 2 * build_s, max_reconnects=0)
     with LiveSource(cfg) as live:
         size = live.connect()
         replay_source(ChunkSource(cfg.name, "dv-network", size, None, lambda: live.chunks(120)), PipelineConfig(),

@@ -3,11 +3,16 @@
 :func:`serve_events` stamps each event on this host's wall clock, as a DV camera does:
 ``t' = start + round((t − t0) / speed)`` µs, with ``t0`` the recording's first event and ``start`` the
 wall-clock µs (Unix epoch) when the first client connected (or when serving began, with
-``wait_client_s=None``). Events go out in batches of ``batch_us`` µs of stamped time, each sent when the
-wall clock reaches its end, so a receiver's lag (arrival − stamp) is the stream's true latency plus at
-most one batch. At ``speed`` 1 the recording's Δt are kept exactly; at ``speed`` X they shrink X times
-(the scene as if it moved X times faster). With ``loop`` the recording starts again, stamped anew, after
-the last batch. The sensor size is the recording's.
+``wait_client_s=None``) plus the time to convert the start of the recording to dv-processing (at most
+:data:`PREBUILD_S`). The rest of the pass, then the next one, is converted while the stream waits for its
+next batch, so that sending a batch is a shallow slice of one ``dv.EventStore`` per pass, not a Python loop
+over its events (2.6-4.8 µs each here: that capped the stream near 0.4 Meps). A pass converted whole before
+its clock starts (``prebuild_s``) can be offered at any rate. Events go out
+in batches of ``batch_us`` µs of stamped time, each sent when the wall clock reaches its end, so a
+receiver's lag (arrival − stamp) is the stream's true latency plus at most one batch. At ``speed`` 1 the
+recording's Δt are kept exactly; at ``speed`` X they shrink X times (the scene as if it moved X times
+faster). With ``loop`` the recording starts again, stamped anew, after the last batch.
+The sensor size is the recording's.
 
 ``dv.io.NetworkWriter``'s destructor blocks, holding the GIL, while a client is still connected (tried
 here), so :func:`serve_in_child` runs :func:`serve_events` in a child process (``spawn``) that ends with
@@ -27,6 +32,13 @@ import numpy as np
 
 from ..events import SensorSize
 
+PREBUILD_S = 0.5
+"""The most the first pass's clock waits for its conversion (s; an assumption: well under a receiver's 2 s of
+quiet that counts as a gap). ``evservo bench live`` waits for the whole pass, to offer it at any rate."""
+BUILD_STEP = 2000
+"""Events converted to dv-processing at a time while the stream waits for its next batch."""
+BUILD_SLACK_S = 0.0002
+"""Conversion stops this long before the next batch is due (s): about one step of :data:`BUILD_STEP` events."""
 PARENT_POLL_S = 0.5
 """How often the serving child looks whether its parent is still there (s)."""
 DRAIN_TIMEOUT_S = 10.0
@@ -57,6 +69,50 @@ def _now_us() -> int:
     return time.time_ns() // 1000
 
 
+class _Pass:
+    """One pass of the recording stamped from ``start`` µs on, cut in batches (``lo``, ``hi``: event indices; ``due``:
+    the wall-clock µs each is sent at), and converted to one ``dv.EventStore`` ahead of its clock by :meth:`build`:
+    serving a batch is then a shallow slice of it (about 1 µs), not a Python loop over its events (2.6-4.8 µs
+    each here, the streamer's old ceiling of about 0.2-0.4 Meps)."""
+
+    def __init__(self, dv, events: np.ndarray, rel: np.ndarray, start: int, speed: float, batch_us: int) -> None:
+        self.events = events
+        self.stamps = start + np.rint(rel / speed).astype(np.int64)
+        bins = (self.stamps - start) // batch_us
+        cuts = np.flatnonzero(np.diff(bins)) + 1
+        self.lo = np.concatenate(([0], cuts)).astype(np.int64)
+        self.hi = np.concatenate((cuts, [events.size])).astype(np.int64)
+        self.due = start + (bins[self.lo] + 1) * batch_us
+        self.store = dv.EventStore()
+        self.built = 0
+
+    @property
+    def done(self) -> bool:
+        return self.built >= self.events.size
+
+    def build(self, until_s: float | None = None, need: int = 0) -> None:
+        """Convert events into the store, :data:`BUILD_STEP` at a time, until all are in or ``perf_counter()``
+        passes ``until_s`` (None: no limit), and at least the first ``need``."""
+        push, ev = self.store.push_back, self.events
+        while not self.done and (self.built < need or until_s is None or time.perf_counter() < until_s):
+            a, b = self.built, min(self.built + BUILD_STEP, ev.size)
+            for t, x, y, p in zip(self.stamps[a:b].tolist(), ev["x"][a:b].tolist(), ev["y"][a:b].tolist(),
+                                  (ev["p"][a:b] > 0).tolist()):  # fmt: skip
+                push(t, x, y, p)
+            self.built = b
+
+
+def _build_time_s(events: np.ndarray) -> float:
+    """About twice the time to convert ``events`` to dv-processing, as a probe measures it now, plus 50 ms (s)."""
+    from .aedat4 import import_dv
+
+    probe = _Pass(import_dv(), events[:BUILD_STEP], events["t"][:BUILD_STEP] - events["t"][0], 0, 1.0, 1000)
+    t0 = time.perf_counter()
+    probe.build()
+    per_event_s = (time.perf_counter() - t0) / max(1, probe.events.size)
+    return 2 * per_event_s * events.size + 0.05
+
+
 def _wait_for_client(writer, wait_client_s: float) -> None:
     end = time.monotonic() + wait_client_s
     while writer.getClientCount() == 0:
@@ -77,15 +133,18 @@ def serve_events(
     camera_name: str = "evservo-stream",
     on_ready: Callable[[], None] | None = None,
     should_stop: Callable[[ServeCounters], bool] | None = None,
+    prebuild_s: float = PREBUILD_S,
 ) -> ServeCounters:
     """Serve ``events`` (sorted, :data:`~evservo.events.EVENT_DTYPE`) on ``host:port``; see the module docstring.
 
     ``wait_client_s`` (s): wait this long for the first client before the clock starts (None: start at once);
     ``batch_us`` (µs of stamped time per batch); ``on_ready()`` is called once the port listens;
-    ``should_stop(counters)`` is asked after each batch. Returns the counters once everything written has left
-    the writer's queue (or :data:`DRAIN_TIMEOUT_S` passed). A ``ValueError`` for a port in use or bad values.
+    ``should_stop(counters)`` is asked after each batch; ``prebuild_s`` (s): the most the first pass's clock
+    waits for its conversion (the rest is converted while the stream runs). Returns the counters once
+    everything written has left the writer's queue (or :data:`DRAIN_TIMEOUT_S` passed). A ``ValueError`` for a
+    port in use or bad values.
     """
-    from .aedat4 import import_dv, to_event_store
+    from .aedat4 import import_dv
 
     if not (isinstance(speed, (int, float)) and 0 < speed < float("inf")):
         raise ValueError(f"--speed must be a number > 0 (× the recording's own pace), got {speed!r}")
@@ -105,32 +164,37 @@ def serve_events(
             on_ready()
         if wait_client_s is not None:
             _wait_for_client(writer, wait_client_s)
+        margin_s = min(_build_time_s(events), prebuild_s)
+        current = _Pass(dv, events, rel, _now_us() + int(margin_s * 1e6), speed, batch_us)
+        current.build(until_s=time.perf_counter() + margin_s)  # the first pass (or its start) before its clock
+        nxt = None
         while True:
-            start = _now_us()
-            stamps = start + np.rint(rel / speed).astype(np.int64)
-            bins = (stamps - start) // batch_us
-            cuts = np.flatnonzero(np.diff(bins)) + 1
-            for lo, hi in zip(np.concatenate(([0], cuts)), np.concatenate((cuts, [events.size]))):
-                due = start + (int(bins[lo]) + 1) * batch_us
+            for j in range(current.lo.size):
+                lo, hi, due = int(current.lo[j]), int(current.hi[j]), int(current.due[j])
+                current.build(need=hi)  # only when conversion fell behind (then this batch is late)
+                if loop and nxt is None:  # the next pass follows this one's last batch
+                    nxt = _Pass(dv, events, rel, int(current.due[-1]) + batch_us, speed, batch_us)
+                # convert ahead (the rest of this pass, then the next) while this one waits for its batch
+                until = time.perf_counter() + (due - _now_us()) / 1e6 - BUILD_SLACK_S
+                (current if not current.done or nxt is None else nxt).build(until_s=until)
                 ahead = due - _now_us()
                 if ahead > 0:
                     time.sleep(ahead / 1e6)
                 elif -ahead > batch_us:
                     counters.late_batches += 1
-                batch = events[lo:hi].copy()
-                batch["t"] = stamps[lo:hi]
-                writer.writeEvents(to_event_store(batch))
-                counters.events += int(hi - lo)
+                writer.writeEvents(current.store.slice(lo, hi - lo))  # a shallow slice: no per-event work here
+                counters.events += hi - lo
                 counters.batches += 1
                 if counters.first_t_us is None:
-                    counters.first_t_us = int(stamps[lo])
-                counters.last_t_us = int(stamps[hi - 1])
+                    counters.first_t_us = int(current.stamps[lo])
+                counters.last_t_us = int(current.stamps[hi - 1])
                 if should_stop is not None and should_stop(counters):
                     return counters
             counters.loops += 1
             if not loop:
                 return counters
-            time.sleep(batch_us / 1e6)  # the next loop's stamps start after the last batch's
+            nxt.build()  # what the idle time of the pass did not convert (late batches count it)
+            current, nxt = nxt, None
     finally:
         end = time.monotonic() + DRAIN_TIMEOUT_S
         while writer.getQueuedPacketCount() > 0 and time.monotonic() < end:
