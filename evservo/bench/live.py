@@ -61,7 +61,8 @@ def measure_live(recording: Path, speed: float) -> dict:
     thread.start()
     ready.wait(60)
     build_s = _build_time_s(events)  # the stream's clock waits for its whole pass to be converted: no gap then
-    cfg = LiveConfig(stream=("127.0.0.1", port), quiet_s=1.0 + 2 * build_s, max_reconnects=0)
+    # quiet: the conversion may be tried three times, each twice the last (evservo.io.serve.PREBUILD_TRIES)
+    cfg = LiveConfig(stream=("127.0.0.1", port), quiet_s=5.0 + 6 * build_s, max_reconnects=0)
     with LiveSource(cfg) as live:
         size = live.connect()
         replay_source(ChunkSource(cfg.name, "dv-network", size, None, lambda: live.chunks(120)), PipelineConfig(),
@@ -75,6 +76,8 @@ def measure_live(recording: Path, speed: float) -> dict:
         "sent": served.get("c").events if "c" in served else None,
         "late_batches": served.get("c").late_batches if "c" in served else None,
         "received": c.events,
+        "gaps": c.gaps,
+        "connects": c.connects,
         "lag_ms": (c.lag_quantile_us(0.5) / 1000, c.lag_quantile_us(0.99) / 1000),
         "arrival_lag_ms": (c.lag_quantile_us(0.5, True) / 1000, c.lag_quantile_us(0.99, True) / 1000),
     }
@@ -89,7 +92,8 @@ def run(args: argparse.Namespace) -> None:
         load = os.getloadavg()[0]
         print(
             f"live × {speed:g}: offered {r['offered_eps'] / 1e6:.3f} Meps, {r['received']:,}/{r['sent']:,} events "
-            f"received, {r['late_batches']} late writer batches; lag to the pipeline p50 {r['lag_ms'][0]:.3g} ms "
-            f"p99 {r['lag_ms'][1]:.3g} ms, to the process p50 {r['arrival_lag_ms'][0]:.3g} ms p99 "
-            f"{r['arrival_lag_ms'][1]:.3g} ms (load average {load:.1f} on {os.cpu_count()} cores)"
+            f"received ({r['connects']} connections), {r['late_batches']} late writer batches; lag to the pipeline "
+            f"p50 {r['lag_ms'][0]:.3g} ms p99 {r['lag_ms'][1]:.3g} ms, to the process p50 "
+            f"{r['arrival_lag_ms'][0]:.3g} ms p99 {r['arrival_lag_ms'][1]:.3g} ms "
+            f"(load average {load:.1f} on {os.cpu_count()} cores)"
         )

@@ -35,6 +35,9 @@ from ..events import SensorSize
 PREBUILD_S = 0.5
 """The most the first pass's clock waits for its conversion (s; an assumption: well under a receiver's 2 s of
 quiet that counts as a gap). ``evservo bench live`` waits for the whole pass, to offer it at any rate."""
+PREBUILD_TRIES = 3
+"""Attempts at converting a whole first pass before its clock starts (a loaded machine can make the estimate
+short; each attempt after the first waits twice the time the last one took)."""
 BUILD_STEP = 2000
 """Events converted to dv-processing at a time while the stream waits for its next batch."""
 BUILD_SLACK_S = 0.0002
@@ -164,9 +167,17 @@ def serve_events(
             on_ready()
         if wait_client_s is not None:
             _wait_for_client(writer, wait_client_s)
-        margin_s = min(_build_time_s(events), prebuild_s)
-        current = _Pass(dv, events, rel, _now_us() + int(margin_s * 1e6), speed, batch_us)
-        current.build(until_s=time.perf_counter() + margin_s)  # the first pass (or its start) before its clock
+        estimate_s = _build_time_s(events)
+        whole = prebuild_s >= estimate_s  # the first pass converted whole before its clock starts
+        margin_s = min(estimate_s, prebuild_s)
+        for _ in range(PREBUILD_TRIES):
+            start = _now_us() + int(margin_s * 1e6)
+            current = _Pass(dv, events, rel, start, speed, batch_us)
+            t0 = time.perf_counter()
+            current.build(until_s=None if whole else t0 + margin_s)  # the first pass (or its start) before its clock
+            if not whole or _now_us() < start:
+                break
+            margin_s = min(prebuild_s, 2 * (time.perf_counter() - t0) + 0.05)  # the estimate was short: again
         nxt = None
         while True:
             for j in range(current.lo.size):
