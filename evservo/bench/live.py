@@ -1,6 +1,7 @@
 """The live path over loopback: ``evservo bench live [--speeds 5,20]``.
 
-For each speed X, serves the real DVS128 recording ``../shared/data/dvs128/DVS128-2017-03-21-short.aedat``
+For each speed X, serves (converted whole before its clock starts, so that any rate can be offered) the real
+DVS128 recording ``../shared/data/dvs128/DVS128-2017-03-21-short.aedat``
 (skipped with a message when absent) as ``evservo stream --speed X`` does (:func:`evservo.io.serve.serve_in_child`,
 a child process), reads it with :class:`evservo.io.live.LiveSource` (another child) and runs the pipeline over it
 with replay's code (:func:`evservo.runs.replay.replay_source`). Prints the offered rate (events over the
@@ -44,7 +45,7 @@ def measure_live(recording: Path, speed: float) -> dict:
     import numpy as np
 
     from ..io.live import LiveConfig, LiveSource
-    from ..io.serve import serve_in_child
+    from ..io.serve import _build_time_s, serve_in_child
     from ..pipeline import PipelineConfig
     from ..runs.replay import ChunkSource, _open, replay_source
 
@@ -54,12 +55,14 @@ def measure_live(recording: Path, speed: float) -> dict:
     ready, served = threading.Event(), {}
 
     def serve() -> None:
-        served["c"] = serve_in_child(events, src.sensor_size, port, on_ready=ready.set, speed=speed)
+        served["c"] = serve_in_child(events, src.sensor_size, port, on_ready=ready.set, speed=speed, prebuild_s=1e9)
 
     thread = threading.Thread(target=serve, daemon=True)
     thread.start()
     ready.wait(60)
-    cfg = LiveConfig(stream=("127.0.0.1", port), quiet_s=1.0, max_reconnects=0)
+    build_s = _build_time_s(events)  # the stream's clock waits for its whole pass to be converted: no gap then
+    # quiet: the conversion may be tried three times, each twice the last (evservo.io.serve.PREBUILD_TRIES)
+    cfg = LiveConfig(stream=("127.0.0.1", port), quiet_s=5.0 + 6 * build_s, max_reconnects=0)
     with LiveSource(cfg) as live:
         size = live.connect()
         replay_source(ChunkSource(cfg.name, "dv-network", size, None, lambda: live.chunks(120)), PipelineConfig(),
@@ -73,6 +76,8 @@ def measure_live(recording: Path, speed: float) -> dict:
         "sent": served.get("c").events if "c" in served else None,
         "late_batches": served.get("c").late_batches if "c" in served else None,
         "received": c.events,
+        "gaps": c.gaps,
+        "connects": c.connects,
         "lag_ms": (c.lag_quantile_us(0.5) / 1000, c.lag_quantile_us(0.99) / 1000),
         "arrival_lag_ms": (c.lag_quantile_us(0.5, True) / 1000, c.lag_quantile_us(0.99, True) / 1000),
     }
@@ -87,7 +92,8 @@ def run(args: argparse.Namespace) -> None:
         load = os.getloadavg()[0]
         print(
             f"live × {speed:g}: offered {r['offered_eps'] / 1e6:.3f} Meps, {r['received']:,}/{r['sent']:,} events "
-            f"received, {r['late_batches']} late writer batches; lag to the pipeline p50 {r['lag_ms'][0]:.3g} ms "
-            f"p99 {r['lag_ms'][1]:.3g} ms, to the process p50 {r['arrival_lag_ms'][0]:.3g} ms p99 "
-            f"{r['arrival_lag_ms'][1]:.3g} ms (load average {load:.1f} on {os.cpu_count()} cores)"
+            f"received ({r['connects']} connections), {r['late_batches']} late writer batches; lag to the pipeline "
+            f"p50 {r['lag_ms'][0]:.3g} ms p99 {r['lag_ms'][1]:.3g} ms, to the process p50 "
+            f"{r['arrival_lag_ms'][0]:.3g} ms p99 {r['arrival_lag_ms'][1]:.3g} ms "
+            f"(load average {load:.1f} on {os.cpu_count()} cores)"
         )
