@@ -137,10 +137,11 @@ def test_every_panel_and_control_is_present(page, app):
 
 
 def test_the_dvs_image_changes_over_time(page, app):
-    first = wait_for(lambda: dvs_image_hash(page), 10, "the DVS image to load")
+    # the wall-clock limits only catch a hang: a loaded machine draws a frame in seconds, not ms
+    first = wait_for(lambda: dvs_image_hash(page), 60, "the DVS image to load")
     t0 = app.runner.published.snapshot.sim_time_s
     wait_for(lambda: app.runner.published.snapshot.sim_time_s > t0 + 0.3, 120, "0.3 s of simulation")
-    second = wait_for(lambda: (h := dvs_image_hash(page)) and h != first and h, 10, "a different DVS image")
+    second = wait_for(lambda: (h := dvs_image_hash(page)) and h != first and h, 60, "a different DVS image")
     assert second != first
     # A picture of the event servo at work: Reset (from the page), then stage 2 with a valid AVF.
     resets = app.runner.resets
