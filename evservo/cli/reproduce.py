@@ -2,7 +2,7 @@
 
     evservo reproduce [--out report/] [--quick] [--jobs N] [--only figs45,fig8,...] [--no-progress]
                       [--dashboard-address HOST:PORT]
-                      [--stability-rule oscillation|reversals]
+                      [--stability-rule oscillation|reversals] [--map-seeds 0,1]
 
 Writes OUT/index.md (figures and tables, each captioned with what it shows and the command),
 OUT/results.json (every number of the tables), the PNGs and OUT/traces/; the closed-loop runs go to
@@ -31,6 +31,16 @@ def _sections(text: str) -> tuple[str, ...]:
     return names
 
 
+def _seeds(text: str) -> tuple[int, ...]:
+    try:
+        seeds = tuple(int(s) for s in text.split(",") if s.strip())
+    except ValueError:
+        seeds = ()
+    if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"--map-seeds takes distinct comma-separated integers >= 0, got {text!r}")
+    return seeds
+
+
 def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``reproduce`` on an ``add_subparsers()`` object; returns its parser."""
     p = subparsers.add_parser(
@@ -52,6 +62,14 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
         metavar="RULE",
         help="how the gain sweeps call a run stable: 'oscillation' of the true image error (default) or the old "
         "count of camera velocity reversals (evservo/runs/gains.py)",
+    )
+    p.add_argument(
+        "--map-seeds",
+        type=_seeds,
+        default=None,
+        metavar="S,S",
+        help="the seeds of section 5's sweeps and map (default: the report's, 0,1,2,3; fewer is quicker, and "
+        "the runs of these seeds are reused by a later report with more)",
     )
     return p
 
@@ -80,6 +98,7 @@ def main_reproduce(args) -> int:
             progress=not args.no_progress,
             dashboard_address=args.dashboard_address,
             stability_rule=args.stability_rule,
+            map_seeds=args.map_seeds,
         )
     except ValueError as exc:
         print(f"evservo reproduce: error: {exc}", file=sys.stderr)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import shlex
 import time
+from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -46,7 +47,12 @@ STORE_DIR = "runs"
 
 
 def command_line(
-    out: Path, quick: bool, jobs: int, only: tuple[str, ...] | None, stability_rule: str = DEFAULT_RULE
+    out: Path,
+    quick: bool,
+    jobs: int,
+    only: tuple[str, ...] | None,
+    stability_rule: str = DEFAULT_RULE,
+    map_seeds: tuple[int, ...] | None = None,
 ) -> str:
     parts = ["evservo", "reproduce", "--out", str(out)]
     if quick:
@@ -56,6 +62,8 @@ def command_line(
         parts += ["--only", ",".join(only)]
     if stability_rule != DEFAULT_RULE:
         parts += ["--stability-rule", stability_rule]
+    if map_seeds is not None:
+        parts += ["--map-seeds", ",".join(str(s) for s in map_seeds)]
     return shlex.join(parts)
 
 
@@ -67,8 +75,10 @@ def reproduce(
     progress: bool = True,
     dashboard_address: str = DASHBOARD_ADDRESS,
     stability_rule: str | None = None,
+    map_seeds: tuple[int, ...] | None = None,
 ) -> dict:
     """Run the chosen sections (all by default) and write ``out/index.md``, ``out/results.json`` and the PNGs.
+    ``map_seeds``: the seeds of the crossover section's sweeps and map (None: the params').
 
     Returns the results dict (as written). Raises ``ValueError`` for an unknown section or ``jobs < 1``.
     """
@@ -85,7 +95,9 @@ def reproduce(
     p = params_for(quick)
     if stability_rule is not None:
         p = with_stability_rule(p, stability_rule)
-    cmd = command_line(out, quick, jobs, tuple(only) if only else None, p.crossover.stability_rule)
+    if map_seeds is not None:
+        p = replace(p, crossover=replace(p.crossover, seeds=tuple(map_seeds)))
+    cmd = command_line(out, quick, jobs, tuple(only) if only else None, p.crossover.stability_rule, map_seeds)
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     meta = {
         "command": cmd,
