@@ -271,6 +271,10 @@ CLI_ERRORS = {
     "sweep: --dashboard-address nonsense": [*SWEEP, "--workers", "1", "--dashboard-address", "nonsense"],
     "sweep: --dashboard-address port 99999": [*SWEEP, "--workers", "1", "--dashboard-address", "127.0.0.1:99999"],
     "reproduce: --dashboard-address nonsense": ["reproduce", "--out", "{d}/rep", "--dashboard-address", "x"],
+    **{
+        f"reproduce: --map-seeds {v}": ["reproduce", "--out", "{d}/rep", "--map-seeds", v]
+        for v in ("x", "-1", "0,0", ",")
+    },
     "compare: --dashboard-address nonsense": ["compare", "sudden-start", "--speeds", "0.3", "--dashboard-address", "x"],
     "run: --record into a missing folder": [*RUN, "--record", "{d}/missing/ev.npz"],
     "run: --record .txt": [*RUN, "--record", "{d}/ev.txt"],
