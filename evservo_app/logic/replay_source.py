@@ -206,6 +206,32 @@ class ReplayLoop:
         self.snapshot = self._snapshot(result, (t_end - self._t0) / 1e6)
         return self.snapshot
 
+    @property
+    def end_s(self) -> float:
+        """The recording's time (s from its first event) at its last packet's end: where a seek may go."""
+        return (int(self._k[-1]) + 1) * self.packet_us / 1e6 if self.n_packets else 0.0
+
+    def seek(self, t_s: object) -> ReplaySnapshot:
+        """Go to the last packet that ends at or before ``t_s`` (s of the recording, 0 … :attr:`end_s`; a
+        ``ValueError`` naming that range otherwise), as a continuous replay reaches it: back means again from
+        the first packet with a fresh pipeline, forward runs on from here; both run the packets in between
+        (unpublished), so windows, clusters and histogram are what they would be."""
+        end = self.end_s
+        try:
+            t = float(t_s)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            t = float("nan")
+        if isinstance(t_s, bool) or not 0.0 <= t <= end + 1e-9:
+            raise ValueError(
+                f"a seek in {self.recording.name} goes to between 0 and {end:.3f} s of the recording; got {t_s!r}"
+            )
+        target = int(np.searchsorted((self._k + 1) * self.packet_us, round(t * 1e6), side="right"))
+        if target < self._j:
+            self.reset()
+        while self._j < target:
+            self.step()
+        return self.snapshot
+
     def _snapshot(self, result: PipelineResult | None, t_s: float) -> ReplaySnapshot:
         cfg = self._pipeline.config
         idle = self._idle
@@ -240,7 +266,7 @@ def replay_status_markdown(snap: ReplaySnapshot, playing: bool) -> str:
     return "  \n".join(
         [
             f"**Replaying {md_text(snap.replay_name)}**: "  # the uploaded name, escaped: it is outside text
-            f"t = {snap.sim_time_s:.2f} s of {snap.replay_duration_s:.2f} s, "
+            f"t = {snap.sim_time_s:.4f} s of {snap.replay_duration_s:.4f} s, "
             f"{snap.replay_n_events:,} events{state}",
             f"{snap.replay_events_done:,} events replayed so far · the arm is idle · 'Back to simulation' returns",
         ]

@@ -96,9 +96,16 @@ TIME_SCALE_RANGE = (0.05, 1.0)
 bounds what is reached (the achieved real-time factor is always shown beside it)."""
 
 
-def check_time_scale(value: object) -> float:
-    """``value`` as a time scale (× real time) within :data:`TIME_SCALE_RANGE`, or a ``ValueError`` saying the range."""
-    lo, hi = TIME_SCALE_RANGE
+REPLAY_TIME_SCALE_RANGE = (0.05, 4.0)
+"""The playback speeds of a recording (× real time): above real time too, up to 4× (a replay step is a 5 ms
+packet through the pipeline alone, well under a millisecond here; an assumption the status line checks, as it
+shows the pace reached)."""
+
+
+def check_time_scale(value: object, scale_range: tuple[float, float] = TIME_SCALE_RANGE) -> float:
+    """``value`` as a time scale (× real time) within ``scale_range`` (default :data:`TIME_SCALE_RANGE`; a
+    recording's :data:`REPLAY_TIME_SCALE_RANGE`), or a ``ValueError`` saying the range."""
+    lo, hi = scale_range
     try:
         scale = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
@@ -164,6 +171,8 @@ class SimRunner:
         self._parked: LoopLike | None = None  # the simulation, while a recording replays
         self._generation = 0
         self._rebuild_at_reset = False
+        self._listeners: list[Callable[[Published], None]] = []
+        self._listener_failed_t = -math.inf
         self.published = self._publish(self._loop.snapshot)
 
     # ----------------------------------------------------------- public, any thread
@@ -222,11 +231,16 @@ class SimRunner:
 
     def set_time_scale(self, scale: object, client: Client | None = None) -> None:
         """Pace the simulation at ``scale`` × real time from the next step (checked here, in the caller's
-        thread: a ``ValueError`` naming the range)."""
-        value = check_time_scale(scale)
+        thread: a ``ValueError`` naming the range, :data:`REPLAY_TIME_SCALE_RANGE` while a recording replays,
+        :data:`TIME_SCALE_RANGE` otherwise). Back to the simulation, a speed above real time falls to 1×."""
+        value = check_time_scale(scale, self.time_scale_range)
 
         def take(loop):
-            self._time_scale = value
+            if self._parked is None:  # the replay may have ended since the check
+                value_now = check_time_scale(value)
+            else:
+                value_now = value
+            self._time_scale = value_now
             self._anchor = None  # paced afresh from now
             self._rates.clear()
 
@@ -236,6 +250,17 @@ class SimRunner:
     def time_scale(self) -> float:
         """The chosen pace (× real time)."""
         return self._time_scale
+
+    @property
+    def time_scale_range(self) -> tuple[float, float]:
+        """The paces :meth:`set_time_scale` takes now (× real time): a recording's while one replays."""
+        return REPLAY_TIME_SCALE_RANGE if self.replaying else TIME_SCALE_RANGE
+
+    def add_listener(self, listener: Callable[[Published], None]) -> None:
+        """Call ``listener(published)`` in the sim thread with every record the runner publishes (each step's,
+        and each command's while paused), in order: what a timeline keeps. An exception in it is logged, once
+        a minute at most, and never stops the simulation."""
+        self._listeners.append(listener)
 
     def reset(self, client: Client | None = None) -> None:
         self.submit("reset", lambda loop: self._reset(), client)
@@ -292,6 +317,7 @@ class SimRunner:
         if hasattr(replay, "close"):
             replay.close()
         self._loop.apply(self._settings)
+        self._time_scale = min(self._time_scale, TIME_SCALE_RANGE[1])  # above real time is for recordings
         self._fresh_window()
 
     def _fresh_window(self) -> None:
@@ -469,7 +495,7 @@ class SimRunner:
     def _publish(self, snapshot: AnySnapshot) -> Published:
         self._seq += 1
         rtf, capacity, sps = self._rates.rates()
-        return Published(
+        pub = Published(
             seq=self._seq,
             snapshot=snapshot,
             settings=self._settings,
@@ -486,3 +512,12 @@ class SimRunner:
             time_scale=self._time_scale,
             steps=self.steps_done,
         )
+        for listener in self._listeners:
+            try:
+                listener(pub)
+            except Exception:
+                now = time.monotonic()
+                if now - self._listener_failed_t > 60.0:
+                    self._listener_failed_t = now
+                    log.exception("a listener of the published snapshots failed (the simulation goes on)")
+        return pub
