@@ -25,7 +25,9 @@ Entry points
     - :mod:`evservo_app.logic.text` — text from outside (file names, errors) made safe for viser's markdown;
     - :mod:`evservo_app.logic.notify` — errors → a notification in the tab that caused them and the log;
     - :mod:`evservo_app.logic.data_folder` — what server files replay may read;
-    - :mod:`evservo_app.logic.replay_source` — a recording replayed through the pipeline as a loop;
+    - :mod:`evservo_app.logic.replay_source` — a recording replayed through the pipeline as a loop (and its seek);
+    - :mod:`evservo_app.logic.timeline` — the last 10 s of published steps, the time cursor every panel shares;
+    - :mod:`evservo_app.logic.markers` — the timeline's markers (onset, first command, stage switch), strip, legend;
     - :mod:`evservo_app.logic.settings_file` — the settings as a scenario TOML, and such a file read back.
 
 :mod:`evservo_app.race` — race mode, in one place
@@ -42,6 +44,7 @@ Entry points
     - :mod:`evservo_app.gui.panels` — the image and chart panels;
     - :mod:`evservo_app.gui.scene` — the 3D scene (PA10, table, mobile robots, camera frustums, paths);
     - :mod:`evservo_app.gui.replay_controls` — the Replay folder: upload or server path → a replay;
+    - :mod:`evservo_app.gui.timeline_controls` — the Timeline folder: cursor, ±1/10 ms, markers, Live; seek, speed;
     - :mod:`evservo_app.gui.settings_file` — Settings file: export (a download), load (upload or a server file);
     - :mod:`evservo_app.gui.upload_guard` — refuses an upload over the limit before it is transferred;
     - :mod:`evservo_app.gui.number_hint` — a word when text typed into a number box vanishes.

@@ -34,13 +34,16 @@ from .gui.panels import Panels
 from .gui.replay_controls import ReplayControls
 from .gui.scene import Scene3D
 from .gui.settings_file import SettingsFileControls
+from .gui.timeline_controls import TimelineControls
 from .gui.upload_guard import UploadGuard
+from .logic import plots
 from .logic.data_folder import NO_DATA_FOLDER, DataFolder
 from .logic.notify import Notifier
 from .logic.replay_source import ReplaySnapshot, replay_status_markdown
 from .logic.runner import Published, SimRunner
 from .logic.settings_file import ScenarioBook
 from .logic.status import status_markdown
+from .logic.timeline import Cursor, Timeline
 from .logic.view import DVS, RGB, view_of
 from .race.gui import RaceGUI
 from .race.plan import LoopPlan, PlanHolder
@@ -97,13 +100,18 @@ class App:
         self.notifier = Notifier(self.server)
         self.runner = SimRunner(make_loop, scenario, settings, realtime=realtime, on_error=self.notify)
         self.runner.repeat = repeat
+        self.timeline = Timeline()  # every published step of the last 10 s (sim thread → GUI thread)
+        self.cursor = Cursor(self.timeline)
+        self.runner.add_listener(self.timeline.add)
         gui = self.server.gui
         gui.configure_theme(control_width="large", show_share_button=False, show_logo=False)
         gui.main_panel.dock_right()
         self.status = gui.add_markdown("starting …")
+        self.timeline_controls = TimelineControls(gui, self.runner, self.timeline, self.cursor, self.notify)
         self.controls = Controls(
             gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd, defaults=self.book.settings
         )
+        self.timeline_controls.follow(self.controls)
         self.replay = ReplayControls(gui, self.runner, self.notify, data=data)
         self.upload_guard = UploadGuard(self.server, self.replay.upload, self.replay.max_bytes, self.notify)
         self.settings_file = SettingsFileControls(
@@ -181,34 +189,40 @@ class App:
         next_t = time.perf_counter()
         last_seq = -1
         while not self._stop.is_set():
-            pub = self.runner.published
+            latest = self.runner.published
+            pub = self.cursor.shown(latest)  # the newest record, or the timeline's at the cursor
             if pub.seq != last_seq:
                 last_seq = pub.seq
-                self.update_once(pub)
+                self.update_once(pub, live=pub is latest)
             elif time.perf_counter() - self._status_t > 0.5:
-                self._refresh_status(pub)  # paused: keep the status line current at 2 Hz
+                self._refresh_status(pub)  # paused (or a cursor held): keep the status line current at 2 Hz
+            self._update_timeline(latest)
             next_t += period
             delay = next_t - time.perf_counter()
             if delay < -period:  # fell behind (a slow update): do not burst to catch up
                 next_t = time.perf_counter()
             self._stop.wait(max(0.0, delay))
 
-    def update_once(self, pub: Published | None = None) -> None:
-        """One GUI refresh from ``pub`` (default: the latest); errors become a notification."""
+    def update_once(self, pub: Published | None = None, live: bool = True) -> None:
+        """One GUI refresh from ``pub`` (default: the latest); ``live=False``: ``pub`` is the timeline's record
+        at the cursor (the controls keep the settings in force; the error plot shows the timeline's steps up to
+        the cursor). Errors become a notification."""
         pub = pub or self.runner.published
         try:
             if pub.generation != self._generation_shown:
                 self._generation_shown = pub.generation
                 self.controls.adopt(pub.settings, pub.scenario)  # a new loop brings its settings
-            self.controls.band.show_in_use(getattr(pub.snapshot, "band_us", None))  # while it follows τ_b
+            if live:
+                self.controls.band.show_in_use(getattr(pub.snapshot, "band_us", None))  # while it follows τ_b
             self.controls.flush_writes()
             view = view_of(pub.snapshot, pub.window, pub.settings)
-            move = self.updates % self.scene_every == 0
+            move = not live or self.updates % self.scene_every == 0  # a scrubbed step always moves the 3D view
             if move:
                 with self.server.atomic():  # arm, robots and cameras move together
                     self.scene.update(view, pub.scenario_obj)
             if pub.race is None:
-                self.panels.update(view)
+                errors = None if live else self._errors_at(view.sim_time_s)
+                self.panels.update(view, errors)
             self.race.update(pub, view, move)
             self._tick()
             self._refresh_status(pub, view)
@@ -216,6 +230,17 @@ class App:
         except Exception as exc:
             log.exception("GUI update failed")
             self.notify(None, "Display update failed", str(exc), throttle_s=10.0)
+
+    def _errors_at(self, t_s: float):
+        """The error chart's data from the timeline's steps up to ``t_s`` (sim s): what a scrubbed plot shows."""
+        return plots.error_data(*self.timeline.error_rows(t_s))
+
+    def _update_timeline(self, latest: Published) -> None:
+        try:
+            self.timeline_controls.update(latest)
+        except Exception as exc:
+            log.exception("timeline update failed")
+            self.notify(None, "Timeline update failed", str(exc), throttle_s=10.0)
 
     def _refresh_status(self, pub: Published, view=None) -> None:
         self._status_t = time.perf_counter()

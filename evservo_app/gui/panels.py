@@ -62,14 +62,17 @@ class Panels:
             aspect=1.6,
         )
 
-    def update(self, view: View) -> None:
-        """Redraw the images (every call) and the plots (every ``plot_every``-th call)."""
+    def update(self, view: View, errors: tuple | None = None) -> None:
+        """Redraw the images (every call) and the plots (every ``plot_every``-th call, and at once for a
+        scrubbed step). ``errors``: the error chart's data (:func:`evservo_app.logic.plots.error_data`) of a
+        time cursor off live, which then leaves the live history alone; None: the live history, sampled here."""
         self._n += 1
-        self.errors.add(view.sim_time_s, view.error_px, view.stage)
+        if errors is None:
+            self.errors.add(view.sim_time_s, view.error_px, view.stage)
         self.events.image = render_events(view)
         self.clusters.image = render_clusters(view)
         self.rgb.image = render_rgb(view)
-        if self._n % self._plot_every == 0:
+        if errors is not None or self._n % self._plot_every == 0:
             taus = (view.tau1_us, view.tau2_us, view.tau_b_us)
             self.histogram.data = plots.histogram_data(view.hist_counts, view.hist_edges_us, taus)
-            self.error.data = self.errors.data()
+            self.error.data = self.errors.data() if errors is None else errors

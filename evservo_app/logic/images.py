@@ -32,7 +32,7 @@ def render_events(view: View) -> np.ndarray:
     colour = drawing.TRACKER_RGB if tracker else drawing.AVF_RGB
     drawing.draw_four_points(img, points, k, colour, axis=True, labels=True)
     n = 0 if view.events is None else len(view.events)
-    drawing.caption(img, f"t = {view.sim_time_s:6.2f} s   {n} events")
+    drawing.caption(img, f"t = {view.sim_time_s:.4f} s   {n} events")
     if points is None:
         drawing.caption(img, "no supported tracker cluster" if tracker else "no valid AVF", row=1)
     elif tracker and view.tracker_clusters is not None:
@@ -71,6 +71,6 @@ def render_rgb(view: View) -> np.ndarray:
     img, k = drawing.fit_width(np.asarray(view.rgb, dtype=np.uint8), RGB_WIDTH)
     drawing.draw_desired(img, view.sd_rgb_px, k)
     drawing.draw_four_points(img, view.classical_px, k, drawing.CLASSICAL_RGB, axis=True, labels=True)
-    age = f"frame of t = {view.rgb_time_s:.2f} s" if view.rgb_time_s is not None else "frame"
+    age = f"frame of t = {view.rgb_time_s:.4f} s" if view.rgb_time_s is not None else "frame"
     drawing.caption(img, age if view.classical_px is not None else f"{age}, no classical features")
     return img

@@ -85,25 +85,32 @@ class ErrorHistory:
     def data(self) -> tuple[np.ndarray, ...]:
         """(t s, error px, stage 1 shade, stage 2 shade, stage 3 shade) for uPlot, at most
         about ``max_points`` samples (evenly picked) plus two per stage switch."""
-        if len(self._rows) < 2:
-            t = np.array([0.0, 1.0])
-            return (t, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
-        rows = np.array(self._rows, dtype=float)
-        if len(rows) > self.max_points:  # a chart is a few hundred pixels wide: send no more points
-            keep = np.unique(np.r_[np.linspace(0, len(rows) - 1, self.max_points).round().astype(int)])
-            rows = rows[keep]
-        t, err, stage = rows[:, 0], rows[:, 1], rows[:, 2].astype(int)
-        finite = err[np.isfinite(err)]
-        top = 1.05 * float(finite.max()) if finite.size and finite.max() > 0 else 1.0
-        # Square edges: at every switch, repeat the time so the shading jumps, not ramps.
-        switches = np.flatnonzero(stage[1:] != stage[:-1]) + 1
-        t2 = np.insert(t, switches, t[switches])
-        err2 = np.insert(err, switches, err[switches])
-        stage_before = np.insert(stage, switches, stage[switches - 1])
-        shades = [np.where(stage_before == k, top, 0.0) for k in (1, 2, 3)]
-        # Gaps (no error available) are drawn as 0-height breaks; uPlot has no nulls here.
-        err2 = np.where(np.isfinite(err2), err2, 0.0)
-        return (t2, err2, *shades)
+        rows = np.array(self._rows, dtype=float).reshape(-1, 3)
+        return error_data(rows[:, 0], rows[:, 1], rows[:, 2].astype(int), self.max_points)
+
+
+def error_data(t, err, stage, max_points: int = 400) -> tuple[np.ndarray, ...]:
+    """(t s, error px, stage 1 shade, stage 2 shade, stage 3 shade) for uPlot from samples ``t`` (s, sorted),
+    ``err`` (px, NaN: none) and ``stage`` (1–3; 0 none): at most about ``max_points`` samples (evenly picked)
+    plus two per stage switch."""
+    t, err, stage = np.asarray(t, dtype=float), np.asarray(err, dtype=float), np.asarray(stage, dtype=int)
+    if len(t) < 2:
+        t = np.array([0.0, 1.0])
+        return (t, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
+    if len(t) > max_points:  # a chart is a few hundred pixels wide: send no more points
+        keep = np.unique(np.linspace(0, len(t) - 1, max_points).round().astype(int))
+        t, err, stage = t[keep], err[keep], stage[keep]
+    finite = err[np.isfinite(err)]
+    top = 1.05 * float(finite.max()) if finite.size and finite.max() > 0 else 1.0
+    # Square edges: at every switch, repeat the time so the shading jumps, not ramps.
+    switches = np.flatnonzero(stage[1:] != stage[:-1]) + 1
+    t2 = np.insert(t, switches, t[switches])
+    err2 = np.insert(err, switches, err[switches])
+    stage_before = np.insert(stage, switches, stage[switches - 1])
+    shades = [np.where(stage_before == k, top, 0.0) for k in (1, 2, 3)]
+    # Gaps (no error available) are drawn as 0-height breaks; uPlot has no nulls here.
+    err2 = np.where(np.isfinite(err2), err2, 0.0)
+    return (t2, err2, *shades)
 
 
 def error_series() -> tuple[dict, ...]:

@@ -70,7 +70,7 @@ def status_markdown(view: View, pub: Published, gui_hz: float | None) -> str:
     lines = [
         f"**Stage {stage}** · mode {md_text(view.mode or '–')} · scenario {md_text(pub.scenario)}",
         f"Last switch: {md_text(view.stage_reason or '–')}",
-        f"t = {view.sim_time_s:.2f} s · error {error} · events {_rate(view.event_rate_hz)}",
+        f"t = {view.sim_time_s:.4f} s · error {error} · events {_rate(view.event_rate_hz)}",
         f"τ1 {format_us(view.tau1_us)} · τ2 {format_us(view.tau2_us)} · τ_b {format_us(view.tau_b_us)}",
         f"Real-time factor: {rtf_text(pub)} · GUI {gui_hz:.0f} Hz" if gui_hz else f"Real-time factor: {rtf_text(pub)}",
     ]

@@ -100,7 +100,7 @@ def test_the_page_says_warming_up_until_the_first_step_then_runs(browser):
         page.get_by_text("Real-time factor").first.wait_for(timeout=30_000)
         wait_for(lambda: app.runner.published.snapshot.sim_time_s > 0.2, 120, "the simulation to run")
         page.get_by_text("· scenario sudden-start").first.wait_for(timeout=30_000)
-        assert "t = 0.00 s" not in page.locator("body").inner_text() or app.runner.steps_done > 0
+        assert "t = 0.0000 s" not in page.locator("body").inner_text() or app.runner.steps_done > 0
         page.screenshot(path=str(ARTIFACTS / "app_running_after_warmup.png"))
     finally:
         page.close()
