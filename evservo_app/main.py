@@ -161,6 +161,7 @@ class App:
         self.gui_rate_hz: float | None = None
         self.updates = 0
         self._generation_shown = 0
+        self._shown_live = True  # the last update drew the newest record (not the timeline's at a cursor)
         self._status_t = 0.0
 
     # --------------------------------------------------------------------- life
@@ -216,14 +217,16 @@ class App:
                 self.controls.band.show_in_use(getattr(pub.snapshot, "band_us", None))  # while it follows τ_b
             self.controls.flush_writes()
             view = view_of(pub.snapshot, pub.window, pub.settings)
-            move = not live or self.updates % self.scene_every == 0  # a scrubbed step always moves the 3D view
+            # a scrubbed step, and the first update back at live, always move the 3D view
+            move = not (live and self._shown_live) or self.updates % self.scene_every == 0
+            self._shown_live = live
             if move:
                 with self.server.atomic():  # arm, robots and cameras move together
                     self.scene.update(view, pub.scenario_obj)
             if pub.race is None:
                 errors = None if live else self._errors_at(view.sim_time_s)
                 self.panels.update(view, errors)
-            self.race.update(pub, view, move)
+            self.race.update(pub, view, move, plot_now=not live)
             self._tick()
             self._refresh_status(pub, view)
             self.updates += 1

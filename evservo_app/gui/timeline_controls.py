@@ -42,8 +42,9 @@ STEP_S = {"−10 ms": -0.010, "−1 ms": -0.001, "+1 ms": 0.001, "+10 ms": 0.010
 NO_MARKER = "jump to a marker …"
 TIME_STEP_S = 0.0001
 """The cursor slider's resolution (s): 0.1 ms, the time shown."""
-STRIP_EVERY = 5
-"""The strip image is redrawn every this many GUI updates while live (5 Hz at 25 Hz)."""
+LIVE_EVERY = 5
+"""While live and playing, the folder is refreshed every this many GUI updates (5 Hz at 25 Hz): the cursor
+then only follows the run, and each refresh sends the slider, the text and the strip to every tab."""
 
 
 def marker_option(m: Marker) -> str:
@@ -178,6 +179,8 @@ class TimelineControls:
     def update(self, latest: Published) -> None:
         """Refresh the folder from the runner's newest record (GUI thread)."""
         self._n += 1
+        if self.cursor.live and latest.playing and self._n % LIVE_EVERY != 0:
+            return
         span = self.timeline.span
         self.text.content = cursor_text(self.cursor, latest, span, self.timeline.bytes_kept / 1e6)
         if self.live.disabled != self.cursor.live:
@@ -189,7 +192,7 @@ class TimelineControls:
         self._show_slider(span)
         cursor_s = self.cursor.t_s if not self.cursor.live else (span[1] if span else None)
         key = (span, markers, cursor_s)
-        if key != self._strip_key and (not self.cursor.live or self._n % STRIP_EVERY == 0 or not latest.playing):
+        if key != self._strip_key:
             self._strip_key = key
             self.strip.image = render_strip(span, markers, cursor_s)
         self._show_recording(latest)

@@ -263,8 +263,9 @@ class RaceGUI:
             client.camera.look_at = look_at
 
     # ------------------------------------------------------------------ display
-    def update(self, pub: Published, view_a: View | None, move_scene: bool) -> None:
-        """Refresh from ``pub`` (GUI thread): the budget text always, the race columns when racing."""
+    def update(self, pub: Published, view_a: View | None, move_scene: bool, plot_now: bool = False) -> None:
+        """Refresh from ``pub`` (GUI thread): the budget text always, the race columns when racing; the error
+        plot every third call, or now with ``plot_now`` (a step at the timeline's cursor: drawn once)."""
         self._n += 1
         if self._n % 5 == 1:
             self._budget_text(pub)
@@ -280,7 +281,7 @@ class RaceGUI:
             self.texts[arm].content = arm_markdown(view, race.first_s[i], arm, race.sides[i], worst[i])
         self.verdict.content = race.verdict
         self.verdict_column.content = race.verdict
-        if self._n % 3 == 0:
+        if plot_now or self._n % 3 == 0:
             self.plot.data = race.plot_data()
         if move_scene:
             if self.scene_b is None:
