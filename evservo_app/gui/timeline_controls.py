@@ -79,6 +79,7 @@ class TimelineControls:
         self._n = 0
         self._markers: tuple[Marker, ...] = ()
         self._strip_key: tuple | None = None
+        self._state: tuple[bool, bool] | None = None  # (live, replaying) at the last refresh
         with gui.add_folder("Timeline"):
             self.text = gui.add_markdown("**Live**")
             self.strip = gui.add_image(render_strip(None, (), None), label="Timeline · markers", format="png")
@@ -179,7 +180,10 @@ class TimelineControls:
     def update(self, latest: Published) -> None:
         """Refresh the folder from the runner's newest record (GUI thread)."""
         self._n += 1
-        if self.cursor.live and latest.playing and self._n % LIVE_EVERY != 0:
+        state = (self.cursor.live, isinstance(latest.snapshot, ReplaySnapshot))
+        following = self.cursor.live and latest.playing and state == self._state  # only the run's time moves
+        self._state = state
+        if following and self._n % LIVE_EVERY != 0:
             return
         span = self.timeline.span
         self.text.content = cursor_text(self.cursor, latest, span, self.timeline.bytes_kept / 1e6)
