@@ -11,10 +11,12 @@ copies the loop made for them), so an entry shares everything with the runner's 
 step's window; what it adds is the step's own pipeline result and figures. The one large part that
 would repeat is the cluster list (all the live clusters of the packet, ~100 noise clusters on a sudden
 start, 61 B each): the timeline keeps only the fields the panels draw (:data:`COMPACT_CLUSTER_DTYPE`,
-21 B). Measured on the sudden start (``scripts`` in the report of issue 21 item 3): ~11 kB a step as
-published, ~6.5 kB kept, so 10 s of 1 ms steps ≈ 65 MB per arm (two in a race), plus the frame camera's
-images, which are shared by reference between the steps of one frame (320 × 240 × 3 B = 230 kB a
-frame; 30 frames/s ≈ 69 MB per 10 s for an arm that renders them).
+21 B). Measured on the sudden start by walking the kept objects (``tests/app/test_timeline.py`` checks
+the bound): ~11 kB a step as published, ~6 kB kept, so 10 s of 1 ms steps ≈ 60 MB for one arm and ≈ 130 MB
+for a race, plus the frame camera's images, shared by reference between the steps of one frame
+(320 × 240 × 3 B = 230 kB a frame; 30 frames/s ≈ 69 MB per 10 s for an arm that renders them). The app
+with a race (event tracker vs frame camera) ran at 400 MiB RSS before its first step and levelled at
+662 MiB once the timeline held its 10 s (10,000 steps; flat from there).
 
 A run going back in time (a reset, a repeat, a seek back in a recording), a new loop (``generation``) or
 a change between simulation and replay starts the timeline afresh. :class:`Cursor` is the GUI's time
@@ -309,6 +311,7 @@ class Cursor:
     def __init__(self, timeline: Timeline) -> None:
         self.timeline = timeline
         self.t_s: float | None = None
+        self._epoch = timeline.cleared  # the timeline's run the cursor's time belongs to
         self._lock = threading.Lock()
 
     @property
@@ -335,6 +338,7 @@ class Cursor:
         entry = self.timeline.at(t)
         with self._lock:
             self.t_s = float(entry.snapshot.sim_time_s)
+            self._epoch = self.timeline.cleared
         return self.t_s
 
     def step(self, delta_s: float, newest_s: float | None = None) -> float | None:
@@ -348,17 +352,18 @@ class Cursor:
         t = self.timeline.neighbour(start, float(delta_s))
         with self._lock:
             self.t_s = t
+            self._epoch = self.timeline.cleared
         return t
 
     def shown(self, latest: Published) -> Published:
         """What the panels draw: ``latest`` when live, else the entry at the cursor with ``latest``'s play
-        state, pace, error and generation (the cursor falls back to live when the timeline lost its step)."""
+        state, pace and error (the cursor falls back to live when the timeline started afresh since)."""
         t = self.t_s
         if t is None:
             return latest
         entry = self.timeline.at(t)
-        if entry is None or entry.generation != latest.generation:
-            self.go_live()
+        if entry is None or entry.generation != latest.generation or self._epoch != self.timeline.cleared:
+            self.go_live()  # a reset, a new loop or a seek back started the timeline afresh: its time is gone
             return latest
         span = self.timeline.span
         if span is not None and t < span[0] - TOLERANCE_S:  # evicted while the simulation ran on

@@ -279,3 +279,13 @@ def test_a_recording_plays_above_real_time_within_its_range_and_the_simulation_d
         runner.set_time_scale(5)
     runner.stop_replay()
     assert runner.run_steps(1).time_scale == 1.0  # back to the simulation: real time at most
+
+
+def test_a_cursor_goes_live_when_the_timeline_starts_afresh():
+    runner, timeline = fake_runner()
+    runner.run_steps(100)
+    cursor = Cursor(timeline)
+    cursor.seek(0.05)
+    runner.reset()
+    runner.run_steps(80)
+    assert cursor.shown(runner.published) is runner.published and cursor.live  # 0.05 s is of the old run
