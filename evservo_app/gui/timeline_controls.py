@@ -94,7 +94,8 @@ class TimelineControls:
             self.steps = gui.add_button_group("Step the cursor", STEPS_MS)
             self.live = gui.add_button("Live", icon=viser.Icon.PLAYER_SKIP_FORWARD, disabled=True)
             self.jump = gui.add_dropdown("Jump to marker", (NO_MARKER,), initial_value=NO_MARKER)
-            self.legend = gui.add_markdown(LEGEND)
+            with gui.add_folder("Legend: markers and symbols", expand_by_default=False):
+                self.legend = gui.add_markdown(LEGEND)
         with gui.add_folder("Recording", visible=False) as self.recording:
             self.seek = gui.add_slider(
                 "Seek (s)", 0.0, 1.0, 0.005, 0.0, hint="time in the recording (s from its first event)"
