@@ -70,6 +70,7 @@ def test_the_timeline_scrubs_a_race_with_its_markers():
             entry = app.timeline.at(onset)
             wait_for(lambda: np.allclose(scene_q(app), entry.snapshot.q), 20, "the 3D view at the onset")
             hashes = {arm: wait_for(lambda arm=arm: race_image_hash(page, arm), 20, f"arm {arm}") for arm in "AB"}
+            page.get_by_text("Cursor t (s)", exact=True).scroll_into_view_if_needed()  # the folder in the picture
             page.wait_for_timeout(800)
             page.screenshot(path=str(ARTIFACTS / "timeline_onset.png"))
 
