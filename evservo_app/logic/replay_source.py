@@ -266,7 +266,7 @@ def replay_status_markdown(snap: ReplaySnapshot, playing: bool) -> str:
     return "  \n".join(
         [
             f"**Replaying {md_text(snap.replay_name)}**: "  # the uploaded name, escaped: it is outside text
-            f"t = {snap.sim_time_s:.4f} s of {snap.replay_duration_s:.4f} s, "
+            f"t = {snap.sim_time_s:.4f} s of {snap.replay_duration_s:.2f} s, "
             f"{snap.replay_n_events:,} events{state}",
             f"{snap.replay_events_done:,} events replayed so far · the arm is idle · 'Back to simulation' returns",
         ]
