@@ -110,6 +110,8 @@ class App:
         gui.main_panel.dock_right()
         self.status = gui.add_markdown("starting …")
         self.timeline_controls = TimelineControls(gui, self.runner, self.timeline, self.cursor, self.notify)
+        self.clip_hold = threading.Event()  # set while a clip moves the 3D view step by step: the GUI thread waits
+        self.timeline_controls.clip.show_step, self.timeline_controls.clip.hold = self.show_step, self.clip_hold
         self.controls = Controls(
             gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd, defaults=self.book.settings
         )
@@ -194,6 +196,10 @@ class App:
         next_t = time.perf_counter()
         last_seq = -1
         while not self._stop.is_set():
+            if self.clip_hold.is_set():  # a clip renders the 3D view at its own steps; redraw all after it
+                last_seq, self._shown_live = -1, False
+                self._stop.wait(period)
+                continue
             latest = self.runner.published
             pub = self.cursor.shown(latest)  # the newest record, or the timeline's at the cursor
             if pub.seq != last_seq:
@@ -237,6 +243,14 @@ class App:
         except Exception as exc:
             log.exception("GUI update failed")
             self.notify(None, "Display update failed", str(exc), throttle_s=10.0)
+
+    def show_step(self, pub: Published) -> None:
+        """Move the 3D view (both arms in a race) to ``pub``'s step: a clip's render of it (:attr:`clip_hold`)."""
+        view = view_of(pub.snapshot, pub.window, pub.settings)
+        with self.server.atomic():
+            self.scene.update(view, pub.scenario_obj)
+            if pub.race is not None:
+                self.race.update(pub, view, True)
 
     def _errors_at(self, t_s: float):
         """The error chart's data from the timeline's steps up to ``t_s`` (sim s): what a scrubbed plot shows."""

@@ -13,6 +13,7 @@ its own slider comes back as an update without a client and is ignored: only the
   newest step the cursor is live again, and when the simulation is paused the step buttons step it
   (+1 ms: one 1 ms step of the loop).
 - Live, Play and Step return the cursor to the running simulation.
+- *Save clip* writes the kept timeline (or its last N s) as an MP4 the tab downloads (:mod:`.clip_controls`).
 - A recording gets *Seek (s)* over its whole time and *Playback speed (×)*
   (:data:`~evservo_app.logic.runner.REPLAY_TIME_SCALE_RANGE`); a bad value is a notification naming the
   range and the control goes back to the value in force.
@@ -31,6 +32,7 @@ from ..logic.notify import Notify, guarded
 from ..logic.replay_source import ReplaySnapshot
 from ..logic.runner import REPLAY_TIME_SCALE_RANGE, Published, SimRunner
 from ..logic.timeline import Cursor, Timeline
+from .clip_controls import ClipControls
 
 if TYPE_CHECKING:
     from .controls import Controls
@@ -94,6 +96,7 @@ class TimelineControls:
             self.steps = gui.add_button_group("Step the cursor", STEPS_MS)
             self.live = gui.add_button("Live", icon=viser.Icon.PLAYER_SKIP_FORWARD, disabled=True)
             self.jump = gui.add_dropdown("Jump to marker", (NO_MARKER,), initial_value=NO_MARKER)
+            self.clip = ClipControls(gui, timeline, notify)
             with gui.add_folder("Legend: markers and symbols", expand_by_default=False):
                 self.legend = gui.add_markdown(LEGEND)
         with gui.add_folder("Recording", visible=False) as self.recording:

@@ -193,3 +193,38 @@ def write_clip(
     frames = plan_frames(timeline, playback, last_s)
     t, err, _stage = timeline.error_rows()
     return write_mp4(path, clip_frames(frames, timeline.markers(), (t, err), scene, note), playback.fps_hz)
+
+
+SCENE_BUDGET_S = 60.0
+"""Longest the 3D view may add to a clip (s of wall time for all its renders; above it the clip is panels only;
+an assumption: a minute is as long as a person waits for a button)."""
+SCENE_SIZE = (384, 512)
+"""(height, width) px asked of the browser's render of the 3D view."""
+
+
+def choose_scene(
+    render: Callable[[Published], np.ndarray] | None,
+    frames: list[ClipFrame],
+    clock: Callable[[], float],
+    budget_s: float = SCENE_BUDGET_S,
+) -> tuple[SceneRender | None, str]:
+    """Whether the clip can hold the 3D view: ``render`` (None: no tab to render it) is tried once on the first
+    frame and timed with ``clock`` (s); the clip takes it when every frame's render fits ``budget_s``. Returns
+    the per-frame render (or None) and the note the clip and the notification carry ("" with the 3D view)."""
+    if render is None:
+        return None, "panels only: no browser tab to render the 3D view"
+    if not frames:
+        return None, ""
+    t0 = clock()
+    try:
+        first = render(frames[0].entry)
+    except Exception as exc:  # a tab that closed, a render that timed out: the clip goes on without it
+        return None, f"panels only: the 3D view could not be rendered ({type(exc).__name__}: {exc})"
+    each = max(clock() - t0, 0.0)
+    if each * len(frames) > budget_s:
+        return None, (
+            f"panels only: the 3D view takes {each:.2f} s a render, {each * len(frames):.0f} s for "
+            f"{len(frames)} frames (over {budget_s:g} s)"
+        )
+    done = {id(frames[0].entry): first}
+    return (lambda entry: done.pop(id(entry), None) if id(entry) in done else render(entry)), ""

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from evservo.io.video import Playback
-from evservo_app.logic.clip import ClipFrame, compose_frame, plan_frames, write_clip
+from evservo_app.logic.clip import ClipFrame, choose_scene, compose_frame, plan_frames, write_clip
 from evservo_app.logic.runner import SimRunner
 from evservo_app.logic.scenarios import default_settings
 from evservo_app.logic.timeline import Timeline
@@ -116,3 +116,17 @@ def test_a_frame_is_even_sized_for_the_codec(run):
     frame = ClipFrame(0.0, timeline.at(0.0))
     img = compose_frame(frame, timeline.span, (), (np.zeros(0), np.zeros(0)), scene=np.zeros((3, 5, 3), np.uint8))
     assert img.shape[0] % 2 == 0 and img.shape[1] % 2 == 0 and img.dtype == np.uint8
+
+
+def test_the_3d_view_is_left_out_when_its_renders_would_take_too_long(run):
+    _, timeline = run
+    frames = plan_frames(timeline, PLAYBACK, LAST_S)
+    ticks = iter([0.0, 20.0])  # a fake clock (s): the first render "took" 20 s, 6 frames would take 120 s
+    scene, note = choose_scene(lambda e: np.zeros((4, 4, 3), np.uint8), frames, lambda: next(ticks), budget_s=60.0)
+    assert scene is None and note == "panels only: the 3D view takes 20.00 s a render, 120 s for 6 frames (over 60 s)"
+    ticks = iter([0.0, 0.1])
+    calls = []
+    scene, note = choose_scene(lambda e: calls.append(e) or np.zeros((4, 4, 3), np.uint8), frames, lambda: next(ticks))
+    assert note == "" and [scene(f.entry).shape for f in frames] == [(4, 4, 3)] * 6
+    assert len(calls) == 6  # the timed first render is used, not repeated
+    assert choose_scene(None, frames, lambda: 0.0) == (None, "panels only: no browser tab to render the 3D view")
