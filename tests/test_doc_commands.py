@@ -4,7 +4,7 @@ the real parser (issue 21, item 7). ``make`` targets the docs name exist in the 
 
 Commands are read from README.md and docs/*.md: fenced code lines (a synopsis continues on the indented
 lines after it) and inline code spans, each from ``evservo`` to the end of the span or line, a ``#``
-comment cut off. The parser is the console script's own (:func:`evservo_app.cli` adds ``app``), built
+comment cut off. The parser is the console script's own (:mod:`evservo_app.cli` adds ``app`` and ``clip``), built
 without running anything; ``bench`` hands its arguments to :mod:`evservo.bench`, whose parser is checked
 the same way.
 """
@@ -56,9 +56,9 @@ def _commands() -> list[tuple[str, str, bool]]:
 
 def _parser() -> argparse.ArgumentParser:
     from evservo.cli.main import build_parser
-    from evservo_app.cli import add_app_parser
+    from evservo_app.cli import EXTRA_COMMANDS
 
-    return build_parser(extra_commands=(("app", add_app_parser, None),))
+    return build_parser(extra_commands=EXTRA_COMMANDS)
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:

@@ -13,6 +13,7 @@
     evservo bench {all,pipeline,io,loop,...} [options]                    (evservo/bench)
     evservo warmup                                                       (evservo/runs/warmup.py)
     evservo app [--host H] [--port P] [--scenario NAME]  (added by evservo_app/cli.py, the installed entry point)
+    evservo clip SCENARIO --out FILE.mp4 [--duration S] [--last S]  (added by evservo_app/cli.py: the panels as an MP4)
 
 ``run`` writes DIR/trace.npz, DIR/summary.json and PNG plots and prints the summary's headline.
 ``compare`` runs each mode at each speed as a sweep (the engine of ``evservo sweep``: Dask, cached

@@ -9,7 +9,7 @@ frame camera above the image error up to that time — the panels' own drawing (
 caller can render the 3D view (the app: viser's client render of a connected tab) it gives one image per
 frame through ``scene``, drawn at the left; without it the frame says "panels only" and why.
 
-No viser here: the app and a headless run (:func:`clip_of_run`) share it.
+No viser here: the app and a headless run (:func:`evservo_app.clip_run.record_clip`) share it.
 """
 
 from __future__ import annotations

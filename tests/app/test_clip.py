@@ -130,3 +130,17 @@ def test_the_3d_view_is_left_out_when_its_renders_would_take_too_long(run):
     assert note == "" and [scene(f.entry).shape for f in frames] == [(4, 4, 3)] * 6
     assert len(calls) == 6  # the timed first render is used, not repeated
     assert choose_scene(None, frames, lambda: 0.0) == (None, "panels only: no browser tab to render the 3D view")
+
+
+def test_a_headless_run_writes_its_clip_and_checks_the_place_first(tmp_path, capsys):
+    from evservo_app.cli import main
+
+    path = tmp_path / "run.mp4"
+    assert main(["clip", SCENARIO, "--duration", "0.05", "--sim-ms-per-frame", "10", "--out", str(path)]) == 0
+    # 0.001 … 0.050 s kept: frames at 0.001, 0.011, 0.021, 0.031, 0.041 s
+    assert "5 frames, 30 fps of video, 10 ms of sim per frame" in capsys.readouterr().out
+    cap = cv2.VideoCapture(str(path))
+    assert cap.get(cv2.CAP_PROP_FRAME_COUNT) == 5
+    cap.release()
+    assert main(["clip", SCENARIO, "--duration", "0.05", "--out", str(tmp_path / "no" / "x.mp4")]) != 0
+    assert "does not exist" in capsys.readouterr().err
