@@ -9,8 +9,9 @@ every module):
 Entry points
     - :mod:`evservo_app.main` — the :class:`~evservo_app.main.App`: viser server, GUI thread; ``default_app``;
     - :mod:`evservo_app.launch` — ``evservo app``: port and address checks, the data folder, serving;
-    - :mod:`evservo_app.cli` — the installed ``evservo`` command: the core's CLI plus ``app``;
+    - :mod:`evservo_app.cli` — the installed ``evservo`` command: the core's CLI plus ``app`` and ``clip``;
     - :mod:`evservo_app.measure` — GUI rate and real-time factor, headless vs. with browser tabs;
+    - :mod:`evservo_app.clip_run` — a headless run's clip (``evservo clip``), for the report;
     - :mod:`evservo_app.publish_probe` — the ``publishing`` benchmark probe (sim thread + panel images).
 
 :mod:`evservo_app.logic` — plain logic; never imports viser
@@ -28,6 +29,7 @@ Entry points
     - :mod:`evservo_app.logic.replay_source` — a recording replayed through the pipeline as a loop (and its seek);
     - :mod:`evservo_app.logic.timeline` — the last 10 s of published steps, the time cursor every panel shares;
     - :mod:`evservo_app.logic.markers` — the timeline's markers (onset, first command, stage switch), strip, legend;
+    - :mod:`evservo_app.logic.clip` — the timeline's steps as clip frames (panels, time, markers) and their MP4;
     - :mod:`evservo_app.logic.settings_file` — the settings as a scenario TOML, and such a file read back.
     - :mod:`evservo_app.logic.live_source` — a live camera or DV stream (read in a child) as a loop; its status.
 
@@ -46,6 +48,7 @@ Entry points
     - :mod:`evservo_app.gui.scene` — the 3D scene (PA10, table, mobile robots, camera frustums, paths);
     - :mod:`evservo_app.gui.replay_controls` — the Replay folder: upload or server path → a replay;
     - :mod:`evservo_app.gui.timeline_controls` — the Timeline folder: cursor, ±1/10 ms, markers, Live; seek, speed;
+    - :mod:`evservo_app.gui.clip_controls` — *Save clip*: the MP4 download, the 3D view from the tab's render;
     - :mod:`evservo_app.gui.settings_file` — Settings file: export (a download), load (upload or a server file);
     - :mod:`evservo_app.gui.live_controls` — the Live camera folder: connect, record a clip (download), disconnect;
     - :mod:`evservo_app.gui.upload_guard` — refuses an upload over the limit before it is transferred;
