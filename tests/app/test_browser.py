@@ -280,7 +280,9 @@ def test_dragging_the_tau_slider_while_it_runs_moves_the_core_band(page, app):
 
 
 def test_replaying_the_real_recording_from_the_page(page, app, short_recording):
-    page.get_by_text("Replay a recording", exact=True).click()  # open the folder
+    # open the folder; by the element's own click: the panel re-lays out while the run plays (the Timeline's
+    # strip redraws), and playwright's scroll-into-view waits for a still page that a running app never is
+    page.get_by_text("Replay a recording", exact=True).evaluate("e => e.click()")
     box = page.locator(f'input[value="{app.replay.path.value}"]')  # 'File on the server' (a mantine id, not ours)
     box.fill(str(short_recording))
     wait_for(lambda: app.replay.path.value == str(short_recording), 10, "the path to reach the server")
