@@ -140,7 +140,7 @@ class App:
         self.panels = Panels(
             gui,
             event_panel.add_tab("Event camera", viser.Icon.EYE),
-            frame_panel.add_tab("Frame camera and plots", viser.Icon.CHART_LINE),
+            frame_panel.add_tab("Frames · plots", viser.Icon.CHART_LINE),
         )
         for panel in (event_panel, frame_panel):  # two columns, the event camera at the left edge
             panel.dock_left()
