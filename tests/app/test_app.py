@@ -403,7 +403,7 @@ def test_replay_of_an_npz_shows_its_events_with_the_arm_idle(app, tmp_path):
     assert colours <= {drawing.ON_RGB, drawing.OFF_RGB} and len(colours) >= 1
     assert f"Replaying {md_text(path)}" in app.status.content  # the name, escaped for markdown
     assert (
-        f"t = {30 * REPLAY_PACKET_US / 1e6:.4f} s of {(int(ev['t'][-1]) - int(ev['t'][0])) / 1e6:.4f} s"
+        f"t = {30 * REPLAY_PACKET_US / 1e6:.4f} s of {(int(ev['t'][-1]) - int(ev['t'][0])) / 1e6:.2f} s"
         in app.status.content
         and f"{len(ev):,} events" in app.status.content
     )
