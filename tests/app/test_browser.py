@@ -295,7 +295,7 @@ def test_replaying_the_real_recording_from_the_page(page, app, short_recording):
     page.get_by_role("button", name="Pause").click()
     page.get_by_text("events (paused)").first.wait_for(timeout=10_000)
     for folder in ("Stages", "Servo"):  # make room so that status line and replay folder show together
-        page.get_by_text(folder, exact=True).click()
+        page.get_by_text(folder, exact=True).evaluate("e => e.click()")  # a folder title: see test_browser.py
     page.get_by_text(f"Replaying {short_recording}").scroll_into_view_if_needed()
     dismiss_webgl_notice(page)
     page.wait_for_timeout(800)

@@ -99,8 +99,10 @@ def page(browser, app):
     pg.goto(app.url)
     pg.get_by_text("Real-time factor").wait_for(timeout=WAIT_MS)  # connected: the status line arrived
     for folder in ("Stages", "Servo", "Pipeline"):  # make room: the live folder and the status line together
-        pg.get_by_text(folder, exact=True).click()
-    pg.get_by_text("Live camera", exact=True).click()  # open the folder
+        pg.get_by_text(folder, exact=True).evaluate("e => e.click()")  # a folder title: see test_browser.py
+    pg.get_by_text("Live camera", exact=True).evaluate(
+        "e => e.click()"
+    )  # a folder title: see test_browser.py  # open the folder
     yield pg
     pg.close()
 

@@ -51,8 +51,10 @@ def test_race_mode_in_the_browser(tmp_path):
             page = browser.new_page(viewport={"width": 1600, "height": 1000})
             page.goto(app.url)
             page.get_by_text("Real-time factor").wait_for(timeout=30_000)
-            page.get_by_text("Stages", exact=True).click()  # fold Stages and Pipeline away: the Race folder shows
-            page.get_by_text("Pipeline", exact=True).click()
+            page.get_by_text("Stages", exact=True).evaluate(
+                "e => e.click()"
+            )  # a folder title: see test_browser.py  # fold Stages and Pipeline away: the Race folder shows
+            page.get_by_text("Pipeline", exact=True).evaluate("e => e.click()")  # a folder title: see test_browser.py
             app.runner.pause()  # the race is built paused, so that the page is ready before the start
             page.get_by_text("Race mode", exact=True).click()  # the checkbox's label, in the page
             wait_for(lambda: app.runner.published.race is not None, 30, "the race loop")

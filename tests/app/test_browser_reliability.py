@@ -82,7 +82,9 @@ def page(server):
 
 def open_replay_folder(page) -> None:
     if not page.get_by_role("button", name="Replay file").is_visible():
-        page.get_by_text("Replay a recording", exact=True).click()
+        page.get_by_text("Replay a recording", exact=True).evaluate(
+            "e => e.click()"
+        )  # a folder title: see test_browser.py
     page.get_by_role("button", name="Replay file").wait_for(timeout=10_000)
 
 

@@ -126,7 +126,9 @@ def test_export_then_upload_back_holds_the_exported_values(browser, app, tmp_pat
         type_into(page, app, "lambda", 7.5)
         type_into(page, app, "eps", 80)
         wait_for(lambda: app.runner.published.settings.lambda_per_s == 7.5, 20, "λ in the loop")
-        page.get_by_text("Settings file", exact=True).click()  # open the folder
+        page.get_by_text("Settings file", exact=True).evaluate(
+            "e => e.click()"
+        )  # a folder title: see test_browser.py  # open the folder
         with page.expect_download(timeout=30_000) as download:
             page.get_by_role("button", name="Export settings (TOML)").click()
         saved = tmp_path / download.value.suggested_filename
