@@ -125,7 +125,9 @@ def test_a_server_path_outside_the_data_folder_gets_the_one_refusal(page):
 
 
 def test_text_typed_into_a_number_box_gets_a_hint(page):
-    box = page.locator(".mantine-NumberInput-root input:not([type=hidden])").first
+    # ε's box: a setting the run never moves (τ1's box, the first on the page, follows τ_b in stage 1)
+    label = page.get_by_text("ε (ms)", exact=True).first
+    box = label.locator("xpath=ancestor::*[.//input][1]").locator(".mantine-NumberInput-root input:not([type=hidden])")
     before = box.input_value()
     page.evaluate("() => { window.__evservoHintMs = 60000; }")  # software rendering: a screenshot takes seconds
     box.click()
