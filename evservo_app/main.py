@@ -35,6 +35,7 @@ from .gui.panels import Panels
 from .gui.replay_controls import ReplayControls
 from .gui.scene import Scene3D
 from .gui.settings_file import SettingsFileControls
+from .gui.steady_text import add_steady_markdown
 from .gui.timeline_controls import TimelineControls
 from .gui.upload_guard import UploadGuard
 from .logic import plots
@@ -108,7 +109,7 @@ class App:
         gui = self.server.gui
         gui.configure_theme(control_width="large", show_share_button=False, show_logo=False)
         gui.main_panel.dock_right()
-        self.status = gui.add_markdown("starting …")
+        self.status = add_steady_markdown(gui, "starting …")
         self.timeline_controls = TimelineControls(gui, self.runner, self.timeline, self.cursor, self.notify)
         self.clip_hold = threading.Event()  # set while a clip moves the 3D view step by step: the GUI thread waits
         self.timeline_controls.clip.show_step, self.timeline_controls.clip.hold = self.show_step, self.clip_hold

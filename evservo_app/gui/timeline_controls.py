@@ -33,6 +33,7 @@ from ..logic.replay_source import ReplaySnapshot
 from ..logic.runner import REPLAY_TIME_SCALE_RANGE, Published, SimRunner
 from ..logic.timeline import Cursor, Timeline
 from .clip_controls import ClipControls
+from .steady_text import add_steady_markdown
 
 if TYPE_CHECKING:
     from .controls import Controls
@@ -83,7 +84,7 @@ class TimelineControls:
         self._strip_key: tuple | None = None
         self._state: tuple[bool, bool] | None = None  # (live, replaying) at the last refresh
         with gui.add_folder("Timeline"):
-            self.text = gui.add_markdown("**Live**")
+            self.text = add_steady_markdown(gui, "**Live**")
             self.strip = gui.add_image(render_strip(None, (), None), label="Timeline · markers", format="png")
             self.slider = gui.add_slider(
                 "Cursor t (s)",

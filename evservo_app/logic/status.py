@@ -51,14 +51,15 @@ def warming_up(pub: Published) -> bool:
 
 def status_markdown(view: View, pub: Published, gui_hz: float | None) -> str:
     """Markdown for the status block at the top of the control panel: six lines whatever they say (a
-    forced stage says so on the first; before the first step they say the loop is warming up)."""
+    forced stage says so on the first; before the first step they say the loop is warming up). The page
+    shows it as a steady block (evservo_app.gui.steady_text): a line too long for the panel ends in "…"."""
     if warming_up(pub):
         return "  \n".join(
             [
                 f"**{WARMING_UP} …** · scenario {md_text(pub.scenario)}",
-                "The simulation's first step is running.",
-                "Its numba kernels load from their cache; without `evservo warmup` they compile (up to a minute).",
-                "The panels go live with the first snapshot.",
+                "The first step is running: its kernels",
+                "load from the cache, or compile (≤ 1 min;",
+                "`evservo warmup` compiles them ahead).",
                 "Real-time factor: –",
                 "Last error: none",
             ]

@@ -15,10 +15,9 @@ Select with ``-m browser``. Without /usr/bin/chromium the tests skip, except in 
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
-from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
+from browser_util import ARTIFACTS, connected_page, dismiss_webgl_notice, free_port, wait_for
 
 from evservo_app.gui import panels
 from evservo_app.logic import settings_map as sm
@@ -65,27 +64,6 @@ IMAGE_HASH_JS = """(img) => {
 }"""
 
 
-def wait_for(cond, timeout_s: float, what: str):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.05)
-    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    exe = chromium_or_skip()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(exe), args=CHROMIUM_ARGS)
-        yield b
-        b.close()
-
-
 @pytest.fixture(scope="module")
 def app():
     a = default_app(host="127.0.0.1", port=free_port()).start()
@@ -95,12 +73,8 @@ def app():
 
 @pytest.fixture(scope="module")
 def page(browser, app):
-    ARTIFACTS.mkdir(exist_ok=True)
-    pg = browser.new_page(viewport={"width": 1600, "height": 1000})
-    pg.goto(app.url)
-    pg.get_by_text("Real-time factor").wait_for(timeout=30_000)  # connected: the status line arrived
-    yield pg
-    pg.close()
+    with connected_page(browser, app.url) as pg:
+        yield pg
 
 
 def dvs_image_hash(page):
@@ -189,6 +163,29 @@ def test_out_of_range_lambda_shows_a_notification_and_changes_nothing(page, app)
     wait_for(lambda: app.runner.published.snapshot.step_index > steps + 2, 10, "a few more steps")
     assert app.runner.published.snapshot.lambda_per_s == before
     assert handle.value == before
+
+
+PAUSE_AND_STATUS_JS = """() => {
+  const pause = [...document.querySelectorAll('button')].find((b) => b.textContent.trim() === 'Pause');
+  const status = [...document.querySelectorAll('p')].find((p) => p.textContent.includes('Real-time factor'));
+  return pause && status ? [pause.getBoundingClientRect().y, status.textContent.slice(0, 9)] : null;
+}"""
+
+
+def test_the_run_buttons_stay_put_while_the_status_text_changes(page, app):
+    """The status block's lines change length at every stage switch; the controls below must not move
+    (they did: a click meant for Pause landed on Play while a longer line wrapped)."""
+    seen_y, seen_stage = set(), set()
+
+    def sample():
+        got = page.evaluate(PAUSE_AND_STATUS_JS)
+        if got:
+            seen_y.add(round(got[0], 1))
+            seen_stage.add(got[1])
+        return len(seen_stage) >= 2  # at least one stage switch reached the page
+
+    wait_for(sample, 180, "two stages in the page's status line")
+    assert len(seen_y) == 1, (seen_y, seen_stage)
 
 
 def test_force_stage_3_puts_the_stage_machine_in_stage_3(page, app):
