@@ -3,9 +3,11 @@ finding a browser for playwright."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import socket
+import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -20,6 +22,47 @@ from evservo_app.measure import (
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
+
+
+def wait_for(cond, timeout_s: float = 10.0, what: str = "condition", poll_s: float = 0.05):
+    """Wait (bounded) for ``cond()`` to be truthy, which another thread or the page brings about; returns it.
+
+    Fails the test naming ``what`` after ``timeout_s`` s. The bound is a ceiling for a loaded machine, never
+    a measurement: each caller waits for a state, not for a time."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        value = cond()
+        if value:
+            return value
+        time.sleep(poll_s)
+    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
+
+
+@contextlib.contextmanager
+def launched_chromium():
+    """Debian's chromium launched by playwright with the app's flags (skips, or fails in CI, without it)."""
+    exe = chromium_or_skip()
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(exe), args=CHROMIUM_ARGS)
+        try:
+            yield browser
+        finally:
+            browser.close()
+
+
+@contextlib.contextmanager
+def connected_page(browser, url: str, timeout_ms: float = 30_000, height_px: int = 1000, **page_options):
+    """A 1600 × ``height_px`` tab on the app at ``url``, once connected (its status line has arrived)."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    page = browser.new_page(viewport={"width": 1600, "height": height_px}, **page_options)
+    try:
+        page.goto(url)
+        page.get_by_text("Real-time factor").first.wait_for(timeout=timeout_ms)
+        yield page
+    finally:
+        page.close()
 
 
 def free_port() -> int:

@@ -26,3 +26,12 @@ def long_recording() -> Path:
     if not LONG_RECORDING.is_file():
         pytest.skip(f"real DVS128 recording not found at {LONG_RECORDING} (../shared/data/dvs128 is absent)")
     return LONG_RECORDING
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Debian's chromium, one per test module (see tests/browser_util.py; skips, or fails in CI, without it)."""
+    from browser_util import launched_chromium
+
+    with launched_chromium() as b:
+        yield b

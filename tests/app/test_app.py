@@ -8,13 +8,12 @@ import asyncio
 import re
 import shlex
 import subprocess
-import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from browser_util import FakeLoop, FakeSettings
+from browser_util import FakeLoop, FakeSettings, wait_for
 from hypothesis import given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
@@ -34,16 +33,6 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 # ------------------------------------------------------------------ helpers
-def wait_for(cond, timeout_s: float = 10.0, what: str = "condition"):
-    """Wait (bounded) for something another thread does; fails if it never happens."""
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.01)
-    pytest.fail(f"timed out waiting for {what}")
-
-
 def click(app: App, handle) -> None:
     """Run a button's (or input's) callbacks as viser does for a page event, and wait for them."""
     import viser

@@ -12,8 +12,7 @@ import cv2
 import numpy as np
 import pytest
 import viser
-from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
-from test_browser import wait_for
+from browser_util import ARTIFACTS, connected_page, dismiss_webgl_notice, free_port, wait_for
 
 from evservo_app.logic.clip import SCENE_W
 from evservo_app.main import default_app
@@ -21,10 +20,7 @@ from evservo_app.main import default_app
 pytestmark = pytest.mark.browser
 
 
-def test_the_page_saves_a_clip_with_the_3d_view(tmp_path, monkeypatch):
-    exe = chromium_or_skip()
-    from playwright.sync_api import sync_playwright
-
+def test_the_page_saves_a_clip_with_the_3d_view(browser, tmp_path, monkeypatch):
     sent = []
     monkeypatch.setattr(viser.ClientHandle, "send_file_download", lambda self, name, data, **kw: sent.append(data))
     app = default_app(host="127.0.0.1", port=free_port(), repeat=False).start()
@@ -32,11 +28,7 @@ def test_the_page_saves_a_clip_with_the_3d_view(tmp_path, monkeypatch):
     notify = app.notifier
     app.notifier = lambda client, title, body, **kw: (notes.append((title, body)), notify(client, title, body, **kw))
     try:
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=str(exe), args=CHROMIUM_ARGS)
-            page = browser.new_page(viewport={"width": 1600, "height": 1100})
-            page.goto(app.url)
-            page.get_by_text("Real-time factor").wait_for(timeout=60_000)
+        with connected_page(browser, app.url, timeout_ms=60_000, height_px=1100) as page:
             wait_for(lambda: app.runner.published.snapshot.sim_time_s > 0.05, 120, "50 ms of sim")
             app.runner.pause()
             wait_for(lambda: not app.runner.published.playing, 10, "the pause")
@@ -46,7 +38,6 @@ def test_the_page_saves_a_clip_with_the_3d_view(tmp_path, monkeypatch):
             page.get_by_role("button", name="Save clip").click()
             wait_for(lambda: any(t in ("Clip saved", "Cannot save the clip") for t, _ in notes), 180, "the clip")
             page.screenshot(path=str(ARTIFACTS / "clip_saved.png"))
-            browser.close()
     finally:
         app.stop()
     title, body = next((t, b) for t, b in notes if t in ("Clip saved", "Cannot save the clip"))

@@ -11,11 +11,10 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
+from browser_util import ARTIFACTS, connected_page, dismiss_webgl_notice, free_port, wait_for
 
 from evservo.events import DVS128
 from evservo.io import open_events
@@ -38,16 +37,6 @@ IMAGE_HASH_JS = """(img) => {
   for (let i = 0; i < d.length; i += 1) h = (h * 31 + d[i]) % 2147483647;
   return h;
 }"""
-
-
-def wait_for(cond, timeout_s: float, what: str):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.1)
-    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
 
 
 def start_stream(path: Path, port: int) -> subprocess.Popen:
@@ -75,17 +64,6 @@ def kill_stream(proc: subprocess.Popen) -> None:
 
 
 @pytest.fixture(scope="module")
-def browser():
-    exe = chromium_or_skip()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(exe), args=CHROMIUM_ARGS)
-        yield b
-        b.close()
-
-
-@pytest.fixture(scope="module")
 def app():
     a = default_app(host="127.0.0.1", port=free_port()).start()
     yield a
@@ -94,17 +72,11 @@ def app():
 
 @pytest.fixture(scope="module")
 def page(browser, app):
-    ARTIFACTS.mkdir(exist_ok=True)
-    pg = browser.new_page(viewport={"width": 1600, "height": 1000}, accept_downloads=True)
-    pg.goto(app.url)
-    pg.get_by_text("Real-time factor").wait_for(timeout=WAIT_MS)  # connected: the status line arrived
-    for folder in ("Stages", "Servo", "Pipeline"):  # make room: the live folder and the status line together
-        pg.get_by_text(folder, exact=True).evaluate("e => e.click()")  # a folder title: see test_browser.py
-    pg.get_by_text("Live camera", exact=True).evaluate(
-        "e => e.click()"
-    )  # a folder title: see test_browser.py  # open the folder
-    yield pg
-    pg.close()
+    with connected_page(browser, app.url, timeout_ms=WAIT_MS, accept_downloads=True) as pg:
+        for folder in ("Stages", "Servo", "Pipeline"):  # make room: the live folder and the status line together
+            pg.get_by_text(folder, exact=True).evaluate("e => e.click()")  # a folder title: see test_browser.py
+        pg.get_by_text("Live camera", exact=True).evaluate("e => e.click()")  # open the folder
+        yield pg
 
 
 def image_hash(page, label: str):

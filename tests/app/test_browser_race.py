@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
-from test_browser import IMAGE_HASH_JS, wait_for
+from browser_util import ARTIFACTS, connected_page, dismiss_webgl_notice, free_port, wait_for
+from test_browser import IMAGE_HASH_JS
 
 from evservo_app.main import default_app
 
@@ -40,17 +40,10 @@ def race_image_hash(page, arm: str):
     return img.evaluate(IMAGE_HASH_JS)
 
 
-def test_race_mode_in_the_browser(tmp_path):
-    exe = chromium_or_skip()
-    from playwright.sync_api import sync_playwright
-
+def test_race_mode_in_the_browser(browser, tmp_path):
     app = default_app(host="127.0.0.1", port=free_port(), repeat=False).start()
     try:
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=str(exe), args=CHROMIUM_ARGS)
-            page = browser.new_page(viewport={"width": 1600, "height": 1000})
-            page.goto(app.url)
-            page.get_by_text("Real-time factor").wait_for(timeout=30_000)
+        with connected_page(browser, app.url, timeout_ms=30_000, height_px=1000) as page:
             page.get_by_text("Stages", exact=True).evaluate(
                 "e => e.click()"
             )  # a folder title: see test_browser.py  # fold Stages and Pipeline away: the Race folder shows
@@ -110,6 +103,5 @@ def test_race_mode_in_the_browser(tmp_path):
             assert "held, largest error" in text or "lost it" in text, text  # who held, on its own line
             page.wait_for_timeout(2000)
             page.screenshot(path=str(OUT / "race.png"))
-            browser.close()
     finally:
         app.stop()

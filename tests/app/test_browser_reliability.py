@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
-from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice
+from browser_util import ARTIFACTS, connected_page, dismiss_webgl_notice
 
 from evservo.io.aedat2 import read_aedat2_header
 
@@ -66,18 +66,9 @@ def server(tmp_path_factory, request):
 
 
 @pytest.fixture(scope="module")
-def page(server):
-    exe = chromium_or_skip()
-    from playwright.sync_api import sync_playwright
-
-    ARTIFACTS.mkdir(exist_ok=True)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(exe), args=CHROMIUM_ARGS)
-        pg = browser.new_page(viewport={"width": 1600, "height": 1000})
-        pg.goto(server["url"])
-        pg.get_by_text("Real-time factor").wait_for(timeout=60_000)
+def page(browser, server):
+    with connected_page(browser, server["url"], timeout_ms=60_000) as pg:
         yield pg
-        browser.close()
 
 
 def open_replay_folder(page) -> None:

@@ -13,34 +13,11 @@ import threading
 
 import pytest
 import tomllib
-from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
+from browser_util import ARTIFACTS, dismiss_webgl_notice, free_port, wait_for
 
 from evservo_app.logic.status import WARMING_UP
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(600)]
-
-
-def wait_for(cond, timeout_s: float, what: str):
-    import time
-
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.05)
-    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    exe = chromium_or_skip()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(exe), args=CHROMIUM_ARGS)
-        yield b
-        b.close()
 
 
 def number_box(page, handle):

@@ -13,8 +13,7 @@ import re
 
 import numpy as np
 import pytest
-from browser_util import ARTIFACTS, CHROMIUM_ARGS, chromium_or_skip, dismiss_webgl_notice, free_port
-from test_browser import wait_for
+from browser_util import ARTIFACTS, connected_page, dismiss_webgl_notice, free_port, wait_for
 from test_browser_race import RACE_PLOT_JS, race_image_hash
 
 from evservo_app.main import default_app
@@ -31,17 +30,10 @@ def scene_q(app) -> np.ndarray:
     return np.asarray(app.scene._last_state[:7])
 
 
-def test_the_timeline_scrubs_a_race_with_its_markers():
-    exe = chromium_or_skip()
-    from playwright.sync_api import sync_playwright
-
+def test_the_timeline_scrubs_a_race_with_its_markers(browser):
     app = default_app(host="127.0.0.1", port=free_port(), repeat=False).start()
     try:
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=str(exe), args=CHROMIUM_ARGS)
-            page = browser.new_page(viewport={"width": 1600, "height": 1100})
-            page.goto(app.url)
-            page.get_by_text("Real-time factor").wait_for(timeout=60_000)
+        with connected_page(browser, app.url, timeout_ms=60_000, height_px=1100) as page:
             app.runner.pause()  # a quiet page for the clicks (software WebGL on a loaded machine)
             wait_for(lambda: not app.runner.published.playing, 10, "the pause")
             for folder in ("Stages", "Pipeline"):  # fold them away: the Race folder shows
@@ -107,6 +99,5 @@ def test_the_timeline_scrubs_a_race_with_its_markers():
             page.get_by_text("Live · t = ").first.wait_for(timeout=20_000)
             newest = app.runner.published.snapshot
             wait_for(lambda: np.allclose(scene_q(app), newest.q), 20, "the 3D view at the newest step")
-            browser.close()
     finally:
         app.stop()

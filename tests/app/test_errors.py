@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import time
 from dataclasses import replace
 
 import pytest
-from browser_util import FakeLoop
+from browser_util import FakeLoop, wait_for
 
 from evservo.loop import LoopSettings
 from evservo_app.logic.notify import Notifier, describe, guarded
@@ -34,15 +33,6 @@ class RefusingLoop(FakeLoop):
         if settings.lambda_per_s == 42.0:
             raise ValueError("λ = 42 is refused by this loop")
         super().apply(settings)
-
-
-def wait_for(cond, timeout_s: float = 10.0, what: str = "condition"):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.01)
-    pytest.fail(f"timed out waiting for {what}")
 
 
 @pytest.fixture
