@@ -36,7 +36,7 @@ import numpy as np
 from ..events import EVENT_DTYPE, SensorSize, empty_events
 from ..images import RGB_LUMA_WEIGHTS, rgb_to_intensity  # noqa: F401 (part of the sensor's face)
 from .config import MIN_THRESHOLD, SensorConfig
-from .kernels import all_finite_non_negative, refractory_keep, threshold_crossings
+from .kernels import all_finite_non_negative, emit_events, threshold_crossings
 from .noise import NoiseSource
 
 
@@ -137,24 +137,11 @@ class DVSSensor:
         pix_n, t_n, p_n = self._noise.take(t1)
         self._t_prev = t1
         self.samples += 1
-        if pix_n.size:
-            pix, t, p = np.concatenate((pix_s, pix_n)), np.concatenate((t_s, t_n)), np.concatenate((p_s, p_n))
-        else:
-            pix, t, p = pix_s, t_s, p_s
-        if t.size > 1:
-            order = np.argsort(t, kind="stable")
-            pix, t, p = pix[order], t[order], p[order]
-        if c.refractory_us > 0:
-            keep = refractory_keep(pix, t, self._last_t, c.refractory_us)
-            pix, t, p = pix[keep], t[keep], p[keep]
-        elif t.size:
-            self._last_t[pix] = t  # time-ordered, so the last write per pixel is its latest event
-        out = np.empty(t.size, EVENT_DTYPE)
-        out["t"] = t + c.latency_us
-        out["x"] = pix % self.sensor_size.width
-        out["y"] = pix // self.sensor_size.width
-        out["p"] = p
-        return out
+        out = np.empty(t_s.size + t_n.size, EVENT_DTYPE)
+        kept = emit_events(
+            pix_s, t_s, p_s, pix_n, t_n, p_n, self._last_t, c.refractory_us, c.latency_us, self.sensor_size.width, out
+        )
+        return out if kept == out.size else out[:kept].copy()
 
 
 def simulate(

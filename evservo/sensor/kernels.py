@@ -1,5 +1,6 @@
-"""The DVS model's per-pixel work, in numba: threshold crossings of one sample interval and the
-refractory filter. Flat arrays over the pixel grid (index ``y * width + x``); times in µs."""
+"""The DVS model's per-pixel work, in numba: threshold crossings of one sample interval, and the
+sample's events (signal and noise merged in time, the refractory filter, the EVENT_DTYPE records).
+Flat arrays over the pixel grid (index ``y * width + x``); times in µs."""
 
 from __future__ import annotations
 
@@ -71,19 +72,6 @@ def _grow(a, cap, n):  # pragma: no cover (jitted)
 
 
 @njit(cache=True, nogil=True)
-def refractory_keep(pix, t, last_t, refractory_us):  # pragma: no cover (jitted)
-    """Mask of the events (time-ordered) that come ``>= refractory_us`` after their pixel's last kept
-    one; updates ``last_t`` (µs, per pixel) in place."""
-    keep = np.zeros(t.size, np.bool_)
-    for j in range(t.size):
-        i = pix[j]
-        if t[j] - last_t[i] >= refractory_us:
-            keep[j] = True
-            last_t[i] = t[j]
-    return keep
-
-
-@njit(cache=True, nogil=True)
 def all_finite_non_negative(image):  # pragma: no cover (jitted)
     """True when every value of the flat ``image`` is finite and >= 0."""
     for i in range(image.size):
@@ -91,3 +79,37 @@ def all_finite_non_negative(image):  # pragma: no cover (jitted)
         if not (v >= 0.0 and v < np.inf):
             return False
     return True
+
+
+@njit(cache=True, nogil=True)
+def emit_events(pix_s, t_s, p_s, pix_n, t_n, p_n, last_t, refractory_us, latency_us, width, out):  # pragma: no cover
+    """The sample's events into ``out`` (EVENT_DTYPE, room for all of them); returns how many.
+
+    Signal ``(pix_s, t_s, p_s)`` and noise ``(pix_n, t_n, p_n)`` are merged in time order (a stable
+    sort of signal then noise, so equal times keep that order), the refractory filter drops an event
+    less than ``refractory_us`` after its pixel's last kept one (``last_t`` updated in place; with
+    ``refractory_us`` 0 every event is kept and sets it), and each event is written with
+    ``latency_us`` added to its time and its pixel index split into ``x = i % width``,
+    ``y = i // width``."""
+    n_s, n_n = t_s.size, t_n.size
+    n = n_s + n_n
+    pix = np.empty(n, np.int64)
+    t = np.empty(n, np.int64)
+    p = np.empty(n, np.int8)
+    pix[:n_s], t[:n_s], p[:n_s] = pix_s, t_s, p_s
+    pix[n_s:], t[n_s:], p[n_s:] = pix_n, t_n, p_n
+    order = np.argsort(t, kind="mergesort") if n > 1 else np.arange(n)
+    kept = 0
+    for k in range(n):
+        j = order[k]
+        i = pix[j]
+        if refractory_us > 0:
+            if t[j] - last_t[i] < refractory_us:
+                continue
+        last_t[i] = t[j]
+        out[kept].t = t[j] + latency_us
+        out[kept].x = i % width
+        out[kept].y = i // width
+        out[kept].p = p[j]
+        kept += 1
+    return kept
