@@ -190,6 +190,7 @@ class World:
         # pybullet's base pose is that of the base's inertial frame (its centre of mass), the URDF's
         # <inertial><origin> in the link frame; set_robot_pose and robot_pose compose with it.
         self._robot_inertial = [tuple(p.getDynamicsInfo(b, -1, physicsClientId=c)[3:5]) for b in self.robot_ids]
+        self._robot_placed: dict[int, tuple[float, float, float]] = {}  # the pose set_robot_pose last gave pybullet
         for i, (x, y, yaw) in enumerate(cfg.robot_poses):
             self.set_robot_pose(i, x, y, yaw)
         self._specs = {assets.DVS_FRAME: cfg.dvs_camera, assets.RGB_FRAME: cfg.rgb_camera}
@@ -329,11 +330,14 @@ class World:
         top (world z = ``table_height_m``), heading ``yaw`` rad about +z from +x."""
         if not all(math.isfinite(v) for v in (x, y, yaw)):
             raise ValueError(f"robot pose must be finite (x_m, y_m, yaw_rad), got {(x, y, yaw)!r}")
+        if _same_floats(self._robot_placed.get(i), (x, y, yaw)):
+            return  # placed there already: pybullet would be given the very same base pose again
         link_orn = p.getQuaternionFromEuler([0.0, 0.0, yaw])
         com_pos, com_orn = _compose((x, y, self.config.table_height_m), link_orn, *self._robot_inertial_frame(i))
         p.resetBasePositionAndOrientation(
             self._robot(i), com_pos.tolist(), com_orn.tolist(), physicsClientId=self.client
         )
+        self._robot_placed[i] = (x, y, yaw)
 
     def robot_pose(self, i: int) -> tuple[float, float, float]:
         """Pose of mobile robot ``i``'s URDF base link frame: (x_m, y_m, yaw_rad), world frame, yaw in (−π, π]."""
@@ -387,6 +391,12 @@ class World:
 def _disconnect(client: int) -> None:
     if p.isConnected(client):
         p.disconnect(client)
+
+
+def _same_floats(a, b) -> bool:
+    """Whether the float tuples ``a`` and ``b`` (``a`` may be None) hold the very same values, the
+    sign of a zero included (−0.0 == 0.0 in Python, yet they may round differently downstream)."""
+    return a is not None and a == b and all(math.copysign(1.0, u) == math.copysign(1.0, v) for u, v in zip(a, b))
 
 
 def _quat_mul(a, b) -> np.ndarray:
