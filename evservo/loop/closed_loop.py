@@ -170,6 +170,7 @@ class ClosedLoop:
         add_table_surround(w)
         self._K = {name: w.intrinsics(name) for name in (DVS, RGB)}
         self._feature_height_m = w.robot_top_height_m(sc.target_robot)  # the plane of the top, from the URDF
+        self._target_z_m = assets.TABLE_TOP_Z_M + self._feature_height_m
         points = [robot_probe_points(w, i) for i in range(len(sc.robots))]
         self._probe = {
             name: MotionProbe(w.intrinsics(name), (w.camera_spec(name).width, w.camera_spec(name).height), points)
@@ -356,13 +357,7 @@ class ClosedLoop:
     def _target_px(self) -> dict[str, np.ndarray]:
         """The tracked robot's true centre (its top's centre) in each camera's image (px; NaN behind)."""
         x, y, _ = self._poses[self.scenario.target_robot]
-        point = np.array([x, y, assets.TABLE_TOP_Z_M + self._feature_height_m])
-        out = {}
-        for name in (DVS, RGB):
-            T, K = self._T[name], self._K[name]
-            cam = T[:3, :3].T @ (point - T[:3, 3])
-            out[name] = K[:2, :2] @ (cam[:2] / cam[2]) + K[:2, 2] if cam[2] > 0 else np.array([np.nan, np.nan])
-        return out
+        return {name: _project_point(self._T[name], self._K[name], x, y, self._target_z_m) for name in (DVS, RGB)}
 
     def _make_snapshot(self, timing: dict, n_events: int, n_samples: int) -> Snapshot:
         s, m, sv = self.settings, self._machine, self._servo
@@ -426,3 +421,18 @@ def _frozen_points(sd: dict[str, DesiredFeatures]) -> dict[str, np.ndarray]:
         a.setflags(write=False)
         out[name] = a
     return out
+
+
+def _project_point(T: np.ndarray, K: np.ndarray, x: float, y: float, z: float) -> np.ndarray:
+    """Pixel (2,) of the world point (x, y, z) m in the camera at ``T`` (``T_world_camera``) with
+    intrinsics ``K`` (zero skew); NaN when it is not in front. In floats, the same operations in the
+    same order as numpy's ``Rᵀ (p − t)`` (a transposed view's product sums from 0.0, term by term) and
+    ``K[:2, :2] · (X/Z, Y/Z) + K[:2, 2]``, at a tenth of the cost."""
+    d0, d1, d2 = x - T[0, 3], y - T[1, 3], z - T[2, 3]
+    cz = ((0.0 + T[0, 2] * d0) + T[1, 2] * d1) + T[2, 2] * d2
+    if not cz > 0:
+        return np.array([np.nan, np.nan])
+    cx = ((0.0 + T[0, 0] * d0) + T[1, 0] * d1) + T[2, 0] * d2
+    cy = ((0.0 + T[0, 1] * d0) + T[1, 1] * d1) + T[2, 1] * d2
+    a, b = cx / cz, cy / cz
+    return np.array([(K[0, 0] * a + K[0, 1] * b) + K[0, 2], (K[1, 0] * a + K[1, 1] * b) + K[1, 2]])
