@@ -111,16 +111,23 @@ def hold_correction_twist(
     T = np.asarray(T_world_camera, dtype=float)
     if T.shape != (4, 4):
         raise ValueError(f"T_world_camera must be a 4x4 pose, got shape {T.shape}")
-    R = T[:3, :3]
-    twist = np.zeros(6)
+    if desired_height_m is not None and table_z is None:
+        raise ValueError("table_z (world z of the table top, m) is needed to hold desired_height_m; pass it")
+    return _hold_twist(T, table_z, desired_height_m, height_gain_per_s, axis_gain_per_s)
+
+
+def _hold_twist(T, table_z, desired_height_m, height_gain_per_s, axis_gain_per_s) -> np.ndarray:
+    """:func:`hold_correction_twist` on checked inputs, in floats: ``Rᵀ v`` as numpy's 3 × 3 product of a
+    transposed view sums it (from 0.0, term by term), so the result is the same to the bit."""
+    twist = [0.0] * 6
     if desired_height_m is not None:
-        if table_z is None:
-            raise ValueError("table_z (world z of the table top, m) is needed to hold desired_height_m; pass it")
-        height = T[2, 3] - table_z
-        twist[:3] = R.T @ np.array([0.0, 0.0, height_gain_per_s * (desired_height_m - height)])
-    ax, ay, _ = R[:, 2]
-    twist[3:] = R.T @ (axis_gain_per_s * np.array([-ay, ax, 0.0]))  # z_c × (0, 0, −1)
-    return twist
+        w = height_gain_per_s * (desired_height_m - (T[2, 3] - table_z))  # world z velocity; x, y are 0.0
+        for i in range(3):
+            twist[i] = ((0.0 + T[0, i] * 0.0) + T[1, i] * 0.0) + T[2, i] * w
+    wx, wy, wz = axis_gain_per_s * -T[1, 2], axis_gain_per_s * T[0, 2], axis_gain_per_s * 0.0  # z_c × (0, 0, −1)
+    for i in range(3):
+        twist[3 + i] = ((0.0 + T[0, i] * wx) + T[1, i] * wy) + T[2, i] * wz
+    return np.array(twist)
 
 
 def scale_to_joint_limits(qdot, qdot_max) -> np.ndarray:
@@ -129,6 +136,11 @@ def scale_to_joint_limits(qdot, qdot_max) -> np.ndarray:
     qdot_max = np.asarray(qdot_max, dtype=float)
     if qdot_max.shape != qdot.shape or not (qdot_max > 0).all():
         raise ValueError(f"qdot_max must be positive with shape {qdot.shape}, got {qdot_max}")
+    return _scaled_to_limits(qdot, qdot_max)
+
+
+def _scaled_to_limits(qdot: np.ndarray, qdot_max: np.ndarray) -> np.ndarray:
+    """:func:`scale_to_joint_limits` on checked float arrays."""
     ratio = (np.abs(qdot) / qdot_max).max()
     return qdot / ratio if ratio > 1 else qdot
 
@@ -142,6 +154,11 @@ def headroom_fraction(qdot_base, qdot_extra, qdot_max) -> float:
     limits = np.asarray(qdot_max, dtype=float)
     if base.shape != extra.shape or limits.shape != base.shape or not (limits > 0).all():
         raise ValueError(f"qdot_max must be positive with shape {base.shape}, got {limits}")
+    return _headroom(base, extra, limits)
+
+
+def _headroom(base: np.ndarray, extra: np.ndarray, limits: np.ndarray) -> float:
+    """:func:`headroom_fraction` on checked float arrays."""
     room = np.where(extra > 0, limits - base, limits + base)
     moving = extra != 0
     if not moving.any():
@@ -175,19 +192,31 @@ def camera_twist_to_qdot(
     height = cfg.desired_height_m if desired_height_m is None else desired_height_m
     if height is not None and not height > 0:
         raise ValueError(f"desired_height_m must be > 0 (m), got {height!r}")
-    T = kin.camera_pose(q, frame=frame) if T_world_camera is None else T_world_camera
-    twist = twist + hold_correction_twist(T, table_z, height, cfg.height_gain_per_s, cfg.axis_gain_per_s)
-    J = np.ascontiguousarray(kin.camera_jacobian(q, frame=frame), dtype=float)
-    posture = np.zeros(J.shape[1])
-    if cfg.posture_gain_per_s > 0:
-        q_posture = np.asarray(kin.home_q if cfg.posture_q_rad is None else cfg.posture_q_rad, dtype=float)
-        posture = cfg.posture_gain_per_s * (q_posture - q)
+    T = kin.camera_pose(q, frame=frame) if T_world_camera is None else np.asarray(T_world_camera, dtype=float)
+    if T.shape != (4, 4):
+        raise ValueError(f"T_world_camera must be a 4x4 pose, got shape {T.shape}")
+    if height is not None and table_z is None:
+        raise ValueError("table_z (world z of the table top, m) is needed to hold desired_height_m; pass it")
+    q_posture = np.asarray(kin.home_q if cfg.posture_q_rad is None else cfg.posture_q_rad, dtype=float)
     limits = cfg.speed_limit_scale * np.asarray(kin.velocity_limits, dtype=float)
-    rotation = np.asarray(twist_camera, dtype=float)[3:]
+    return twist_to_qdot_checked(kin, q, twist, cfg, frame, table_z, height, T, q_posture, limits)
+
+
+def twist_to_qdot_checked(kin, q, twist, cfg, frame, table_z, height, T, q_posture, limits) -> np.ndarray:
+    """:func:`camera_twist_to_qdot` on inputs the caller has checked: ``q`` (7,) and ``twist`` (6,)
+    finite float arrays, ``height`` the height to hold (None: none) with ``table_z`` given then, ``T``
+    the camera's 4×4 pose at ``q``, ``q_posture`` (7,) the posture target as an array and ``limits``
+    (7,) the scaled joint speed limits (rad/s). The closed loop calls it every step with the arrays
+    kept per config."""
+    hold = _hold_twist(T, table_z, height, cfg.height_gain_per_s, cfg.axis_gain_per_s)
+    rotation = twist[3:]
+    twist = twist + hold
+    J = np.ascontiguousarray(kin.camera_jacobian(q, frame=frame), dtype=float)
+    posture = cfg.posture_gain_per_s * (q_posture - q) if cfg.posture_gain_per_s > 0 else np.zeros(J.shape[1])
     if cfg.limit_scaling == "together" or not rotation.any():
         qdot = dls_qdot(J, twist, float(cfg.damping), posture)  # J⁺ (ξ + ξ_hold) + (I − J⁺ J) k (q_p − q)
-        return scale_to_joint_limits(qdot, limits)
+        return _scaled_to_limits(qdot, limits)
     xi_w = np.concatenate((np.zeros(3), rotation))
-    qdot_v = scale_to_joint_limits(dls_qdot(J, twist - xi_w, float(cfg.damping), posture), limits)
+    qdot_v = _scaled_to_limits(dls_qdot(J, twist - xi_w, float(cfg.damping), posture), limits)
     qdot_w = dls_qdot(J, xi_w, float(cfg.damping), np.zeros(J.shape[1]))
-    return qdot_v + headroom_fraction(qdot_v, qdot_w, limits) * qdot_w
+    return qdot_v + _headroom(qdot_v, qdot_w, limits) * qdot_w

@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
-from ..control.arm import camera_twist_to_qdot
+from ..control.arm import twist_to_qdot_checked
 from ..control.arm_drive import ArmDriveConfig, limit_acceleration
 from ..control.desired import TRACKER_SD, DesiredFeatures
 from ..control.ibvs import IBVSConfig, ibvs_twist, interaction_matrix, pixels_to_normalised
@@ -94,7 +94,7 @@ class Servo:
         self._held_rotating = False
         self._ff_prev: tuple[np.ndarray, np.ndarray] | None = None
         self._ff_est: dict[str, np.ndarray | None] = {DVS: None, RGB: None}
-        self._arm_cache = None  # (the settings' arm, that arm with the start posture)
+        self._arm_cache = None  # (the settings' arm, that arm with the start posture, its arrays): _arm_config
         self._ibvs_cache: dict[tuple[float, str], IBVSConfig] = {}
         self._estimates: dict[str, TargetEstimate | None] = {DVS: None, RGB: None}
         self._measured: dict[str, object] = {DVS: None, RGB: None}  # the newest measured features
@@ -139,16 +139,20 @@ class Servo:
             self._ff_prev, self._ff_est[DVS] = None, None
             twist = self._frame_twist(inputs.frames, K, Z, inputs.s_d.get(RGB), s)
         self.twist = twist
-        arm = self._arm_config(s.arm)
-        self.qdot_cmd = camera_twist_to_qdot(
+        if not np.isfinite(twist).all():
+            raise ValueError(f"the {camera} servo's twist must be finite (vx, vy, vz, wx, wy, wz), got {twist}")
+        arm, q_posture, limits = self._arm_config(s.arm)
+        self.qdot_cmd = twist_to_qdot_checked(  # camera_twist_to_qdot on the loop's own, checked arrays
             self._kin,
             inputs.q,
             twist,
             arm,
-            frame=camera,
-            table_z=assets.TABLE_TOP_Z_M,
-            desired_height_m=assets.HOME_CAMERA_HEIGHT_M,
-            T_world_camera=inputs.camera_poses[camera],
+            camera,
+            assets.TABLE_TOP_Z_M,
+            assets.HOME_CAMERA_HEIGHT_M,
+            inputs.camera_poses[camera],
+            q_posture,
+            limits,
         )
 
     def _avf_twist(self, result, K, Z, goal, T_dvs, s) -> np.ndarray:
@@ -281,13 +285,15 @@ class Servo:
         return self._frame_estimated[1]
 
     def _arm_config(self, arm):
-        """``arm`` with the null-space posture held at the start pose when it names none; built once
-        per ``arm`` object (the settings' ``arm`` changes only when the settings do)."""
-        if arm.posture_q_rad is not None:
-            return arm
+        """``arm`` with the null-space posture held at the start pose when it names none, its posture
+        target as an array and its scaled joint speed limits (rad/s): (config, q_posture, limits), built
+        once per ``arm`` object (the settings' ``arm`` changes only when the settings do)."""
         if self._arm_cache is None or self._arm_cache[0] is not arm:
-            self._arm_cache = (arm, _with_posture(arm, self._q_start))
-        return self._arm_cache[1]
+            cfg = arm if arm.posture_q_rad is not None else _with_posture(arm, self._q_start)
+            q_posture = np.asarray(cfg.posture_q_rad, dtype=float)
+            limits = cfg.speed_limit_scale * np.asarray(self._kin.velocity_limits, dtype=float)
+            self._arm_cache = (arm, cfg, q_posture, limits)
+        return self._arm_cache[1:]
 
     def _ibvs_config(self, lambda_per_s: float, dofs: str) -> IBVSConfig:
         """The IBVS law's config for gain ``lambda_per_s`` (1/s) and ``dofs``, validated once per pair."""
