@@ -134,7 +134,8 @@ def check(base: Path) -> bool:
         if hashes != ref["hashes"]:
             first = next((i for i, (a, b) in enumerate(zip(hashes, ref["hashes"], strict=False)) if a != b), None)
             problems.append(f"snapshot hashes (first differing step {first}, steps {len(hashes)}/{len(ref['hashes'])})")
-        print(f"{'OK  ' if not problems else 'DIFF'} {name}" + (": " + ", ".join(problems) if problems else ""), flush=True)
+        verdict = "DIFF" if problems else "OK  "
+        print(f"{verdict} {name}" + (": " + ", ".join(problems) if problems else ""), flush=True)
         ok &= not problems
     return ok
 
