@@ -29,12 +29,14 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def loop_figures(duration_s: float, sources: tuple[str, ...] = ("avf",)) -> dict:
     """Headless real-time factor of the sudden start in auto, classical and events mode, with stage 2
-    on each of ``sources`` (after a warm-up of each source)."""
+    on each of ``sources`` (after the warm-up of :func:`evservo.runs.warmup.warm_up`: a 0.2 s run never
+    reached stage 2, so the first measured run paid for loading the AVF's, the tracker's and the IBVS
+    kernels from numba's cache, about 0.1 s)."""
     from ..loop import builtin
     from ..runs.run import run_scenario
+    from ..runs.warmup import warm_up
 
-    for source in sources:  # warm-up (numba's caches, the renderers' first frames)
-        run_scenario(builtin("sudden-start").with_overrides(source=source), duration_s=0.2)
+    warm_up()  # numba's caches (every kernel of the loop), the renderers' first frames
     out = {"duration_s": duration_s, "modes": []}
     for mode in ("auto", "classical", "events"):
         for source in sources:
