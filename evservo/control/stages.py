@@ -21,7 +21,7 @@ Mode ``classical`` runs stage 3 from the start. :meth:`StageMachine.force` pins 
 The machine reads only these attributes of a pipeline result (duck-typed, so tests can hand
 it plain objects): ``histogram_flat`` (bool), ``tau_b_us`` (float or None), ``classes``
 (int array, one class per transition of the packet, 1 = band) and ``avf`` (None when invalid),
-and, with the tracker as source, ``tracker`` (its result: ``points_px`` None when no cluster).
+and, with the tracker as source, ``tracker`` (its result: ``points_px`` None when no cluster is tracked).
 """
 
 from __future__ import annotations
@@ -108,9 +108,11 @@ class StageMachine:
     ``mode`` (one of :data:`MODES`) says which stages it may use: ``auto`` all three, ``events``
     stages 1–2, ``classical`` stage 3 only. ``source`` (one of :data:`EVENT_SOURCES`) is where
     stage 2 takes its features: ``"avf"`` (the paper's, rules above) or ``"tracker"`` (the event
-    tracker, ``result.tracker``): then stage 1 hands over to stage 2 as soon as the tracker has a
-    supported cluster (no band is placed: the tracker needs no transitions), and the features count
-    as lost while it has none (``lost_hold_s`` as for the AVF).
+    tracker, ``result.tracker``): then stage 1 hands over to stage 2 as soon as the tracker tracks a
+    cluster — one supported and old enough that its centre averages the object's events over the
+    tracker's τ_pos, not the first edge to fire (``TrackerConfig.tracked_min_age_taus``) — (no band is
+    placed: the tracker needs no transitions), and the features count as lost while it has none
+    (``lost_hold_s`` as for the AVF).
     """
 
     def __init__(self, config: StageConfig | None = None, mode: str = "auto", source: str = "avf") -> None:
@@ -262,7 +264,7 @@ class StageMachine:
         if self.source == "tracker":
             tracked = getattr(result, "tracker", None)
             if tracked is not None and tracked.points_px is not None:
-                self._set(2, f"tracker: cluster {tracked.tracked_id} supported")
+                self._set(2, f"tracker: cluster {tracked.tracked_id} tracked (supported and old enough)")
             return
         band_ok = self._place_band(t_s, result)
         if band_ok and t_s > self._band_set_at_s and not result.histogram_flat and result.avf is not None:

@@ -47,8 +47,9 @@ GROWTH_TABLE_US = 1024
     MIN_SPEED2,
     MERGE_COS,
     SWITCH_RATIO,
-) = range(12)
-N_PAR = 12
+    MIN_TRACKED_AGE_US,
+) = range(13)
+N_PAR = 13
 HEADING_COS2 = 0.25
 """cos²(60°): the velocity sets the front of the axis only when the axis lies within 60° of it."""
 RENORMALISE_TAUS = 100.0

@@ -1,12 +1,13 @@
 """The per-event loop of :mod:`evservo.pipeline.tracker` and the report at a packet end (numba).
 
 State layout, masses relative to the reference time, and the per-cluster operations: see
-:mod:`evservo.pipeline._tracker_kernels`. The tracked slot is updated event by event: before an
-event at t, if the tracked cluster is no longer supported, the most supported one takes over;
-after it, the updated cluster takes over if it is supported and its support exceeds the tracked
-one's ``switch_ratio`` times (supports of clusters that receive no event decay alike, so their
-ratio changes only at their own events). The report applies the first rule at the packet end
-without changing the state.
+:mod:`evservo.pipeline._tracker_kernels`. A cluster may become the tracked one when it is supported
+and at least ``MIN_TRACKED_AGE_US`` old (``TrackerConfig.tracked_min_age_taus``; *eligible*). The
+tracked slot is updated event by event: before an event at t, if the tracked cluster is no longer
+supported, the most supported eligible one takes over; after it, the updated cluster takes over if
+it is eligible and its support exceeds the tracked one's ``switch_ratio`` times (supports of clusters
+that receive no event decay alike, so their ratio changes only at their own events). The report
+applies the first rule at the packet end without changing the state.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from ._tracker_kernels import (
     LAM_ACROSS,
     LAM_ALONG,
     LAST_EVENT_T,
+    MIN_TRACKED_AGE_US,
     N_EVENTS,
     NO_EVENT_US,
     RENORMALISE_TAUS,
@@ -52,11 +54,18 @@ from ._tracker_kernels import (
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def most_supported(ids, fs, supported_mass):
-    """Slot of the most supported cluster with a stored support mass >= ``supported_mass`` (ties: lower id), or −1."""
+def eligible(ids, fs, ist, k, t, supported_mass, par):
+    """Whether slot k may become the tracked cluster at t (µs): live, a stored support mass >= ``supported_mass``
+    and at least ``MIN_TRACKED_AGE_US`` old."""
+    return ids[k] >= 0 and fs[k, SUP_MASS] >= supported_mass and t - ist[k, BIRTH_T] >= par[MIN_TRACKED_AGE_US]
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def most_supported(ids, fs, ist, t, supported_mass, par):
+    """Slot of the most supported cluster eligible at t (:func:`eligible`; ties: lower id), or −1."""
     best = -1
     for k in range(ids.shape[0]):
-        if ids[k] < 0 or not fs[k, SUP_MASS] >= supported_mass:
+        if not eligible(ids, fs, ist, k, t, supported_mass, par):
             continue
         if (
             best < 0
@@ -68,11 +77,11 @@ def most_supported(ids, fs, supported_mass):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def tracked_slot(ids, fs, tracked, supported_mass):
-    """The tracked slot: the kept one while it is supported, else the most supported one (or −1)."""
+def tracked_slot(ids, fs, ist, tracked, t, supported_mass, par):
+    """The tracked slot at t: the kept one while it is supported, else the most supported eligible one (or −1)."""
     if tracked >= 0 and ids[tracked] >= 0 and fs[tracked, SUP_MASS] >= supported_mass:
         return tracked
-    return most_supported(ids, fs, supported_mass)
+    return most_supported(ids, fs, ist, t, supported_mass, par)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -110,7 +119,7 @@ def track_packet(events, width, height, ids, fs, ist, ctl, clock, growth, par):
         e_pos, e_sup = clock[E_POS], clock[E_SUP]
         ctl[LAST_EVENT_T] = t
         supported_mass, expire_mass = par[THRESHOLD] * e_sup, par[EXPIRE] * e_sup
-        ctl[TRACKED] = tracked_slot(ids, fs, ctl[TRACKED], supported_mass)
+        ctl[TRACKED] = tracked_slot(ids, fs, ist, ctl[TRACKED], t, supported_mass, par)
         best, best_q, free = -1, 1.0, -1
         for k in range(n_slots):
             if ids[k] >= 0 and fs[k, SUP_MASS] < expire_mass:
@@ -133,7 +142,7 @@ def track_packet(events, width, height, ids, fs, ist, ctl, clock, growth, par):
             continue  # every slot is live and none claims the event: dropped, as jAER does
         k = _merge_overlapping(ids, fs, ist, ctl, k, t, e_sup, par)
         tracked = ctl[TRACKED]
-        if k != tracked and fs[k, SUP_MASS] >= supported_mass:
+        if k != tracked and eligible(ids, fs, ist, k, t, supported_mass, par):
             if tracked < 0 or fs[k, SUP_MASS] > par[SWITCH_RATIO] * fs[tracked, SUP_MASS]:
                 ctl[TRACKED] = k
     return 0, 0
@@ -176,7 +185,7 @@ def report(ids, fs, ist, ctl, clock, par, t, out, features):
         o.age_us = t - ist[k, BIRTH_T]
         o.n_events = ist[k, N_EVENTS]
         o.supported = fs[k, SUP_MASS] >= supported_mass
-    tracked = tracked_slot(ids, fs, ctl[TRACKED], supported_mass)
+    tracked = tracked_slot(ids, fs, ist, ctl[TRACKED], t, supported_mass, par)
     if tracked < 0:
         return n, -1
     mx, my = _predicted(fs, ist, tracked, t)

@@ -37,10 +37,15 @@ within 60° of the velocity's line. So for a target moving along its long axis i
 like the AVF's (P2 → P1 points to the front); for one moving across its long axis (a bar swept
 sideways) the end is kept by continuity from the cluster's birth, and the π ambiguity stays.
 
-Tracked cluster: the most supported supported cluster (support ≥ ``support_threshold``), kept while
-it stays supported unless another supported one's support exceeds its own ``switch_ratio`` times;
-ids follow merges. Features of the tracked cluster: centre M (px), orientation θ, P1 = M + a (cos θ,
-sin θ), P2 = M − a (cos θ, sin θ), V1 = M + R90 (P1 − M), V2 = M − R90 (P1 − M): the construction of
+Tracked cluster: the most supported *eligible* cluster — supported (support ≥ ``support_threshold``)
+and at least ``tracked_min_age_taus`` × ``position_tau_us`` old — kept while it stays supported unless
+another eligible one's support exceeds its own ``switch_ratio`` times; ids follow merges. The age is
+there because a young cluster's centre is the mean of its first events only: at a sudden start those of
+the edge that fires first (the two-tone top's trailing edge, 18.6 px behind its centre), not the
+average over τ_pos of the whole object's events that s_d holds (``TrackerConfig``).
+
+Features of the tracked cluster: centre M (px), orientation θ, P1 = M + a (cos θ, sin θ),
+P2 = M − a (cos θ, sin θ), V1 = M + R90 (P1 − M), V2 = M − R90 (P1 − M): the construction of
 :func:`~evservo.pipeline.features.avf_from_points` (computed in the report kernel; a test checks they
 agree). The axis length |P1 − P2| = 2a is the length of a uniform bar with the cluster's variance
 along its major axis (√2 L for a two-tone top of length L, whose events lie on three lines across it).
@@ -109,6 +114,7 @@ def kernel_parameters(cfg: TrackerConfig) -> np.ndarray:
     par[K.MIN_SPEED2] = cfg.heading_min_speed_px_s**2
     par[K.MERGE_COS] = math.cos(math.radians(cfg.merge_max_velocity_angle_deg))
     par[K.SWITCH_RATIO] = cfg.switch_ratio
+    par[K.MIN_TRACKED_AGE_US] = cfg.tracked_min_age_taus * cfg.position_tau_us
     return par
 
 
@@ -122,7 +128,8 @@ class TrackerResult:
     """What the tracker reports at ``t_us`` (µs), the end of a packet.
 
     ``clusters``: live clusters (:data:`TRACKER_CLUSTER_DTYPE`, sorted by id); ``tracked_id`` (−1
-    none). Of the tracked cluster, None when no cluster is supported: ``centre_px`` (2,) M;
+    none). Of the tracked cluster, None when none is tracked (none is supported and old enough):
+    ``centre_px`` (2,) M;
     ``orientation_rad`` of P2 → P1 in (−π, π], image frame; ``velocity_px_s`` (2,);
     ``axis_length_px`` |P1 − P2|; ``points_px`` (4, 2) rows P1, P2, V1, V2 as (x, y), the AVF's
     construction; ``axis_confidence`` in [0, 1], how well the orientation is measured: the

@@ -54,6 +54,23 @@ class TrackerConfig:
     - ``switch_ratio`` = 1.5: another supported cluster becomes the tracked one only when its
       support exceeds the tracked one's by this factor. *Assumption* (jAER tracks every
       cluster): larger than the ±10–20 % support fluctuation of two equal objects.
+    - ``tracked_min_age_taus`` = 1.0: a supported cluster becomes the tracked one (whose features the
+      tracker reports: stage 2's source) only once it has lived this many ``position_tau_us``, in
+      position time constants (1.0: 25 ms at the defaults). While young its centre is the plain mean
+      of its events since birth (mixing 1 / m); once old, the exponential average over τ_pos of the
+      object's events, the estimator the tracker's s_d was captured with (``assets/capture_sd.py``: a
+      cluster most of a second old). At a sudden start a cluster's first events are those of the edge
+      whose pixels cross threshold first (the dark side of a high-contrast edge): measured in the
+      simulator (5 m/s², arm still), the two-tone top's first supported cluster is 16 ON events in one
+      pixel column on its trailing edge, 18.6 px behind the top's centre and 12.6 px behind s_d, the
+      textured top's 4.7 px behind s_d; servoed on, the first command went backwards. The tracked
+      cluster keeps being tracked through merges, whatever the age of the cluster that keeps its id.
+      *Assumption*: one time constant, at which the events of its birth weigh e⁻¹ of the newest. It
+      cannot make a centre a position before the object has moved about half a pixel (until then an
+      edge's events follow the sub-pixel phase of its pixels, not its contrast): measured, at the
+      tracked age the two-tone top's centre is 1.5–3 px ahead of s_d at 5 m/s² but still 3.1 px behind
+      it at 2 m/s², the textured top's 1.4 px behind it at 5 m/s² (``docs/results.md``). 0 is the old
+      rule (jAER's): tracked from the event that makes it supported.
     """
 
     max_clusters: int = 10
@@ -69,6 +86,7 @@ class TrackerConfig:
     heading_min_speed_px_s: float = 20.0
     merge_max_velocity_angle_deg: float = 60.0
     switch_ratio: float = 1.5
+    tracked_min_age_taus: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -99,6 +117,7 @@ class TrackerConfig:
         _real_in("heading_min_speed_px_s", self.heading_min_speed_px_s, 0.0, 1e6)
         _real_in("merge_max_velocity_angle_deg", self.merge_max_velocity_angle_deg, 0.0, 180.0)
         _real_in("switch_ratio", self.switch_ratio, 1.0, 1e3)
+        _real_in("tracked_min_age_taus", self.tracked_min_age_taus, 0.0, 100.0)
 
 
 def _integer_in(name: str, value, lo: int, hi: int) -> None:

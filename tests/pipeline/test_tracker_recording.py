@@ -7,7 +7,9 @@ The reference is the raw events alone (no pipeline): their rate and their centro
 uses them for the AVF (``judge_windows`` there: moving 100 ms windows hold at least 50× the median count,
 quiet ones and the two before them at most 3×).
 
-Measured: 1436 packet ends are busy (1278 of them with the pen clear of the edges), all tracked; one id per
+Measured: 1436 packet ends are busy (1278 of them with the pen clear of the edges), all tracked but 14
+(5.657–5.670 s, where a motion starts: a supported cluster 4–17 ms old, not yet the 25 ms a cluster lives
+before it is tracked, ``TrackerConfig.tracked_min_age_taus``; with 0, the old rule, all 1436); one id per
 sweep; the mean tracked x per moving window is within 3.4 px of the raw mean x, except where the pen enters
 (windows 19, 20: 8.6, 5.2 px) and leaves (window 44: 5.6 px); the mean x velocity per window is −242 to +220
 px/s, against −247 to +231 px/s for the raw centroid's motion from the window before (it lags by up to 40 px/s
@@ -25,7 +27,7 @@ from recording_windows import WINDOW_US, judge_windows
 
 from evservo.events import packets_by_time
 from evservo.io import open_events
-from evservo.pipeline import EventTracker, FilterConfig
+from evservo.pipeline import EventTracker, FilterConfig, TrackerConfig
 from evservo.pipeline.filters import BackgroundActivityFilter
 
 PACKET_US = 1000
@@ -55,19 +57,28 @@ def _window_of(result, t0: int) -> int:
 
 def test_a_cluster_is_tracked_wherever_the_raw_rate_is_far_above_background(pen):
     """At every packet end whose last 10 ms hold as many raw events as a moving window's 10 ms (50× background),
-    a cluster is tracked; when those raw events' 5–95 % box keeps off the sensor's edges (the pen in view, its
-    centroid a fair reference), the tracked centre lies inside it."""
+    a cluster is tracked, or a supported one is there that is still younger than the age a cluster needs to be
+    tracked; when those raw events' 5–95 % box keeps off the sensor's edges (the pen in view, its centroid a
+    fair reference), the tracked centre lies inside it."""
     events, t0, results, sensor = pen
     counts = np.bincount((events["t"] - t0) // WINDOW_US)
     busy = 50 * np.median(counts) * RATE_WINDOW_US / WINDOW_US
+    cfg = TrackerConfig()
+    min_age_us = cfg.tracked_min_age_taus * cfg.position_tau_us
     t = events["t"]
-    judged = boxed = 0
+    judged = boxed = young = 0
     for r in results:
         recent = events[np.searchsorted(t, r.t_us - RATE_WINDOW_US) : np.searchsorted(t, r.t_us)]
         if recent.size < busy:
             continue
         judged += 1
-        assert r.centre_px is not None, f"{r.t_us - t0} µs: {recent.size} raw events in 10 ms and no tracked cluster"
+        if r.centre_px is None:
+            supported = r.clusters[r.clusters["supported"]]
+            assert supported.size and np.all(supported["age_us"] < min_age_us), (
+                f"{r.t_us - t0} µs: {recent.size} raw events in 10 ms, no tracked cluster and none too young"
+            )
+            young += 1
+            continue
         (x0, x1), (y0, y1) = np.percentile(recent["x"], [5, 95]), np.percentile(recent["y"], [5, 95])
         if x0 <= 0 or y0 <= 0 or x1 >= sensor.width - 1 or y1 >= sensor.height - 1:
             continue
@@ -75,6 +86,7 @@ def test_a_cluster_is_tracked_wherever_the_raw_rate_is_far_above_background(pen)
         x, y = r.centre_px
         assert x0 <= x <= x1 and y0 <= y <= y1, f"{r.t_us - t0} µs: centre {x:.0f},{y:.0f} off the pen"
     assert judged > 1000 and boxed > 800  # the two sweeps, about 0.7 s each
+    assert young <= 25  # one motion's start (14 measured): untracked for at most the 25 ms of its birth
 
 
 def test_nothing_is_supported_in_quiet_windows(pen):
