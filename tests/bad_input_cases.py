@@ -234,6 +234,8 @@ CLI_ERRORS = {
             ("axis-confidence-min", "1.5"),  # outside [0, 1]
             ("axis-confidence-min", "-0.1"),
             ("limit-scaling", "apart"),
+            ("tracker-min-age-taus", "-1"),  # issue 18: a tracked cluster's age, in [0, 100] τ_pos
+            ("tracker-min-age-taus", "nan"),
             ("estimator", "particle"),  # none or kalman
             ("estimator-sigma-px", "0"),  # a noise must be > 0
             ("estimator-sigma-px", "-2"),

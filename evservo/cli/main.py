@@ -82,6 +82,20 @@ def _axis_confidence_min(text: str) -> float:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _tracker_min_age_taus(text: str) -> float:
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0.0 <= value <= 100.0):
+        raise argparse.ArgumentTypeError(
+            f"--tracker-min-age-taus must be a number in [0, 100] (position time constants), got {text!r}"
+        )
+    return value
+
+
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, help="sensor noise seed (integer >= 0)")
     p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
@@ -139,6 +153,15 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
         metavar="C",
         help="the gate's threshold on the axis confidence 1 − λmin/λmax, in [0, 1] (default 0.5, an "
         "assumption: evservo/axis.py)",
+    )
+    p.add_argument(
+        "--tracker-min-age-taus",
+        dest="tracker_min_age_taus",
+        type=_tracker_min_age_taus,
+        metavar="N",
+        help="the age a supported event-tracker cluster needs before it becomes the tracked one (stage 2's "
+        "features), in position time constants, in [0, 100] (default 1: 25 ms; 0: from the event that makes it "
+        "supported, the old rule; evservo/pipeline/tracker_config.py)",
     )
     p.add_argument(
         "--limit-scaling",
@@ -334,6 +357,7 @@ def _scenario(args, mode=None, speed=None):
         estimator_sigma_classical_px=args.estimator_sigma_classical_px,
         estimator_accel_psd_m2_s3=args.estimator_accel_psd,
         estimator_max_bridge_s=args.estimator_bridge_s,
+        tracked_min_age_taus=args.tracker_min_age_taus,
     )
 
 

@@ -191,6 +191,7 @@ class Scenario:
         estimator_sigma_classical_px: float | None = None,
         estimator_accel_psd_m2_s3: float | None = None,
         estimator_max_bridge_s: float | None = None,
+        tracked_min_age_taus: float | None = None,
     ) -> Scenario:
         """A copy with the command line's overrides (None: unchanged), through
         :func:`evservo.loop.overrides.override_scenario` like every other override. ``speed_m_s``: see
@@ -200,7 +201,9 @@ class Scenario:
         ``limit_scaling``: the arm's (``settings.arm.limit_scaling``). ``estimator``
         and its parameters (:class:`~evservo.control.estimator.EstimatorConfig`): ``estimator_sigma_px``
         the event features' σ (DVS px), ``estimator_sigma_classical_px`` the frame camera's (its px); the
-        process noise and the bridge set both sensors' alike."""
+        process noise and the bridge set both sensors' alike. ``tracked_min_age_taus``: the event tracker's
+        (:class:`~evservo.pipeline.tracker_config.TrackerConfig`; its defaults for the rest when the
+        scenario names no tracker config)."""
         given = {
             "seed": seed,
             "duration_s": duration_s,
@@ -224,6 +227,11 @@ class Scenario:
             given[f"{table}.accel_psd_m2_s3"] = estimator_accel_psd_m2_s3
             given[f"{table}.max_bridge_s"] = estimator_max_bridge_s
         changes = {k: v for k, v in given.items() if v is not None}
+        if tracked_min_age_taus is not None:
+            from ..pipeline.tracker_config import TrackerConfig
+
+            tracker = self.settings.pipeline.tracker or TrackerConfig()
+            changes["pipeline.tracker"] = replace(tracker, tracked_min_age_taus=tracked_min_age_taus)
         if frame_rate_hz is not None:
             if not (_num(frame_rate_hz) and frame_rate_hz > 0):
                 raise ValueError(f"frame_rate_hz must be > 0 (Hz), got {frame_rate_hz!r}")

@@ -72,6 +72,7 @@ tracker_fields = st.fixed_dictionaries(
         "support_threshold": _finite(1.0, 200.0),
         "max_clusters": st.integers(1, 32),
         "switch_ratio": _finite(1.0, 10.0),
+        "tracked_min_age_taus": _finite(0.0, 100.0),
     },
 )
 changes = st.fixed_dictionaries(
