@@ -17,9 +17,16 @@ Gains (the map's Table 5.1: each configuration's highest stable gain of the λ s
 "Holds": the robot's true centre never leaves the active camera's image (``not summary["lost"]``).
 
 Measured (the figures asserted below, with two DVS packets of tolerance on each latency):
-- Two-tone top, 0.3 m/s: the event tracker commands at 14 ms, the frame camera at 59 ms, the paper's
+- Two-tone top, 0.3 m/s: the event tracker commands at 38 ms, the frame camera at 59 ms, the paper's
   AVF at 339 ms (it needs 0.09 m of travel: tests/loop/test_physical_bounds.py); all three hold.
-- Textured top, 0.3 m/s: tracker 12 ms, AVF 56 ms, a three-frame camera 139 ms; all hold.
+- Textured top, 0.3 m/s: tracker 67 ms, AVF 56 ms, a three-frame camera 139 ms; all hold.
+
+The tracker's figures are those of its default since issue 18's fix (a cluster is tracked once it has
+lived 25 ms, ``TrackerConfig.tracked_min_age_taus``), measured at seed 0 on 2026-12-21. Under the old
+rule (tracked from its first support) the last report measured 14 ms and 12 ms, and both were commands
+away from the target: the first supported cluster sat on the robot's trailing edge (two-tone) or
+mid-line (textured), 12.6 and 4.7 px behind s_d; at 1 /s on the textured top the old rule's first
+command toward the target came at 66 ms, the new rule's first command (67 ms) goes toward it.
 - Textured top, 0.9 m/s: the frame camera (model pipeline) holds, both event sources at their 1 /s lose.
 - Two-tone top, 1.2 m/s: the tracker holds and the model's frame camera holds, a three-frame camera
   loses; the AVF loses from 0.9 m/s.
@@ -88,7 +95,7 @@ def _latency_ms(summary: dict) -> float:
 def test_two_tone_top_the_tracker_commands_first_then_frames_then_the_avf(cells):
     c = cells[("two_tone", 0.3)]
     tol = 2e3 * PACKET_S
-    assert _latency_ms(c["tracker"]) == pytest.approx(14.0, abs=tol)
+    assert _latency_ms(c["tracker"]) == pytest.approx(38.0, abs=tol)
     assert _latency_ms(c["frames"]) == pytest.approx(59.0, abs=tol)
     assert _latency_ms(c["avf"]) == pytest.approx(339.0, abs=tol)
     assert all(not s["lost"] for s in c.values())
@@ -97,7 +104,7 @@ def test_two_tone_top_the_tracker_commands_first_then_frames_then_the_avf(cells)
 def test_textured_top_both_event_sources_command_before_a_three_frame_camera(cells):
     c = cells[("textured", 0.3)]
     tol = 2e3 * PACKET_S
-    assert _latency_ms(c["tracker"]) == pytest.approx(12.0, abs=tol)
+    assert _latency_ms(c["tracker"]) == pytest.approx(67.0, abs=tol)
     assert _latency_ms(c["avf"]) == pytest.approx(56.0, abs=tol)
     assert _latency_ms(c["frames_3"]) == pytest.approx(139.0, abs=tol)
     assert all(not s["lost"] for s in c.values())

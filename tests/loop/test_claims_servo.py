@@ -14,8 +14,11 @@ motion); "holds": ``not lost``. The arm's bound is 1.09 m/s (the camera speed it
 in any run of the map): 1.5 m/s is above it.
 
 Measured (asserted with two DVS packets of tolerance on each latency):
-- Two-tone top, 0.3 m/s: toward the target the tracker at 16 ms, the frame camera at 59 ms, the AVF at
-  339 ms; all hold.
+- Two-tone top, 0.3 m/s: toward the target the tracker at 38 ms, the frame camera at 59 ms, the AVF at
+  339 ms; all hold. The tracker's is its default since issue 18's fix (a cluster is tracked once it has
+  lived 25 ms, ``TrackerConfig.tracked_min_age_taus``; seed 0, 2026-12-21): its first command is that
+  one, and the camera never moves backwards. Under the old rule (tracked from its first support, the
+  map's runs) 16 ms, after a first command at 14 ms away from the target and 0.15 mm of backward motion.
 - Textured top, 0.9 m/s (below the arm's bound): the tracker, the AVF and the frame camera all hold.
 - Two-tone top, 1.5 m/s (above it): the tracker holds, the frame camera loses.
 """
@@ -71,7 +74,7 @@ def _toward_ms(summary: dict) -> float:
 def test_two_tone_top_the_tracker_commands_toward_the_target_first_then_frames_then_the_avf(cells):
     c = cells[("two_tone", 0.3)]
     tol = 2e3 * PACKET_S
-    assert _toward_ms(c["tracker"]) == pytest.approx(16, abs=tol)
+    assert _toward_ms(c["tracker"]) == pytest.approx(38, abs=tol)
     assert _toward_ms(c["frames"]) == pytest.approx(59, abs=tol)
     assert _toward_ms(c["avf"]) == pytest.approx(339, abs=tol)
     assert not any(s["lost"] for s in c.values())
