@@ -375,7 +375,8 @@ TRACKER_SLIDERS: tuple[SliderSpec[LoopSettings], ...] = (
         1,
         200,
         1,
-        "a cluster is supported (can drive the arm) while its support is at least this (jAER 10)",
+        "a cluster is supported while its support is at least this (jAER 10); it drives the arm once it is "
+        "also the min tracked age old",
         "support_threshold",
         1.0,
     ),
@@ -397,6 +398,17 @@ TRACKER_SLIDERS: tuple[SliderSpec[LoopSettings], ...] = (
         0.1,
         "another cluster becomes the tracked one when its support exceeds the tracked one's by this",
         "switch_ratio",
+        1.0,
+    ),
+    _tracker_spec(
+        "trk_min_age",
+        "min tracked age (τ_pos)",
+        0.0,
+        4.0,
+        0.1,
+        "a supported cluster becomes the tracked one (drives the arm) only this many position τ after its "
+        "birth: younger, its centre is its first edge's events, not the object's (1; 0 the old rule)",
+        "tracked_min_age_taus",
         1.0,
     ),
 )
