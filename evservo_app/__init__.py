@@ -52,5 +52,6 @@ Entry points
     - :mod:`evservo_app.gui.settings_file` — Settings file: export (a download), load (upload or a server file);
     - :mod:`evservo_app.gui.live_controls` — the Live camera folder: connect, record a clip (download), disconnect;
     - :mod:`evservo_app.gui.upload_guard` — refuses an upload over the limit before it is transferred;
-    - :mod:`evservo_app.gui.number_hint` — a word when text typed into a number box vanishes.
+    - :mod:`evservo_app.gui.number_hint` — a word when text typed into a number box vanishes;
+    - :mod:`evservo_app.gui.steady_text` — text blocks that keep their height, so the controls below never move.
 """
