@@ -24,6 +24,19 @@ CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
 
 
+IMAGE_HASH_JS = """(img) => {
+  if (!img.complete || img.naturalWidth === 0) return null;
+  const c = document.createElement('canvas');
+  c.width = img.naturalWidth; c.height = img.naturalHeight;
+  const g = c.getContext('2d'); g.drawImage(img, 0, 0);
+  const d = g.getImageData(0, 0, c.width, c.height).data;
+  let h = 0;
+  for (let i = 0; i < d.length; i += 1) h = (h * 31 + d[i]) % 2147483647;
+  return h;
+}"""
+"""A hash of an <img>'s pixels as the page decoded them (null before it loads): the tests compare images by it."""
+
+
 def wait_for(cond, timeout_s: float = 10.0, what: str = "condition", poll_s: float = 0.05):
     """Wait (bounded) for ``cond()`` to be truthy, which another thread or the page brings about; returns it.
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from browser_util import ARTIFACTS, connected_page, dismiss_webgl_notice, free_port, wait_for
+from browser_util import ARTIFACTS, IMAGE_HASH_JS, connected_page, dismiss_webgl_notice, free_port, wait_for
 
 from evservo_app.gui import panels
 from evservo_app.logic import settings_map as sm
@@ -51,17 +51,6 @@ LABELS = (
     "Mode",
 )
 PANELS = (panels.LABEL_EVENTS, panels.LABEL_CLUSTERS, panels.LABEL_RGB)
-
-IMAGE_HASH_JS = """(img) => {
-  if (!img.complete || img.naturalWidth === 0) return null;
-  const c = document.createElement('canvas');
-  c.width = img.naturalWidth; c.height = img.naturalHeight;
-  const g = c.getContext('2d'); g.drawImage(img, 0, 0);
-  const d = g.getImageData(0, 0, c.width, c.height).data;
-  let h = 0;
-  for (let i = 0; i < d.length; i += 1) h = (h * 31 + d[i]) % 2147483647;
-  return h;
-}"""
 
 
 @pytest.fixture(scope="module")

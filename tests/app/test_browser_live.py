@@ -7,14 +7,11 @@ say, with generous timeouts (they only catch a hang). Screenshots: test-artifact
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from browser_util import ARTIFACTS, connected_page, dismiss_webgl_notice, free_port, wait_for
+from browser_util import ARTIFACTS, IMAGE_HASH_JS, connected_page, dismiss_webgl_notice, free_port, wait_for
+from stream_util import kill_stream, start_stream
 
 from evservo.events import DVS128
 from evservo.io import open_events
@@ -26,41 +23,6 @@ pytestmark = pytest.mark.browser
 
 ROOT = Path(__file__).resolve().parents[2]
 WAIT_MS = 120_000  # only a hang takes this long (two loaded cores: a spawned child took over 10 s to start)
-
-IMAGE_HASH_JS = """(img) => {
-  if (!img.complete || img.naturalWidth === 0) return null;
-  const c = document.createElement('canvas');
-  c.width = img.naturalWidth; c.height = img.naturalHeight;
-  const g = c.getContext('2d'); g.drawImage(img, 0, 0);
-  const d = g.getImageData(0, 0, c.width, c.height).data;
-  let h = 0;
-  for (let i = 0; i < d.length; i += 1) h = (h * 31 + d[i]) % 2147483647;
-  return h;
-}"""
-
-
-def start_stream(path: Path, port: int) -> subprocess.Popen:
-    """`evservo stream --loop` in its own session, so that killing it kills its serving child too."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "evservo.cli", "stream", str(path), "--port", str(port), "--loop"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
-        start_new_session=True,
-    )
-    line = proc.stdout.readline()
-    if not line.startswith("streaming"):
-        proc.kill()
-        raise AssertionError(f"evservo stream did not start: {line!r} {proc.stderr.read()!r}")
-    return proc
-
-
-def kill_stream(proc: subprocess.Popen) -> None:
-    """The streamer gone at once, as a camera unplugged or DV closed: SIGKILL to its whole session."""
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait(60)
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +69,7 @@ def test_a_refused_connection_is_one_notification_and_the_simulation_goes_on(pag
 def test_live_stream_panels_rate_clip_then_waiting_then_live_again(page, app, short_recording, tmp_path):
     port = free_port()
     address = f"127.0.0.1:{port}"
-    first = start_stream(short_recording, port)
+    first = start_stream(short_recording, port, "--loop")
     procs = [first]
     try:
         connect(page, app, address)
@@ -155,7 +117,7 @@ def test_live_stream_panels_rate_clip_then_waiting_then_live_again(page, app, sh
         page.screenshot(path=str(ARTIFACTS / "app_live_waiting.png"))
 
         # it starts again: live again, one reconnection more
-        procs.append(start_stream(short_recording, port))
+        procs.append(start_stream(short_recording, port, "--loop"))
         wait_for(lambda: app.runner.published.snapshot.connects == before + 1, 180, "the source to reconnect")
         page.get_by_text(f"Live: tcp://{address}").first.wait_for(timeout=WAIT_MS)
         page.get_by_text("reconnections: 1 ·").first.wait_for(timeout=WAIT_MS)

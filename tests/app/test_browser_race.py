@@ -14,8 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser_util import ARTIFACTS, connected_page, dismiss_webgl_notice, free_port, wait_for
-from test_browser import IMAGE_HASH_JS
+from browser_util import ARTIFACTS, IMAGE_HASH_JS, connected_page, dismiss_webgl_notice, free_port, wait_for
 
 from evservo_app.main import default_app
 

@@ -10,7 +10,6 @@ hang.
 from __future__ import annotations
 
 import asyncio
-import os
 import subprocess
 import sys
 import time
@@ -21,6 +20,7 @@ import numpy as np
 import pytest
 import viser
 from browser_util import free_port
+from stream_util import start_stream, stop_stream
 
 from evservo.events import SensorSize, make_events
 from evservo.io import open_events, write_events
@@ -41,30 +41,6 @@ w = dv.io.NetworkWriter("127.0.0.1", int(sys.argv[1]), dv.io.Stream.FrameStream(
 print("listening", flush=True)
 time.sleep(120)
 """
-
-
-def start_stream(path: Path, port: int, *extra: str) -> subprocess.Popen:
-    """`evservo stream` in its own session (so the whole of it can be killed); returns once it listens."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "evservo.cli", "stream", str(path), "--port", str(port), *extra],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-        start_new_session=True,
-    )
-    line = proc.stdout.readline()
-    if not line.startswith("streaming"):
-        proc.kill()
-        raise AssertionError(f"evservo stream did not start: {line!r} {proc.stderr.read()!r}")
-    return proc
-
-
-def stop_stream(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-    proc.wait(HANG_S)
 
 
 class FakeRunner:

@@ -9,7 +9,6 @@ References: the recording itself (every event sent arrives, in order, with the r
 from __future__ import annotations
 
 import json
-import os
 import socket
 import subprocess
 import sys
@@ -17,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stream_util import start_stream, stop_stream
 
 from evservo.cli import main
 from evservo.events import DVS128, SensorSize, make_events
@@ -48,29 +48,6 @@ def cut(tmp_path_factory) -> Path:
     return path
 
 
-def _start_stream(path: Path, port: int, *extra: str) -> subprocess.Popen:
-    """`evservo stream` in its own process; returns once it listens (its first stdout line)."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "evservo.cli", "stream", str(path), "--port", str(port), *extra],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    line = proc.stdout.readline()
-    if not line.startswith("streaming"):
-        proc.kill()
-        raise AssertionError(f"evservo stream did not start: {line!r} {proc.stderr.read()!r}")
-    return proc
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-    proc.wait(HANG_S)
-
-
 def _windows_without_clock(summary: dict) -> list[dict]:
     """Per-window figures that do not carry the sensor clock's origin (a stream stamps on the wall clock)."""
     keys = ("events_read", "events_kept", "transitions", "clusters_max", "band_cluster_max_members", "avf_packets")
@@ -79,7 +56,7 @@ def _windows_without_clock(summary: dict) -> list[dict]:
 
 def _stream_live_and_replay(path: Path, tmp_path: Path, *flags: str) -> tuple[dict, dict, np.ndarray]:
     port = _free_port()
-    proc = _start_stream(path, port)
+    proc = start_stream(path, port)
     try:
         rec = tmp_path / "rec.npz"
         code = main(["live", "--stream", f"127.0.0.1:{port}", "--duration", str(HANG_S), "--reconnects", "0",
@@ -88,7 +65,7 @@ def _stream_live_and_replay(path: Path, tmp_path: Path, *flags: str) -> tuple[di
         assert code == 0
         sent = proc.communicate(timeout=HANG_S)[0]
     finally:
-        _stop(proc)
+        stop_stream(proc)
     assert code == 0 and proc.returncode == 0, sent
     assert main(["replay", str(path), "--out", str(tmp_path / "replay"), "--no-plots", "--no-progress", *flags]) == 0
     live = json.loads((tmp_path / "live" / "summary.json").read_text())
@@ -156,35 +133,42 @@ def test_a_bad_stream_address_is_one_clear_line(address, capsys):
 
 
 def test_a_stream_that_stops_is_waited_for_then_reconnected(cut):
-    """The stream is killed after 5,000 events: the source reports waiting (a gap), and when a new stream
-    listens on the same port it reconnects and events flow again, in order."""
+    """The stream is stopped after 5,000 events: the source reports waiting (a gap), and when a new stream
+    listens on the same port it reconnects and events flow again, in order. (A loaded machine can stall the
+    first stream for longer than the quiet time before it is stopped: a "waiting" then must not start the
+    second streamer while the first still holds the port, so only a wait after the stop does.)"""
     port = _free_port()
-    first = _start_stream(cut, port, "--loop")
+    first = start_stream(cut, port, "--loop")
     procs = [first]
     statuses = []
+    stopped = {}  # once the first streamer is stopped: the source's connects and the statuses seen by then
 
     def on_status(status, detail):
         statuses.append(status)
-        if status == "waiting" and len(procs) == 1:
-            procs.append(_start_stream(cut, port, "--loop"))
+        if status == "waiting" and stopped and len(procs) == 1:
+            procs.append(start_stream(cut, port, "--loop"))
 
     cfg = LiveConfig(stream=("127.0.0.1", port), quiet_s=1.0, backoff_s=0.2, backoff_max_s=1.0, max_reconnects=20)
-    received = []
+    received, after = [], 0
     try:
         with LiveSource(cfg, on_status) as source:
             assert source.connect() == DVS128
             for ev in source.chunks(HANG_S):
                 received.append(ev)
-                if source.counters.events >= 5000 and first.poll() is None:
-                    _stop(first)
-                if source.counters.connects == 2 and sum(e.size for e in received) >= 10_000:
+                if stopped:
+                    after += ev.size
+                elif source.counters.events >= 5000:
+                    stop_stream(first, port)  # and its port free again, for the next streamer
+                    stopped.update(connects=source.counters.connects, statuses=len(statuses))
+                if stopped and source.counters.connects > stopped["connects"] and after >= 5000:
                     break
     finally:
         for p in procs:
-            _stop(p)
+            stop_stream(p)
     c = source.counters
-    assert c.connects == 2 and c.gaps >= 1, c
-    assert statuses.index("waiting") < len(statuses) - 1 - statuses[::-1].index("live")  # live again after waiting
+    assert len(procs) == 2 and c.connects > stopped["connects"] and c.gaps >= 1, c
+    since = statuses[stopped["statuses"] :]
+    assert "waiting" in since and "live" in since[since.index("waiting") :], statuses  # live again after waiting
     t = np.concatenate(received)["t"]
     assert np.all(np.diff(t) >= 0) and c.dropped_backwards == 0
     assert statuses[-1] == "ended"
