@@ -113,14 +113,18 @@ def test_the_dvs_image_changes_over_time(page, app):
     # between two polls, and a click reaches the sim thread only after the websocket and the drain
     wait_for(lambda: app.runner.resets > resets, 60, "the reset")
 
-    def servoing_on_events():
-        snap = app.runner.published.snapshot
+    def servoing_on_events(snap) -> bool:
         return snap.stage == 2 and snap.pipeline_result is not None and snap.pipeline_result.avf is not None
+
+    def outcome():  # one snapshot read once: the next may already be past stage 2
+        snap = app.runner.published.snapshot
+        if servoing_on_events(snap):
+            return "stage 2 with a valid AVF"
+        return "the run ended without it" if snap.sim_time_s > duration_s else None
 
     # judged in simulated time: stage 2 within the scenario's run; the wall-clock limit only catches a hang
     duration_s = app.runner.duration_s
-    wait_for(lambda: servoing_on_events() or app.runner.published.snapshot.sim_time_s > duration_s, 300, "the run")
-    assert servoing_on_events(), "no stage 2 with a valid AVF in the whole scenario run"
+    assert wait_for(outcome, 300, "the run") == "stage 2 with a valid AVF"
     page.wait_for_timeout(150)
     page.screenshot(path=str(ARTIFACTS / "app_stage2_avf.png"))
 
