@@ -125,8 +125,13 @@ def test_the_dvs_image_changes_over_time(page, app):
     # judged in simulated time: stage 2 within the scenario's run; the wall-clock limit only catches a hang
     duration_s = app.runner.duration_s
     assert wait_for(outcome, 300, "the run") == "stage 2 with a valid AVF"
-    page.wait_for_timeout(150)
+    app.runner.pause()  # the picture of that moment: a loaded page can draw a second behind the loop
+    wait_for(lambda: not app.runner.published.playing, 30, "the pause")
+    if app.runner.published.snapshot.stage == 2:  # (it may have reached stage 3 before the pause)
+        page.get_by_text("Stage 2 · AVF servo").first.wait_for(timeout=60_000)
+    page.wait_for_timeout(500)
     page.screenshot(path=str(ARTIFACTS / "app_stage2_avf.png"))
+    app.runner.play()
 
 
 def test_moving_the_lambda_slider_changes_the_core(page, app):
