@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..runs.gains import stable
-from .common import cell, cells, md_table, save_run_record
+from .common import DASH, cell, cells, md_table, save_run_record
 from .figs45 import TOP_HALF_M
 from .params import SuddenStartParams
 from .sudden_start import SERIES, TRACE_DIR, config_of, gain_configs
@@ -175,6 +175,34 @@ def _detail_rows(res: dict, gset_list, accel: float) -> list[list[str]]:
     return rows
 
 
+SWEEP_GAIN_KEY = {"classical": "lambda_classical_per_s", "events": "lambda_per_s", "auto": "lambda_per_s"}
+"""The summary key that holds the gain a mode's sweep varies."""
+
+
+def sweep_rows(res: dict) -> list[list[str]]:
+    """Table 4.1's rows: one per grid gain λ (1/s), each mode's sweep run *at that λ* (reversals,
+    oscillation px, stable, lost, max px), or dashes where the mode did not run it (the frame camera
+    runs only the gains its frame rate admits: :func:`evservo.reproduce.sudden_start.classical_gains`)."""
+    by_gain = {m: {float(r[SWEEP_GAIN_KEY[m]]): r for r in res["sweep"][m]} for m in SWEEP_GAIN_KEY}
+    rows = []
+    for lam in res["sweep_grid_per_s"]:
+        row = [cell(lam, 0)]
+        for m in SWEEP_GAIN_KEY:
+            r = by_gain[m].get(float(lam))
+            if r is None:
+                row += [DASH] * 5
+                continue
+            row += [
+                cell(r["camera_reversals"], 0),
+                cell(r.get("oscillation_px"), 2),
+                cell(r["stable"]),
+                cell(r["lost"]),
+                cell(r["max_error_px"]),
+            ]
+        rows.append(row)
+    return rows
+
+
 def markdown(res: dict, figs: dict, command: str) -> str:
     g, lim = res["gains"], res["limits"]
     out = ["## 4. The sudden start: auto, events and classical", ""]
@@ -234,19 +262,7 @@ def markdown(res: dict, figs: dict, command: str) -> str:
         + ".",
         "",
     ]
-    rows = []
-    for i, lam in enumerate(res["sweep_grid_per_s"]):
-        row = [cell(lam, 0)]
-        for m in ("classical", "events", "auto"):
-            r = res["sweep"][m][i]
-            row += [
-                cell(r["camera_reversals"], 0),
-                cell(r.get("oscillation_px"), 2),
-                cell(r["stable"]),
-                cell(r["lost"]),
-                cell(r["max_error_px"]),
-            ]
-        rows.append(row)
+    rows = sweep_rows(res)
     out.append(
         md_table(
             ["λ (1/s)"]
