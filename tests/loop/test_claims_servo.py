@@ -4,8 +4,9 @@
 The servo is the project's default for every source: ωz only while the features' axis confidence is at
 least 0.5 (``rotation_rule = "gated"``), translation scaled to the joint limits before rotation
 (``limit_scaling = "separate"``), no estimator. Gains: each configuration's highest stable one under the
-oscillation rule in the map's λ sweep (0.3 m/s, 5 m/s², seeds 0 and 1, grid 1…90 /s): the event tracker
-90 /s (the grid's top), the AVF 4 /s on the two-tone top and 16 /s on the textured one, the frame camera
+oscillation rule in the map's λ sweep (0.3 m/s, 5 m/s², seeds 0–3, grid 1…90 /s): the event tracker
+90 /s (the grid's top), the AVF 4 /s on the two-tone top and 8 /s on the textured one (16 /s on seeds 0
+and 1 alone), the frame camera
 30 /s at the model's pipeline (30 fps, 10 ms exposure, 20.5 ms to its features).
 
 Scenarios: the built-in sudden starts (rest 0.5 s, 5 m/s² to the speed, cruise 0.45 m, stop), 1.5 s past
@@ -35,7 +36,7 @@ pytestmark = pytest.mark.slow
 ACCEL_M_S2 = 5.0
 AFTER_ONSET_S = 1.5
 TOPS = {"two_tone": "sudden-start", "textured": "sudden-start-textured"}
-GAINS_PER_S = {("avf", "two_tone"): 4.0, ("avf", "textured"): 16.0, ("tracker", "two_tone"): 90.0}
+GAINS_PER_S = {("avf", "two_tone"): 4.0, ("avf", "textured"): 8.0, ("tracker", "two_tone"): 90.0}
 GAINS_PER_S[("tracker", "textured")] = 90.0
 FRAME_GAIN_PER_S = 30.0
 PACKET_S = 1e-3
