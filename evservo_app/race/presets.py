@@ -1,11 +1,12 @@
 """Presets for the crossover: a scenario, stage 2's source, a race pair, a latency budget and the gains.
 
 Named by their conditions (robot top, frame pipeline), not by a winner: which arm answers first is
-what the race then shows. The gains are each source's highest stable ones from the project's λ sweep
-(``scripts/sweep_lambda.py``, sudden start at 0.3 m/s, 4 seeds; docs/results.md and the docstring of
-:class:`evservo.loop.LoopSettings`): the frame camera 20, 12, 12 /s at 1, 2, 3 frames of delay at
-30 fps; the event sources 1 /s on the textured top (:data:`~evservo.loop.builtin_scenarios.
-TEXTURED_EVENT_GAIN_PER_S`), 2 /s for the AVF on the two-tone top (the LoopSettings default).
+what the race then shows. The gains are each configuration's highest stable ones in the map's λ sweep
+(``evservo reproduce --only crossover``, docs/results.md Table 5.1: sudden start at 0.3 m/s, 5 m/s², four
+seeds, grid 1…90 /s, stability by oscillation of the true image error, the servo of issue 18), so that
+each arm runs the servo built for its sensor: the event tracker 90 /s (the grid's top), the AVF 4 /s on
+the two-tone top and 8 /s on the textured one, the frame camera 16, 16, 8 /s at 1, 2, 3 frames of delay
+at 30 fps. The race also runs each arm's own default rotation rule and joint-limit scaling.
 """
 
 from __future__ import annotations
@@ -13,18 +14,17 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from evservo.loop import LoopSettings
-from evservo.loop.builtin_scenarios import TEXTURED_EVENT_GAIN_PER_S
 from evservo.world import frame_camera as fc
 
 from .budget import LatencyBudget, frames_delay
 from .loop import RACE_PAIRS
 from .plan import LoopPlan
 
-FRAME_GAIN_PER_S = {1: 20.0, 2: 12.0, 3: 12.0}
-"""The frame camera's highest stable gain (1/s) at 1, 2, 3 frames of delay, 30 fps (scripts/sweep_lambda.py;
-the docstring of LoopSettings)."""
-AVF_TWO_TONE_GAIN_PER_S = LoopSettings().lambda_per_s
-"""2 /s: the AVF's highest stable gain on the two-tone top (the LoopSettings default)."""
+FRAME_GAIN_PER_S = {1: 16.0, 2: 16.0, 3: 8.0}
+"""The frame camera's highest stable gain (1/s) at 1, 2, 3 frames of delay, 30 fps (the map's sweep, Table 5.1)."""
+EVENT_GAIN_PER_S = {("tracker", "textured"): 90.0, ("avf", "textured"): 8.0, ("avf", "two_tone"): 4.0}
+"""The event sources' highest stable gains (1/s) per (source, robot top) in the map's sweep (Table 5.1; 90 /s
+is the grid's top, so the tracker's is a lower bound)."""
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ PRESETS: tuple[Preset, ...] = (
         "tracker",
         "event tracker vs frame camera",
         _frames(3),
-        TEXTURED_EVENT_GAIN_PER_S,
+        EVENT_GAIN_PER_S[("tracker", "textured")],
         FRAME_GAIN_PER_S[3],
     ),
     Preset(
@@ -81,7 +81,7 @@ PRESETS: tuple[Preset, ...] = (
         "avf",
         "AVF vs frame camera",
         _frames(1),
-        TEXTURED_EVENT_GAIN_PER_S,
+        EVENT_GAIN_PER_S[("avf", "textured")],
         FRAME_GAIN_PER_S[1],
     ),
     Preset(
@@ -90,7 +90,7 @@ PRESETS: tuple[Preset, ...] = (
         "avf",
         "AVF vs frame camera",
         _frames(1),
-        AVF_TWO_TONE_GAIN_PER_S,
+        EVENT_GAIN_PER_S[("avf", "two_tone")],
         FRAME_GAIN_PER_S[1],
     ),
 )
