@@ -6,8 +6,8 @@ least 0.5 (``rotation_rule = "gated"``), translation scaled to the joint limits 
 (``limit_scaling = "separate"``), no estimator. Gains: each configuration's highest stable one under the
 oscillation rule in the map's λ sweep (0.3 m/s, 5 m/s², seeds 0–3, grid 1…90 /s): the event tracker
 90 /s (the grid's top), the AVF 4 /s on the two-tone top and 8 /s on the textured one (16 /s on seeds 0
-and 1 alone), the frame camera
-30 /s at the model's pipeline (30 fps, 10 ms exposure, 20.5 ms to its features).
+and 1 alone), the frame camera 30 /s at the model's pipeline (30 fps, 10 ms exposure, 20.5 ms to its
+features).
 
 Scenarios: the built-in sudden starts (rest 0.5 s, 5 m/s² to the speed, cruise 0.45 m, stop), 1.5 s past
 the onset, seed 0. "Toward": ``first_toward_command_s`` (the first command with 1 cm/s along the target's
