@@ -114,7 +114,15 @@ class App:
         self.clip_hold = threading.Event()  # set while a clip moves the 3D view step by step: the GUI thread waits
         self.timeline_controls.clip.show_step, self.timeline_controls.clip.hold = self.show_step, self.clip_hold
         self.controls = Controls(
-            gui, self.runner, settings, scenarios, scenario, self.notify, self._has_sd, defaults=self.book.settings
+            gui,
+            self.runner,
+            settings,
+            scenarios,
+            scenario,
+            self.notify,
+            self._has_sd,
+            defaults=self.book.settings,
+            robot_top=lambda name: self.book.scenario(name).robot_top,
         )
         self.timeline_controls.follow(self.controls)
         self.replay = ReplayControls(gui, self.runner, self.notify, data=data)

@@ -23,6 +23,7 @@ from evservo.control.ibvs import IBVSConfig, ibvs_twist, pixels_to_normalised
 from evservo.control.kinematics import ArmKinematics, view_pose_q
 from evservo.events import seconds_to_us
 from evservo.loop import builtin
+from evservo.loop.gains import source_gain_per_s
 from evservo.pipeline.config import ClassifyConfig
 from evservo.world.assets import DVS_FRAME as DVS
 from evservo.world.assets import HOME_CAMERA_HEIGHT_M, TABLE_TOP_Z_M
@@ -51,7 +52,9 @@ def main(argv: list[str] | None = None) -> None:
     sensor.reset(0, world.render_intensity(DVS))
     pipeline = EventPipeline(PipelineConfig(classify=ClassifyConfig(tau1_us=7_400, tau2_us=67_000)))
     s_d = pixels_to_normalised(load_sd(default_sd_path("textured"))[DVS].points_px, K).ravel()
-    ibvs = IBVSConfig(lambda_per_s=1.0)  # the textured top's highest stable event gain (docs/results.md)
+    # the AVF's own gain on this top (the map's pick, evservo/loop/gains.py), translation only: the AVF's
+    # orientation is not what events measure well (docs/results.md, the rotation gate)
+    ibvs = IBVSConfig(lambda_per_s=source_gain_per_s("avf", "textured"), dofs="translation")
     arm = ArmControllerConfig(posture_q_rad=tuple(q0))
 
     first_command_s = None

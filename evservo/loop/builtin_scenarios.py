@@ -35,21 +35,17 @@ def sudden_start(speed_m_s: float = 0.3, accel_m_s2: float = 5.0) -> Scenario:
     )
 
 
-TEXTURED_EVENT_GAIN_PER_S = 1.0
-"""The event servos' highest stable gain on the textured top (1/s; scripts/sweep_lambda.py, docs/results.md)."""
-
-
 def sudden_start_textured(speed_m_s: float = 0.3, accel_m_s2: float = 5.0) -> Scenario:
     """The sudden start with the textured robot top: its band transitions need 5 mm of travel
-    (the width of its two lines) instead of the two-tone top's 0.09 m. Its event gain is the highest
-    stable one of ``scripts/sweep_lambda.py`` on this top, 1 /s (docs/results.md)."""
+    (the width of its two lines) instead of the two-tone top's 0.09 m. Its event gain is the AVF's own on
+    this top (:mod:`evservo.loop.gains`: 8 /s, the map's pick)."""
     sc = sudden_start(speed_m_s, accel_m_s2)
     return replace(
         sc,
         name="sudden-start-textured",
         robot_top="textured",
         description=sudden_start_textured.__doc__.split(":")[0].strip(),
-        settings=replace(sc.settings, lambda_per_s=TEXTURED_EVENT_GAIN_PER_S),
+        settings=sc.settings.with_source(sc.settings.source, "textured"),
     )
 
 

@@ -112,7 +112,8 @@ def scenario_path(scenario, key: str) -> tuple[str, ...] | None:
 
 def override_scenario(scenario, values: Mapping[str, Any], *, what: str | None = None):
     """``scenario`` with ``values`` (scenario key → value) set, :data:`SPEED_KEY` last (it scales the
-    robots' paths as they are then). A key that names nothing is a ValueError naming it."""
+    robots' paths as they are then). A key that names nothing is a ValueError naming it. A change of
+    source or robot top without a λ carries the source's own gain (:func:`follow_source`)."""
     paths, names, speed = {}, {}, None
     for key, value in values.items():
         if key == SPEED_KEY:
@@ -124,4 +125,16 @@ def override_scenario(scenario, values: Mapping[str, Any], *, what: str | None =
         paths[".".join(path)] = value
         names[".".join(path)] = key
     out = replace_paths(scenario, paths, what=what, names=names)
+    out = follow_source(scenario, out, lambda_given="settings.lambda_per_s" in paths)
     return out if speed is None else out.with_speed(coerce(speed, 0.0))
+
+
+def follow_source(before, after, *, lambda_given: bool):
+    """Scenario ``after`` (a change of ``before``) at its source's own gain when the change moved stage 2's
+    source or the robot's top and gave no λ; else ``after`` as it is. The command line, sweeps and scenario
+    files apply changes through this rule, so ``--source tracker`` runs the tracker's gain, not the AVF's
+    (:mod:`evservo.loop.gains`)."""
+    moved = (after.settings.source, after.robot_top) != (before.settings.source, before.robot_top)
+    if lambda_given or not moved:
+        return after
+    return replace(after, settings=after.settings.with_source(after.settings.source, after.robot_top))

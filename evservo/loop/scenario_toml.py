@@ -22,7 +22,7 @@ from ..pipeline.config import PipelineConfig
 from ..pipeline.tracker_config import TrackerConfig
 from ..world.paths import SEGMENT_KINDS, RobotPath
 from .builtin_scenarios import BUILTIN, builtin
-from .overrides import replace_paths
+from .overrides import follow_source, replace_paths
 from .scenario import Scenario
 from .settings import LoopSettings
 
@@ -239,8 +239,10 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if tunables:
         changes["settings"] = _located(ROOT, "LoopSettings", replace_paths, settings, tunables)
     if base is not None:
-        return _located(ROOT, "Scenario", replace_paths, base, changes)
-    return _located(ROOT, "Scenario", Scenario, **changes)
+        out = _located(ROOT, "Scenario", replace_paths, base, changes)
+    else:
+        out = _located(ROOT, "Scenario", Scenario, **changes)
+    return follow_source(base or defaults, out, lambda_given="lambda_per_s" in table)
 
 
 MAX_TOML_BYTES = 1 << 20

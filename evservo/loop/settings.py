@@ -8,7 +8,7 @@ carries the settings a run starts with.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from ..axis import AXIS_CONFIDENCE_MIN, check_axis_confidence_min
 from ..control.arm import ArmControllerConfig
@@ -17,6 +17,7 @@ from ..control.estimator import ESTIMATORS, EstimatorConfig
 from ..control.rotation import check_rotation_rule
 from ..control.stages import EVENT_SOURCES, MODES, StageConfig
 from ..pipeline.config import PipelineConfig
+from .gains import FRAME_GAIN_PER_S, SOURCE_GAIN_PER_S, source_gain_per_s
 
 DEFAULT_PIPELINE = PipelineConfig()
 """The loop's pipeline: the pipeline's own defaults (the background-activity filter at 2 ms, as
@@ -41,10 +42,10 @@ class LoopSettings:
       used as is when ``stages.band_fixed_by_user``, else stage 1 places the band around τ_b.
     - ``lambda_per_s``: IBVS gain on the event features (stage 2, 1/s); ``lambda_classical_per_s``:
       on the frame camera (stage 3, 1/s). Each source has its own rate and latency, hence its own
-      stable gain; the defaults are the highest stable ones of ``scripts/sweep_lambda.py`` (sudden
-      start at 0.3 m/s, 4 seeds; docs/results.md): 2 /s for the AVF on the two-tone top (4 /s for
-      the event tracker; 1 /s for both on the textured top, whose built-in scenario sets it) and
-      30 /s for the frame camera at its default pipeline (20.5 ms; 20, 12, 12 /s at 1, 2, 3 frames).
+      stable gain; the defaults are the map's picks (:mod:`evservo.loop.gains`): 4 /s for the AVF on
+      the two-tone top and 30 /s for the frame camera at its default pipeline. Another source or top
+      carries its own gain through :meth:`with_source` (the tracker 90 /s; the AVF
+      8 /s on the textured top, whose built-in scenario sets it).
     - ``source``: where stage 2 takes its features, one of :data:`~evservo.control.stages.EVENT_SOURCES`:
       ``"avf"`` (the paper's active visual features) or ``"tracker"`` (the event tracker, run with
       ``pipeline.tracker`` or its defaults).
@@ -76,8 +77,8 @@ class LoopSettings:
     """
 
     pipeline: PipelineConfig = DEFAULT_PIPELINE
-    lambda_per_s: float = 2.0
-    lambda_classical_per_s: float = 30.0
+    lambda_per_s: float = SOURCE_GAIN_PER_S[("avf", "two_tone")]
+    lambda_classical_per_s: float = FRAME_GAIN_PER_S
     mode: str = "auto"
     source: str = "avf"
     forced_stage: int | None = None
@@ -128,3 +129,8 @@ class LoopSettings:
         for name in ("feedforward", "render_rgb"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"LoopSettings.{name} must be true or false, got {getattr(self, name)!r}")
+
+    def with_source(self, source: str, robot_top: str) -> LoopSettings:
+        """These settings with stage 2 on ``source`` at that source's own gain on ``robot_top`` (1/s,
+        :func:`evservo.loop.gains.source_gain_per_s`)."""
+        return replace(self, source=source, lambda_per_s=source_gain_per_s(source, robot_top))

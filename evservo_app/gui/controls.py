@@ -28,7 +28,7 @@ from evservo.pipeline.config import FILTER_KINDS
 from ..logic import settings_map as sm
 from ..logic.notify import Notify, guarded
 from ..logic.runner import TIME_SCALE_RANGE, SimRunner
-from ..logic.scenarios import default_settings
+from ..logic.scenarios import default_settings, scenario_robot_top
 from .band_controls import BandControls
 from .writes import Writes
 
@@ -54,11 +54,13 @@ class Controls:
         notify: Notify,
         has_sd: Callable[[int], bool],
         defaults: Callable[[str], LoopSettings] = default_settings,
+        robot_top: Callable[[str], str] = scenario_robot_top,
     ) -> None:
         self._runner = runner
         self._notify = notify
         self._has_sd = has_sd
         self._defaults = defaults
+        self._robot_top = robot_top
         self.lock = threading.RLock()  # re-entrant: a write may run a synchronous callback that takes it
         self.writes = Writes()
         self.settings = settings
@@ -169,6 +171,9 @@ class Controls:
         @self.source.on_update
         async def _(event: viser.GuiEvent) -> None:
             self._change(event.client, self.source, self._source_from_gui, lambda s: sm.SOURCE_LABELS[s.source])
+            with self.lock:  # the λ slider shows the gain the source brought: a change from elsewhere
+                spec = sm.SLIDER_BY_KEY["lambda"]
+                self.writes.put(self.handles["lambda"], spec.clamp(spec.get(self.settings)))
 
         self.repeat.on_update(self._guard("set repeat", lambda c: r.set_repeat(self.repeat.value)))
 
@@ -199,7 +204,10 @@ class Controls:
         label = self.source.value
         if label not in sm.SOURCE_BY_LABEL:
             raise ValueError(f"stage 2 source must be one of {tuple(sm.SOURCE_LABELS.values())}, got {label!r}")
-        return sm.replace_path(s, "source", sm.SOURCE_BY_LABEL[label])
+        source = sm.SOURCE_BY_LABEL[label]
+        if source == s.source:
+            return s
+        return s.with_source(source, self._robot_top(self.scenario_in_force))  # a source brings its own gain
 
     def _mode_from_gui(self, s: LoopSettings) -> LoopSettings:
         label = self.mode.value

@@ -13,3 +13,8 @@ def scenario_names() -> tuple[str, ...]:
 def default_settings(scenario: str) -> LoopSettings:
     """The settings scenario ``scenario`` asks for (what the controls start from)."""
     return load_scenario(scenario).settings
+
+
+def scenario_robot_top(scenario: str) -> str:
+    """The robot top scenario ``scenario`` runs (whose gains a change of source loads)."""
+    return load_scenario(scenario).robot_top

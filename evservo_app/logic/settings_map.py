@@ -148,7 +148,7 @@ SLIDERS: tuple[SliderSpec[LoopSettings], ...] = (
         0.5,
         150,
         0.5,
-        "IBVS gain on the AVF (stage 2): v = −λ L⁺ (s − s_d)",
+        "IBVS gain on stage 2's event source: v = −λ L⁺ (s − s_d); a change of source loads its own (the map's pick)",
         "lambda_per_s",
     ),
     SliderSpec(

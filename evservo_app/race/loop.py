@@ -61,9 +61,13 @@ ARM_RGB = {"A": (255, 176, 0), "B": (0, 200, 255)}
 """Colours telling the arms apart (amber A, cyan B), in images, plot and 3D labels."""
 
 
-def side_settings(settings: LoopSettings, side: RaceSide) -> LoopSettings:
-    """The app's settings as arm ``side`` runs them (its mode and source)."""
-    return replace(settings, mode=side.mode, source=side.source)
+def side_settings(settings: LoopSettings, side: RaceSide, robot_top: str) -> LoopSettings:
+    """The app's settings as arm ``side`` runs them on ``robot_top``: its mode and source. An arm on the
+    settings' own source runs their λ (the user's); an arm on another source runs that source's own gain
+    (:meth:`evservo.loop.LoopSettings.with_source`), as a run that names a source and no λ does."""
+    if side.source == settings.source:
+        return replace(settings, mode=side.mode)
+    return replace(settings.with_source(side.source, robot_top), mode=side.mode)
 
 
 def first_command_s(
@@ -234,7 +238,8 @@ class RaceLoop:
 
     def apply(self, settings: LoopSettings) -> None:
         """Each arm takes ``settings`` with its side's mode and source (raises before either changes)."""
-        sa, sb = side_settings(settings, self.sides[0]), side_settings(settings, self.sides[1])
+        top = self.scenario.robot_top
+        sa, sb = side_settings(settings, self.sides[0], top), side_settings(settings, self.sides[1], top)
         self.a.apply(sa)
         self.b.apply(sb)
         self.settings = settings

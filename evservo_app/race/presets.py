@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from evservo.loop import LoopSettings
+from evservo.loop.gains import SOURCE_GAIN_PER_S
 from evservo.world import frame_camera as fc
 
 from .budget import LatencyBudget, frames_delay
@@ -22,9 +23,6 @@ from .plan import LoopPlan
 
 FRAME_GAIN_PER_S = {1: 16.0, 2: 16.0, 3: 8.0}
 """The frame camera's highest stable gain (1/s) at 1, 2, 3 frames of delay, 30 fps (the map's sweep, Table 5.1)."""
-EVENT_GAIN_PER_S = {("tracker", "textured"): 90.0, ("avf", "textured"): 8.0, ("avf", "two_tone"): 4.0}
-"""The event sources' highest stable gains (1/s) per (source, robot top) in the map's sweep (Table 5.1; 90 /s
-is the grid's top, so the tracker's is a lower bound)."""
 
 
 @dataclass(frozen=True)
@@ -72,7 +70,7 @@ PRESETS: tuple[Preset, ...] = (
         "tracker",
         "event tracker vs frame camera",
         _frames(3),
-        EVENT_GAIN_PER_S[("tracker", "textured")],
+        SOURCE_GAIN_PER_S[("tracker", "textured")],
         FRAME_GAIN_PER_S[3],
     ),
     Preset(
@@ -81,7 +79,7 @@ PRESETS: tuple[Preset, ...] = (
         "avf",
         "AVF vs frame camera",
         _frames(1),
-        EVENT_GAIN_PER_S[("avf", "textured")],
+        SOURCE_GAIN_PER_S[("avf", "textured")],
         FRAME_GAIN_PER_S[1],
     ),
     Preset(
@@ -90,7 +88,7 @@ PRESETS: tuple[Preset, ...] = (
         "avf",
         "AVF vs frame camera",
         _frames(1),
-        EVENT_GAIN_PER_S[("avf", "two_tone")],
+        SOURCE_GAIN_PER_S[("avf", "two_tone")],
         FRAME_GAIN_PER_S[1],
     ),
 )

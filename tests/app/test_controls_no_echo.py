@@ -183,3 +183,21 @@ def test_a_value_that_crossed_an_app_write_is_resent_once_the_control_is_quiet(a
     app.controls.flush_writes()
     app.controls.flush_writes()
     assert len(out.sent) == 1
+
+
+def test_a_change_of_source_loads_its_own_gain_and_the_slider_shows_it(app):
+    """The map picked a gain per source (evservo.loop.gains); choosing a source runs that gain, as
+    ``evservo run --source`` does, and a λ moved afterwards is the user's."""
+    from evservo.loop.gains import source_gain_per_s
+
+    slider = app.controls.handles["lambda"]
+    assert app.controls.settings.source == "avf"
+    set_from_page(app, app.controls.source, sm.SOURCE_LABELS["tracker"])
+    pub = app.runner.run_steps(1)
+    assert pub.settings.source == "tracker"
+    assert pub.settings.lambda_per_s == source_gain_per_s("tracker", "two_tone") == slider.value
+    set_from_page(app, slider, 20.0)
+    assert app.runner.run_steps(1).settings.lambda_per_s == 20.0
+    set_from_page(app, app.controls.source, sm.SOURCE_LABELS["avf"])
+    pub = app.runner.run_steps(1)
+    assert pub.settings.lambda_per_s == source_gain_per_s("avf", "two_tone") == slider.value
