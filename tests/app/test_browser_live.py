@@ -120,7 +120,8 @@ def test_live_stream_panels_rate_clip_then_waiting_then_live_again(page, app, sh
         procs.append(start_stream(short_recording, port, "--loop"))
         wait_for(lambda: app.runner.published.snapshot.connects == before + 1, 180, "the source to reconnect")
         page.get_by_text(f"Live: tcp://{address}").first.wait_for(timeout=WAIT_MS)
-        page.get_by_text("reconnections: 1 ·").first.wait_for(timeout=WAIT_MS)
+        # connects − 1 of them (the first stream may already have stalled and reconnected under load)
+        page.get_by_text(f"reconnections: {before} ·").first.wait_for(timeout=WAIT_MS)
         n = app.runner.published.snapshot.events_run
         wait_for(lambda: app.runner.published.snapshot.events_run > n + 1000, 120, "events after the reconnection")
         # the packet held through the gap is not counted as lag: the lag is the stream's again, far below the gap
