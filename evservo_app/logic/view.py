@@ -114,6 +114,7 @@ class View:
     tracker_tracked_id: int = -1  # id of the tracked tracker cluster (−1 none)
     tracker_px: np.ndarray | None = None  # (4, 2) the tracker's P1, P2, V1, V2
     source: str = "avf"  # stage 2's source: "avf" or "tracker"
+    lambda_classical_per_s: float | None = None  # the frame camera's gain (1/s)
 
 
 def pose_matrix(x_m: float, y_m: float, yaw_rad: float, z_m: float = 0.0) -> np.ndarray:
@@ -221,4 +222,5 @@ def view_of(snap: AnySnapshot, window: tuple[PipelineResult, ...] = (), settings
         tracker_tracked_id=-1 if tracked_result is None else int(tracked_result.tracked_id),
         tracker_px=None if tracked_result is None else _points(tracked_result.points_px),
         source=str(getattr(settings, "source", "avf") or "avf"),
+        lambda_classical_per_s=getattr(snap, "lambda_classical_per_s", None),
     )

@@ -76,9 +76,11 @@ def arm_markdown(view: View, first_s: float | None, arm: str, side, max_error_px
     if max_error_px is not None and np.isfinite(max_error_px):
         err += f" (max {max_error_px:.1f} px)"
     first = f"{first_s * 1e3:.0f} ms after the start" if first_s is not None else "not yet"
+    gain = view.lambda_classical_per_s if side.mode == "classical" else view.lambda_per_s
+    gain_text = f", λ {gain:g} /s" if gain is not None else ""  # each arm's own (an arm on another source: its own)
     return (
         f"<span style='color:{_rgb_hex(ARM_RGB[arm])}'>**Arm {arm}: {md_text(side.label)}**</span> "
-        f"(mode {md_text(side.mode)}, source {md_text(side.source)})  \n"
+        f"(mode {md_text(side.mode)}, source {md_text(side.source)}{gain_text})  \n"
         f"stage {view.stage} · error {err} · first command {first}" + ("  \n**TARGET LOST**" if view.lost else "")
     )
 

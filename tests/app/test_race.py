@@ -133,6 +133,27 @@ def test_a_preset_builds_the_race_it_names():
         loop.close()
 
 
+def test_the_default_race_runs_each_arm_at_its_own_gain_and_says_so():
+    """No preset: the settings are the scenario's (the AVF's 4 /s); the tracker arm runs its own gain
+    (evservo.loop.gains), and each arm's text names the gain it runs."""
+    from evservo.loop.gains import source_gain_per_s
+    from evservo_app.logic.view import view_of
+    from evservo_app.race.gui import arm_markdown
+
+    loop = build_loop("sudden-start", LoopPlan(race="event tracker vs frame camera"))
+    try:
+        loop.step()
+        tracker, frames = loop.a.snapshot, loop.b.snapshot
+        assert tracker.lambda_per_s == source_gain_per_s("tracker", "two_tone") != loop.settings.lambda_per_s
+        assert frames.lambda_classical_per_s == loop.settings.lambda_classical_per_s
+        arms = zip((tracker, frames), "AB", loop.sides)
+        texts = [arm_markdown(view_of(snap), None, arm, side) for snap, arm, side in arms]
+        assert "source tracker, λ 90 /s" in texts[0]
+        assert "mode classical, source avf, λ 30 /s" in texts[1]
+    finally:
+        loop.close()
+
+
 # ----------------------------------------------------------------- verdict
 def test_first_command_toward_the_target_on_a_synthetic_trace():
     t = np.arange(0, 1.0, 0.001)
