@@ -33,7 +33,7 @@ from ..control.classical import classical_features
 from ..control.desired import TRACKER_SD, DesiredFeatures, default_sd_path, load_sd
 from ..control.kinematics import ArmKinematics, view_pose_q
 from ..control.stages import StageMachine
-from ..events import DVS128, concatenate, seconds_to_us
+from ..events import DVS128, concatenate, empty_events, seconds_to_us
 from ..pipeline.chain import EventPipeline
 from ..pipeline.config import ClassifyConfig
 from ..pipeline.tracker_config import TrackerConfig
@@ -62,8 +62,20 @@ class ClosedLoop:
     """The whole system for one scenario. Not thread-safe: one thread steps it (the app's sim
     thread); others read :attr:`snapshot` (a frozen object) and call nothing else."""
 
-    def __init__(self, scenario, settings: LoopSettings | None = None, sd: dict | str | None = None) -> None:
+    def __init__(
+        self,
+        scenario,
+        settings: LoopSettings | None = None,
+        sd: dict | str | None = None,
+        dvs_when_idle: bool = True,
+    ) -> None:
         self.scenario = scenario
+        self.dvs_when_idle = dvs_when_idle
+        """Simulate the DVS (render, sensor, pipeline) while no stage needs its events (mode classical):
+        True (default) keeps its image and events for display and the trace; False skips that work (the
+        race's frame-camera arm, whose panel shows the frame camera only). Its packets are then empty, and
+        when the DVS is needed again it starts afresh: its references at the image of that moment,
+        no events in that packet (:meth:`DVSSensor.reset`)."""
         self.settings = settings if settings is not None else scenario.settings
         self.dt_s = 1.0 / scenario.dvs_rate_hz
         self._sd: dict[str, DesiredFeatures] = (
@@ -224,7 +236,11 @@ class ClosedLoop:
             self._q = self._arm.advance_to(t1)
             self._T = self._kin.camera_poses(self._q)
 
-        events, n_samples = self._sample_dvs(t0, t1, path_t0, poses0, T0, timer)  # 2. the DVS's packet
+        if self.dvs_when_idle or s.mode != "classical":  # 2. the DVS's packet
+            events, n_samples = self._sample_dvs(t0, t1, path_t0, poses0, T0, timer)
+        else:
+            events, n_samples = empty_events(), 0
+            self._dvs_image = None  # the DVS is off: it starts afresh when it is needed again
         with timer.part("pipeline"):
             self._result = self._pipeline.process(
                 events, seconds_to_us(t1) + self.scenario.sensor.latency_us, validated=True
@@ -271,6 +287,11 @@ class ClosedLoop:
         When nothing in view moved over the packet (less than :data:`STILL_PX`), the scene is the
         one rendered last, so that image is sampled again instead of rendering it anew."""
         sc, w = self.scenario, self._world
+        if self._dvs_image is None:  # after a time without the DVS (dvs_when_idle): it starts now, no events
+            with timer.part("render_dvs"):
+                self._dvs_image = w.render_intensity(DVS, self._T[DVS])
+            self._sensor.reset(seconds_to_us(t1), self._dvs_image)
+            return empty_events(), 0
         with timer.part("render_dvs"):
             moved = self._probe[DVS].displacement_px(T0, poses0, self._T[DVS], self._poses)
             n = samples_per_packet(moved, t1 - t0, sc.dvs_sampling)
@@ -278,7 +299,7 @@ class ClosedLoop:
         for j in range(1, n + 1):
             f = j / n
             with timer.part("render_dvs"):
-                if moved < STILL_PX and self._dvs_image is not None:
+                if moved < STILL_PX:
                     image = self._dvs_image
                 elif j < n:
                     self._place_robots(path_t0 + f * (self._path_t - path_t0))

@@ -340,6 +340,7 @@ def run_scenario(
     speed_m_s: float | None = None,
     record: bool = False,
     stability: StabilityConfig | None = None,
+    dvs_when_idle: bool | None = None,
 ) -> RunResult:
     """Run ``scenario`` headless for ``duration_s`` (default: the scenario's) and summarise it.
 
@@ -348,6 +349,11 @@ def run_scenario(
     ``stability``: the oscillation rule's thresholds. Given, a run too short to hold its windows after
     the target's onset is refused before it starts (:meth:`StabilityConfig.check_run`); None (the
     defaults, :data:`DEFAULT_STABILITY`) lets a short run through with ``oscillating`` None (not judged).
+    ``dvs_when_idle``: simulate the DVS while no stage needs it (mode classical;
+    :attr:`ClosedLoop.dvs_when_idle <evservo.loop.ClosedLoop>`); None: only when ``record`` keeps its
+    stream. Without it a classical run's control is bit for bit the same and its trace has no events
+    (``n_events`` 0, no transitions), for about 30 % less time per step (sudden start, 3 s: real-time
+    factor 1.31 → 1.88, medians of 4 alternating runs on this 2-core machine, docs/results.md).
     """
     duration = scenario.duration_s if duration_s is None else duration_s
     if stability is None:
@@ -359,7 +365,7 @@ def run_scenario(
         if onset is not None:
             stability.check_run(duration, onset)
     wall0 = time.perf_counter()
-    loop = ClosedLoop(scenario, settings)
+    loop = ClosedLoop(scenario, settings, dvs_when_idle=record if dvs_when_idle is None else dvs_when_idle)
     rec = TraceRecorder()
     packets: list[np.ndarray] = []
     n_steps = int(round(duration / loop.dt_s))

@@ -227,6 +227,9 @@ class RaceLoop:
         except Exception:
             self.a.close()
             raise
+        for arm, side in ((self.a, sides[0]), (self.b, sides[1])):
+            if side.mode == "classical":  # its panel shows the frame camera: its DVS would be work for nothing
+                arm.dvs_when_idle = False
         self.dt_s = self.a.dt_s
         self.apply(settings)
         self._fresh()
