@@ -29,7 +29,7 @@ import collections
 import logging
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -39,6 +39,7 @@ from evservo.io.live import LAG_EDGES_US, LiveConfig, LiveSource, parse_address
 from evservo.pipeline import EventPipeline
 from evservo.runs.packets import iter_packets
 
+from .events_only_snapshot import EventsOnlySnapshot
 from .text import md_text
 
 if TYPE_CHECKING:
@@ -270,7 +271,7 @@ class LiveFeed:
 
 
 @dataclass(frozen=True)
-class LiveSnapshot:
+class LiveSnapshot(EventsOnlySnapshot):
     """What the GUI reads while the live source runs (the fields :func:`evservo_app.logic.view.view_of` looks for,
     and the live figures for the status line).
 
@@ -281,13 +282,6 @@ class LiveSnapshot:
     ``camera_poses``: the parked simulation's, unchanged (the arm is not driven).
     """
 
-    sim_time_s: float
-    step_index: int
-    pipeline_result: PipelineResult | None
-    pipeline_config: PipelineConfig
-    band_us: tuple[int, int]
-    tau_b_us: float | None
-    event_rate_eps: float | None
     live_name: str
     live_status: str
     live_detail: str
@@ -305,11 +299,6 @@ class LiveSnapshot:
     recording: bool
     recorded_events: int
     record_full: bool
-    q: np.ndarray | None = None
-    robot_poses: np.ndarray | None = None
-    camera_poses: dict[str, np.ndarray] | None = None
-    s_d_px_by_source: dict = field(default_factory=dict)
-    stage: int | None = None
     stage_reason: str = NOT_DRIVEN
     mode: str = "live"
 

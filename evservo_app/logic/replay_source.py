@@ -21,7 +21,7 @@ recording starts again from its first packet with a fresh pipeline.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -33,6 +33,7 @@ from evservo.io.isolated import AEDAT4_TIMEOUT_S, read_aedat4_isolated
 from evservo.pipeline import EventPipeline
 from evservo.runs.packets import DEFAULT_MAX_QUIET_US, plan_for_times
 
+from .events_only_snapshot import EventsOnlySnapshot
 from .text import md_text
 
 if TYPE_CHECKING:
@@ -120,29 +121,17 @@ def save_upload(name: str, content: bytes, directory: str | os.PathLike, max_byt
 
 
 @dataclass(frozen=True)
-class ReplaySnapshot:
+class ReplaySnapshot(EventsOnlySnapshot):
     """What the GUI reads while a recording replays (the fields :func:`evservo_app.logic.view.view_of` looks for).
 
     ``sim_time_s``: recording seconds since its first event at the current packet's end;
     ``q``, ``robot_poses``, ``camera_poses``: the parked simulation's, unchanged (the arm idle).
     """
 
-    sim_time_s: float
-    step_index: int
-    pipeline_result: PipelineResult | None
-    pipeline_config: PipelineConfig
-    band_us: tuple[int, int]
-    tau_b_us: float | None
-    event_rate_eps: float | None
     replay_name: str
     replay_duration_s: float
     replay_n_events: int
     replay_events_done: int
-    q: np.ndarray | None = None
-    robot_poses: np.ndarray | None = None
-    camera_poses: dict[str, np.ndarray] | None = None
-    s_d_px_by_source: dict = field(default_factory=dict)
-    stage: int | None = None
     stage_reason: str = "replaying a recording; the arm is idle"
     mode: str = "replay"
 
