@@ -31,7 +31,8 @@ Entry points
     - :mod:`evservo_app.logic.markers` — the timeline's markers (onset, first command, stage switch), strip, legend;
     - :mod:`evservo_app.logic.clip` — the timeline's steps as clip frames (panels, time, markers) and their MP4;
     - :mod:`evservo_app.logic.settings_file` — the settings as a scenario TOML, and such a file read back.
-    - :mod:`evservo_app.logic.live_source` — a live camera or DV stream (read in a child) as a loop; its status.
+    - :mod:`evservo_app.logic.live_source` — a live camera or DV stream (read in a child) as a loop; its status;
+    - :mod:`evservo_app.logic.events_only_snapshot` — the fields the replay's and the live camera's snapshots share.
 
 :mod:`evservo_app.race` — race mode, in one place
     - :mod:`evservo_app.race.loop` — two closed loops in lockstep, their error curves and the verdict;

@@ -73,9 +73,9 @@ class ClosedLoop:
         self.dvs_when_idle = dvs_when_idle
         """Simulate the DVS (render, sensor, pipeline) while no stage needs its events (mode classical):
         True (default) keeps its image and events for display and the trace; False skips that work (the
-        race's frame-camera arm, whose panel shows the frame camera only). Its packets are then empty, and
-        when the DVS is needed again it starts afresh: its references at the image of that moment,
-        no events in that packet (:meth:`DVSSensor.reset`)."""
+        race's frame-camera arm, whose panel shows the frame camera only). Its packets are then empty and
+        the pipeline does not run (no pipeline result); when the DVS is needed again it starts afresh:
+        its references at the image of that moment, no events in that packet (:meth:`DVSSensor.reset`)."""
         self.settings = settings if settings is not None else scenario.settings
         self.dt_s = 1.0 / scenario.dvs_rate_hz
         self._sd: dict[str, DesiredFeatures] = (
@@ -236,15 +236,15 @@ class ClosedLoop:
             self._q = self._arm.advance_to(t1)
             self._T = self._kin.camera_poses(self._q)
 
-        if self.dvs_when_idle or s.mode != "classical":  # 2. the DVS's packet
+        if self.dvs_when_idle or s.mode != "classical":  # 2. the DVS's packet and its pipeline
             events, n_samples = self._sample_dvs(t0, t1, path_t0, poses0, T0, timer)
-        else:
+            with timer.part("pipeline"):
+                self._result = self._pipeline.process(
+                    events, seconds_to_us(t1) + self.scenario.sensor.latency_us, validated=True
+                )
+        else:  # the DVS is off: no packet, no pipeline result; it starts afresh when it is needed again
             events, n_samples = empty_events(), 0
-            self._dvs_image = None  # the DVS is off: it starts afresh when it is needed again
-        with timer.part("pipeline"):
-            self._result = self._pipeline.process(
-                events, seconds_to_us(t1) + self.scenario.sensor.latency_us, validated=True
-            )
+            self._dvs_image = self._result = None
 
         self._frame_camera(t1, timer)  # 3. the frame camera, when its features are wanted
         with timer.part("control"):  # 4. the stage and the band; the stage's features → IBVS → q̇

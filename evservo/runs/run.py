@@ -352,8 +352,8 @@ def run_scenario(
     ``dvs_when_idle``: simulate the DVS while no stage needs it (mode classical;
     :attr:`ClosedLoop.dvs_when_idle <evservo.loop.ClosedLoop>`); None: only when ``record`` keeps its
     stream. Without it a classical run's control is bit for bit the same and its trace has no events
-    (``n_events`` 0, no transitions), for about 30 % less time per step (sudden start, 3 s: real-time
-    factor 1.31 → 1.88, medians of 4 alternating runs on this 2-core machine, docs/results.md).
+    (``n_events`` 0, no transitions, no pipeline result), for 1.8× the real-time factor (sudden start,
+    3 s, alternating runs on this 2-core machine: ``scripts/measure_idle_dvs.py``, docs/results.md).
     """
     duration = scenario.duration_s if duration_s is None else duration_s
     if stability is None:

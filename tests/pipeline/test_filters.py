@@ -251,8 +251,12 @@ def test_median_properties_and_packet_independence(draw, window_us, kernel_px, u
     assert is_subsequence(whole, ev)
     f = MedianFilter(size, window_us, kernel_px)
     parts = []
-    for p in split_at(ev, cuts):
-        now = int(p["t"][-1]) + 1 if (use_now and p.size) else None
+    packets = split_at(ev, cuts)
+    for i, p in enumerate(packets):
+        # the promise now_us makes: no later packet holds an earlier event. A cut may fall between events
+        # of one timestamp, so it is the next packet's first time when that is sooner than last + 1.
+        later = [int(q["t"][0]) for q in packets[i + 1 :] if q.size]
+        now = min([int(p["t"][-1]) + 1, *later[:1]]) if (use_now and p.size) else None
         out = f.process(p, now_us=now)
         if now is not None:  # every complete window is out: nothing before its end waits
             assert f._pending.size == 0 or f._pending["t"][0] >= now // window_us * window_us
