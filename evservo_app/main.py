@@ -68,6 +68,12 @@ def page_url(host: str, port: int) -> str:
     return f"http://[{host}]:{port}" if ":" in host else f"http://{host}:{port}"
 
 
+def shown_view(pub: Published):
+    """The view the main panels and the status line show of ``pub``: in a race, arm A's, under the settings
+    arm A runs (its mode and source; :func:`evservo_app.race.loop.side_settings`)."""
+    return view_of(pub.snapshot, pub.window, pub.race.a_settings if pub.race is not None else pub.settings)
+
+
 class App:
     """The whole app. ``make_loop(name)`` builds a loop for scenario ``name``; ``settings``
     are the initial settings; nothing starts until :meth:`start`."""
@@ -235,7 +241,7 @@ class App:
             if live:
                 self.controls.band.show_in_use(getattr(pub.snapshot, "band_us", None))  # while it follows τ_b
             self.controls.flush_writes()
-            view = view_of(pub.snapshot, pub.window, pub.settings)
+            view = shown_view(pub)
             # a scrubbed step, and the first update back at live, always move the 3D view
             move = not (live and self._shown_live) or self.updates % self.scene_every == 0
             self._shown_live = live
@@ -255,7 +261,7 @@ class App:
 
     def show_step(self, pub: Published) -> None:
         """Move the 3D view (both arms in a race) to ``pub``'s step: a clip's render of it (:attr:`clip_hold`)."""
-        view = view_of(pub.snapshot, pub.window, pub.settings)
+        view = shown_view(pub)
         with self.server.atomic():
             self.scene.update(view, pub.scenario_obj)
             if pub.race is not None:
@@ -275,7 +281,7 @@ class App:
     def _refresh_status(self, pub: Published, view=None) -> None:
         self._status_t = time.perf_counter()
         try:
-            view = view or view_of(pub.snapshot, pub.window, pub.settings)
+            view = view or shown_view(pub)
             self.controls.sync(pub.playing)
             self.controls.flush_writes()
             self.replay.sync(self.runner.replaying)

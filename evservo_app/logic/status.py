@@ -64,7 +64,10 @@ def status_markdown(view: View, pub: Published, gui_hz: float | None) -> str:
                 "Last error: none",
             ]
         )
-    stage = f"{view.stage} · {STAGE_NAMES[view.stage]}" if view.stage in STAGE_NAMES else "–"
+    name = STAGE_NAMES.get(view.stage, "")
+    if view.stage == 2 and view.source == "tracker":
+        name = "event-tracker servo"  # stage 2 on the tracker's features, not the AVF
+    stage = f"{view.stage} · {name}" if view.stage in STAGE_NAMES else "–"
     if view.stage_forced:
         stage += " (forced)"
     error = f"{view.error_px:.1f} px" if view.error_px is not None else "–"

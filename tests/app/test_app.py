@@ -612,6 +612,9 @@ def test_the_status_keeps_its_lines_whatever_they_say_and_a_forced_stage_says_so
         in status_markdown(view_of(forced.snapshot, forced.window, forced.settings), forced, 12.0).splitlines()[0]
     )
     assert "forced" not in plain.splitlines()[0]
+    view = view_of(pub.snapshot, pub.window, pub.settings)
+    avf, tracker = (status_markdown(replace(view, stage=2, source=src), pub, 12.0) for src in ("avf", "tracker"))
+    assert "Stage 2 · AVF servo" in avf and "Stage 2 · event-tracker servo" in tracker  # named by its source
 
 
 @pytest.mark.parametrize(("width", "height"), [(240, 180), (346, 260), (640, 480)])
