@@ -275,7 +275,8 @@ class RaceGUI:
         self._show_race(race is not None)
         if race is None:
             return
-        view_a = view_of(pub.snapshot, pub.window, race.a_settings)
+        if view_a is None:  # the app passes arm A's view, already built under race.a_settings (main.shown_view)
+            view_a = view_of(pub.snapshot, pub.window, race.a_settings)
         view_b = view_of(race.b_snapshot, race.b_window, race.b_settings)
         worst = race.max_errors_px()
         for i, (arm, view) in enumerate((("A", view_a), ("B", view_b))):
