@@ -103,7 +103,12 @@ def test_the_dvs_image_changes_over_time(page, app):
     # the wall-clock limits only catch a hang: a loaded machine draws a frame in seconds, not ms
     first = wait_for(lambda: dvs_image_hash(page), 60, "the DVS image to load")
     t0 = app.runner.published.snapshot.sim_time_s
-    wait_for(lambda: app.runner.published.snapshot.sim_time_s > t0 + 0.3, 120, "0.3 s of simulation")
+
+    def moved_on() -> bool:  # 0.3 s of simulation, or the scenario ended and repeated (its time starts again)
+        t = app.runner.published.snapshot.sim_time_s
+        return t > t0 + 0.3 or t < t0
+
+    wait_for(moved_on, 120, "0.3 s of simulation")
     second = wait_for(lambda: (h := dvs_image_hash(page)) and h != first and h, 60, "a different DVS image")
     assert second != first
     # A picture of the event servo at work: Reset (from the page), then stage 2 with a valid AVF.
