@@ -61,13 +61,20 @@ def axis_confidence(moments, axis) -> float:
         raise ValueError(
             f"axis_confidence needs moments of shape (2, 2) and an axis of shape (2,), got {A.shape}, {u.shape}"
         )
-    norm = math.hypot(u[0], u[1])
-    if not (math.isfinite(norm) and norm > 0.0) or not np.isfinite(A).all():
+    return axis_confidence_of(float(A[0, 0]), float(A[0, 1]), float(A[1, 0]), float(A[1, 1]), float(u[0]), float(u[1]))
+
+
+def axis_confidence_of(a00: float, a01: float, a10: float, a11: float, ux: float, uy: float) -> float:
+    """:func:`axis_confidence` of ``A = [[a00, a01], [a10, a11]]`` (px²) and the axis ``(ux, uy)``, in
+    Python floats: the pipeline calls it on every packet with an AVF, where the 2 × 2 numpy products
+    cost ten times the arithmetic."""
+    norm = math.hypot(ux, uy)
+    if not (math.isfinite(norm) and norm > 0.0) or not all(map(math.isfinite, (a00, a01, a10, a11))):
         return 0.0
-    u = u / norm
-    w = np.array([-u[1], u[0]])
-    along = float(u @ A @ u)
-    across = float(w @ A @ w)
+    ux, uy = ux / norm, uy / norm
+    wx, wy = -uy, ux
+    along = (ux * a00 + uy * a10) * ux + (ux * a01 + uy * a11) * uy
+    across = (wx * a00 + wy * a10) * wx + (wx * a01 + wy * a11) * wy
     if not along > 0.0:
         return 0.0
     return min(1.0, max(0.0, 1.0 - max(across, 0.0) / along))

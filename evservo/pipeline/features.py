@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..axis import axis_confidence as _axis_confidence
+from ..axis import axis_confidence_of as _axis_confidence_of
 from .clusters import WindowMembers
 from .config import FeatureConfig
 
@@ -166,16 +166,19 @@ def _group_moments(ring_xyg, ring_slot, ring_state, slot, out):
 
 def avf_axis_confidence(p1, p2, sums) -> float:
     """The AVF's axis confidence (module docstring) from P1, P2 (px) and the groups' sums ``sums``
-    (2, 6): (n, Σx, Σy, Σx², Σxy, Σy²) of the ON→OFF and the OFF→ON members (px)."""
-    d = np.asarray(p1, dtype=float) - np.asarray(p2, dtype=float)
-    A = 0.25 * np.outer(d, d)
-    for n, sx, sy, sxx, sxy, syy in np.asarray(sums, dtype=float):
+    (2, 6): (n, Σx, Σy, Σx², Σxy, Σy²) of the ON→OFF and the OFF→ON members (px). In Python floats
+    (``A = ¼ d dᵀ + ½ (C₁ + C₂)`` entry by entry): it runs on every packet with an AVF."""
+    dx, dy = float(p1[0]) - float(p2[0]), float(p1[1]) - float(p2[1])
+    a00, a01, a11 = 0.25 * (dx * dx), 0.25 * (dx * dy), 0.25 * (dy * dy)
+    for n, sx, sy, sxx, sxy, syy in np.asarray(sums, dtype=float).tolist():
         if n <= 0:
             return 0.0
         mx, my = sx / n, sy / n
-        cov = np.array([[sxx / n - mx * mx, sxy / n - mx * my], [sxy / n - mx * my, syy / n - my * my]])
-        A += 0.5 * cov
-    return _axis_confidence(A, d)
+        cxy = sxy / n - mx * my
+        a00 += 0.5 * (sxx / n - mx * mx)
+        a01 += 0.5 * cxy
+        a11 += 0.5 * (syy / n - my * my)
+    return _axis_confidence_of(a00, a01, a01, a11, dx, dy)
 
 
 class FeatureExtractor:

@@ -52,6 +52,27 @@ def test_avf_confidence_from_group_sums_is_the_two_group_formula():
     assert avf_axis_confidence((d / 2, 0.0), (-d / 2, 0.0), sums_w) == 0.0
 
 
+def test_avf_confidence_equals_the_moments_of_the_pooled_points_built_with_numpy():
+    """The float-by-float formula against numpy on random groups: A = ¼ d dᵀ + ½ (C₁ + C₂) with numpy's
+    covariances and outer product, c = 1 − wᵀAw / uᵀAu clipped to [0, 1]; most cases fall inside (0, 1)."""
+    rng = np.random.default_rng(7)
+    inside = 0
+    for _ in range(300):
+        p1 = rng.uniform(10, 118, 2)
+        p2 = p1 + rng.normal(0, 8, 2)
+        groups = [rng.normal(0, rng.uniform(0.5, 6), (int(rng.integers(2, 60)), 2)) + c for c in (p1, p2)]
+        m = (p1 + p2) / 2
+        A = sum(0.5 * np.cov((g - g.mean(0) + c - m).T, bias=True) for g, c in zip(groups, (p1, p2)))
+        A = A + 0.25 * np.outer(p1 - p2, p1 - p2)
+        u = (p1 - p2) / np.linalg.norm(p1 - p2)
+        w = np.array([-u[1], u[0]])
+        expected = min(1.0, max(0.0, 1.0 - max(w @ A @ w, 0.0) / (u @ A @ u)))
+        inside += 0.0 < expected < 1.0
+        got = avf_axis_confidence(p1, p2, np.array([_group_sums(g) for g in groups]))
+        assert got == pytest.approx(expected, abs=1e-9)
+    assert inside > 150  # not a test of the clipping alone
+
+
 def _avf_results(length, width, heading, speed=250.0, t_end_us=320_000):
     u = np.array([math.cos(heading), math.sin(heading)])
     obj = TwoToneObject(tuple(CENTRE_PX - 40 * u), heading, speed, length, width)
