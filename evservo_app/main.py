@@ -59,6 +59,12 @@ if TYPE_CHECKING:
 log = logging.getLogger("evservo.app")
 
 DEFAULT_GUI_HZ = 25.0
+GUI_CPU_SHARE = 0.25
+"""The most of the GUI thread's own CPU time per wall second (an assumption, no source: a quarter, so that
+the simulation keeps most of the interpreter they share). After an update that took ``c`` CPU seconds the
+next waits at least ``c (1/share − 1)``. Measured with a race and one tab (software WebGL), alternating
+runs: the app's RTF 0.241/0.325/0.328 uncapped → 0.351/0.365/0.401 at 0.25, GUI pushes 22 → 14 Hz, while
+the page received 2.0–3.0 → 2.7–5.2 image updates a second (it cannot draw more: docs/results.md)."""
 
 
 def page_url(host: str, port: int) -> str:
@@ -206,7 +212,10 @@ class App:
 
     # --------------------------------------------------------------- GUI thread
     def run_gui(self) -> None:
-        """Pull the latest snapshot ``gui_hz`` times a second until :meth:`stop`."""
+        """Pull the latest snapshot ``gui_hz`` times a second until :meth:`stop`. With no tab open only the
+        status line is kept (at 2 Hz): drawing the panels for nobody cost the race in the app half its
+        speed (``python -m evservo_app.measure --race ... --tabs 0``: docs/results.md). An update's CPU time
+        holds the next one back to keep the GUI within :data:`GUI_CPU_SHARE`."""
         period = 1.0 / self.gui_hz
         next_t = time.perf_counter()
         last_seq = -1
@@ -217,12 +226,22 @@ class App:
                 continue
             latest = self.runner.published
             pub = self.cursor.shown(latest)  # the newest record, or the timeline's at the cursor
-            if pub.seq != last_seq:
+            watched = bool(self.server.get_clients())
+            if not watched:  # no tab: panels drawn for nobody would only slow the loops
+                last_seq, self._shown_live = -1, False  # the first tab to connect gets everything redrawn
+                self._gui_times.clear()  # the GUI rate counts from then, not across the time without a tab
+                if time.perf_counter() - self._status_t > 0.5:
+                    self._refresh_status(pub)  # the status (and `ready`) stays current at 2 Hz
+            elif pub.seq != last_seq:
                 last_seq = pub.seq
+                cpu0 = time.thread_time()
                 self.update_once(pub, live=pub is latest)
+                spent = time.thread_time() - cpu0
+                next_t = max(next_t, time.perf_counter() + spent * (1.0 / GUI_CPU_SHARE - 1.0) - period)
             elif time.perf_counter() - self._status_t > 0.5:
                 self._refresh_status(pub)  # paused (or a cursor held): keep the status line current at 2 Hz
-            self._update_timeline(latest)
+            if watched:
+                self._update_timeline(latest)
             next_t += period
             delay = next_t - time.perf_counter()
             if delay < -period:  # fell behind (a slow update): do not burst to catch up

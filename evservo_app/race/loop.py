@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -181,8 +182,15 @@ class RaceState:
     a_settings: LoopSettings
     onset_s: float | None
     first_s: tuple[float | None, float | None]
-    verdict: str
+    since_onset_s: float | None  # sim time since the onset at this step (None: no onset)
+    held: tuple[tuple[float | None, bool], tuple[float | None, bool]]  # as held_text takes it
     curve: np.ndarray  # (n, 3): t s, error A px, error B px
+
+    @cached_property
+    def verdict(self) -> str:
+        """:func:`verdict` of this step, written when first read: the sim thread publishes a state every
+        step, the GUI reads one 25 times a second (the text cost the race's sim thread 3 % of its time)."""
+        return verdict(self.labels, self.first_s, self.since_onset_s, self.held)
 
     def max_errors_px(self) -> tuple[float | None, float | None]:
         """Each arm's largest image error so far (px; None before any finite sample)."""
@@ -283,7 +291,8 @@ class RaceLoop:
             a_settings=self.a.settings,
             onset_s=self._onset,
             first_s=tuple(self._first),
-            verdict=verdict(labels, tuple(self._first), since, tuple(zip(self._largest, self._lost))),
+            since_onset_s=since,
+            held=tuple(zip(self._largest, self._lost)),
             curve=self._curve.data[: self._curve.n],
         )
 

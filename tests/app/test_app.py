@@ -651,3 +651,50 @@ def test_a_recording_of_another_sensor_replays_at_its_own_size(app, tmp_path, wi
     assert colours <= {drawing.ON_RGB, drawing.OFF_RGB} and len(colours) >= 1
     assert app.panels.clusters.image.shape == img.shape
     _back_to_sim(app)
+
+
+def test_with_no_tab_open_only_the_status_is_kept_and_the_first_tab_gets_everything_drawn():
+    """Drawing the panels for nobody halved the race's speed in the app (docs/results.md): with no client
+    the GUI thread keeps only the status line (and `ready`); a tab that connects gets the panels drawn."""
+    a = default_app(port=0, realtime=False)
+    try:
+        a.start()
+        assert a.wait_ready(120)  # set by the status refresh, with no tab
+        steps0, status0 = a.runner.steps_done, a.status.content
+        wait_for(lambda: a.runner.steps_done > steps0 + 200 and a.status.content != status0, what="status moving on")
+        assert a.updates == 0  # no panel, image or 3D update was drawn
+        a.server.get_clients = lambda: {0: object()}  # a tab is open now
+        wait_for(lambda: a.updates >= 3, what="panel updates once a tab is open")
+    finally:
+        a.stop()
+
+
+def test_the_gui_thread_keeps_within_its_cpu_share(app, monkeypatch):
+    """An update that costs c CPU seconds holds the next one back by c (1/share − 1): however slow or loaded
+    the machine, updates of 30 ms CPU come at most once per 30 ms / share of wall time."""
+    import threading
+    import time
+
+    from evservo_app.main import GUI_CPU_SHARE
+
+    cost_s, calls = 0.03, []
+
+    def costly_update(pub=None, live=True):
+        calls.append(time.perf_counter())
+        t0 = time.thread_time()
+        while time.thread_time() - t0 < cost_s:
+            pass
+
+    monkeypatch.setattr(app, "update_once", costly_update)
+    monkeypatch.setattr(app.server, "get_clients", lambda: {0: object()})
+    monkeypatch.setattr(app.cursor, "shown", lambda latest: replace(latest, seq=len(calls) + 10_000))  # always new
+    gui = threading.Thread(target=app.run_gui, daemon=True)
+    gui.start()
+    try:
+        wait_for(lambda: len(calls) >= 6, what="six GUI updates")
+    finally:
+        app._stop.set()
+        gui.join(10)
+        app._stop.clear()
+    gaps = np.diff(calls)
+    assert gaps.min() >= cost_s / GUI_CPU_SHARE * 0.999, gaps  # uncapped at 25 Hz they came every 40 ms
