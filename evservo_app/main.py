@@ -45,7 +45,7 @@ from .logic.notify import Notifier
 from .logic.replay_source import ReplaySnapshot, replay_status_markdown
 from .logic.runner import Published, SimRunner
 from .logic.settings_file import ScenarioBook
-from .logic.status import status_markdown
+from .logic.status import behind, status_markdown
 from .logic.timeline import Cursor, Timeline
 from .logic.view import DVS, RGB, view_of
 from .race.gui import RaceGUI
@@ -60,11 +60,13 @@ log = logging.getLogger("evservo.app")
 
 DEFAULT_GUI_HZ = 25.0
 GUI_CPU_SHARE = 0.25
-"""The most of the GUI thread's own CPU time per wall second (an assumption, no source: a quarter, so that
-the simulation keeps most of the interpreter they share). After an update that took ``c`` CPU seconds the
-next waits at least ``c (1/share − 1)``. Measured with a race and one tab (software WebGL), alternating
-runs: the app's RTF 0.241/0.325/0.328 uncapped → 0.351/0.365/0.401 at 0.25, GUI pushes 22 → 14 Hz, while
-the page received 2.0–3.0 → 2.7–5.2 image updates a second (it cannot draw more: docs/results.md)."""
+"""The most of the GUI thread's own CPU time per wall second while the simulation falls behind its chosen
+time scale (:func:`~evservo_app.logic.status.behind`; an assumption, no source: a quarter, so that the
+simulation keeps most of the interpreter they share). After an update that took ``c`` CPU seconds the next
+waits at least ``c (1/share − 1)``; a loop that keeps its pace leaves the GUI at ``gui_hz``. An update
+costs 12 ms of CPU alone (single loop, sudden start), about 20 ms beside the loop. Measured with one tab
+(software WebGL), figures in docs/results.md: the race's RTF in the app 0.22/0.18 → 0.40, the page
+receiving 2.0–2.3 → 4.8 image updates a second."""
 
 
 def page_url(host: str, port: int) -> str:
@@ -214,8 +216,9 @@ class App:
     def run_gui(self) -> None:
         """Pull the latest snapshot ``gui_hz`` times a second until :meth:`stop`. With no tab open only the
         status line is kept (at 2 Hz): drawing the panels for nobody cost the race in the app half its
-        speed (``python -m evservo_app.measure --race ... --tabs 0``: docs/results.md). An update's CPU time
-        holds the next one back to keep the GUI within :data:`GUI_CPU_SHARE`."""
+        speed (``python -m evservo_app.measure --race ... --tabs 0``: docs/results.md). While the simulation falls
+        behind its pace, an update's CPU time holds the next one back to keep the GUI within
+        :data:`GUI_CPU_SHARE`."""
         period = 1.0 / self.gui_hz
         next_t = time.perf_counter()
         last_seq = -1
@@ -236,8 +239,9 @@ class App:
                 last_seq = pub.seq
                 cpu0 = time.thread_time()
                 self.update_once(pub, live=pub is latest)
-                spent = time.thread_time() - cpu0
-                next_t = max(next_t, time.perf_counter() + spent * (1.0 / GUI_CPU_SHARE - 1.0) - period)
+                if behind(pub):  # the simulation cannot keep its pace: the GUI yields it the interpreter
+                    spent = time.thread_time() - cpu0
+                    next_t = max(next_t, time.perf_counter() + spent * (1.0 / GUI_CPU_SHARE - 1.0) - period)
             elif time.perf_counter() - self._status_t > 0.5:
                 self._refresh_status(pub)  # paused (or a cursor held): keep the status line current at 2 Hz
             if watched:

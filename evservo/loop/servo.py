@@ -79,8 +79,8 @@ class Servo:
     def __init__(self, kin, drive: ArmDriveConfig, q_start: np.ndarray, dt_s: float) -> None:
         self._kin, self._drive, self._dt = kin, drive, dt_s
         self._q_start = tuple(float(v) for v in q_start)
-        self.qdot_cmd = np.zeros(7)
-        """The newest commanded joint velocities (rad/s)."""
+        self._qdot_cmd = np.zeros(7)
+        self._qdot_inputs: tuple | None = None  # twist_to_qdot_checked's arguments, until the drive reads them
         self.qdot_applied = np.zeros(7)
         """What the arm's drive holds now (rad/s)."""
         self.twist = np.zeros(6)
@@ -102,6 +102,20 @@ class Servo:
         self._now: tuple[float, dict[str, np.ndarray]] = (0.0, {})  # the command's time (s) and camera poses
         self.feature_state = "none"
         """The newest command's features: ``"measured"``, ``"bridged"`` (the estimator's prediction) or ``"none"``."""
+
+    @property
+    def qdot_cmd(self) -> np.ndarray:
+        """The newest commanded joint velocities (rad/s). Resolved (the Jacobian, the damped least squares)
+        when first read: the drive reads a command every ``command_period_s`` (2 ms), the loop makes one
+        every packet (1 ms), so every other one was solved for nothing. Its inputs are the step's own
+        immutable arrays, so a late solve gives the same command to the bit."""
+        if self._qdot_inputs is not None:
+            self._qdot_cmd, self._qdot_inputs = twist_to_qdot_checked(*self._qdot_inputs), None
+        return self._qdot_cmd
+
+    @qdot_cmd.setter
+    def qdot_cmd(self, value: np.ndarray) -> None:
+        self._qdot_cmd, self._qdot_inputs = value, None
 
     def latch(self, t_s: float) -> np.ndarray:
         """Latch the newest command into the drive at ``t_s`` when a drive tick is due (acceleration
@@ -142,7 +156,7 @@ class Servo:
         if not np.isfinite(twist).all():
             raise ValueError(f"the {camera} servo's twist must be finite (vx, vy, vz, wx, wy, wz), got {twist}")
         arm, q_posture, limits = self._arm_config(s.arm)
-        self.qdot_cmd = twist_to_qdot_checked(  # camera_twist_to_qdot on the loop's own, checked arrays
+        self._qdot_inputs = (  # camera_twist_to_qdot on the loop's own, checked arrays (solved when read)
             self._kin,
             inputs.q,
             twist,

@@ -25,6 +25,11 @@ BEHIND_FRACTION = 0.9
 (more than 10 % behind: issue 19's rule; smaller lags are the pacer's jitter)."""
 
 
+def behind(pub: Published) -> bool:
+    """Whether the loop plays more than 10 % below the chosen time scale (:data:`BEHIND_FRACTION`)."""
+    return pub.playing and pub.rtf is not None and pub.rtf < BEHIND_FRACTION * pub.time_scale
+
+
 def rtf_text(pub: Published) -> str:
     """Real-time factor against the chosen time scale, marked when the loop cannot keep up with it."""
     if not pub.playing:
@@ -33,7 +38,7 @@ def rtf_text(pub: Published) -> str:
         return "measuring …"
     scale = pub.time_scale
     text = f"{pub.rtf:.2f}×" if scale == 1.0 else f"{pub.rtf:.2f}× of the chosen {scale:g}×"
-    if pub.rtf < BEHIND_FRACTION * scale:
+    if behind(pub):
         text += " — **slower than real time**" if scale == 1.0 else " — **slower than the chosen scale**"
         if pub.capacity is not None:
             text += f" (its steps alone run at {pub.capacity:.2f}×)"

@@ -670,8 +670,9 @@ def test_with_no_tab_open_only_the_status_is_kept_and_the_first_tab_gets_everyth
 
 
 def test_the_gui_thread_keeps_within_its_cpu_share(app, monkeypatch):
-    """An update that costs c CPU seconds holds the next one back by c (1/share − 1): however slow or loaded
-    the machine, updates of 30 ms CPU come at most once per 30 ms / share of wall time."""
+    """While the loop falls behind its pace, an update that costs c CPU seconds holds the next one back by
+    c (1/share − 1): however slow or loaded the machine, updates of 30 ms CPU come at most once per
+    30 ms / share of wall time."""
     import threading
     import time
 
@@ -687,7 +688,9 @@ def test_the_gui_thread_keeps_within_its_cpu_share(app, monkeypatch):
 
     monkeypatch.setattr(app, "update_once", costly_update)
     monkeypatch.setattr(app.server, "get_clients", lambda: {0: object()})
-    monkeypatch.setattr(app.cursor, "shown", lambda latest: replace(latest, seq=len(calls) + 10_000))  # always new
+    # always a new record, of a loop playing at a tenth of its chosen pace (behind it: the GUI yields)
+    behind = lambda latest: replace(latest, seq=len(calls) + 10_000, playing=True, rtf=0.1, time_scale=1.0)  # noqa: E731
+    monkeypatch.setattr(app.cursor, "shown", behind)
     gui = threading.Thread(target=app.run_gui, daemon=True)
     gui.start()
     try:

@@ -13,7 +13,7 @@ from browser_util import FakeLoop, FakeSettings
 
 from evservo_app.logic import runner as runner_module
 from evservo_app.logic.runner import TIME_SCALE_RANGE, Published, SimRunner, check_time_scale
-from evservo_app.logic.status import rtf_text
+from evservo_app.logic.status import behind, rtf_text
 
 
 class FakeClock:
@@ -72,5 +72,9 @@ def test_the_status_reads_the_achieved_pace_against_the_chosen_one():
     assert rtf_text(_pub(0.98, 1.0)) == "0.98×"
     assert "slower than real time" in rtf_text(_pub(0.5, 1.0))
     assert rtf_text(_pub(0.48, 0.5)) == "0.48× of the chosen 0.5×"  # within 10 %: on pace
-    behind = rtf_text(_pub(0.3, 0.5))
-    assert "slower than the chosen scale" in behind and "its steps alone run at 0.30×" in behind
+    slow = rtf_text(_pub(0.3, 0.5))
+    assert "slower than the chosen scale" in slow and "its steps alone run at 0.30×" in slow
+    # the same rule decides when the GUI thread yields the interpreter (evservo_app.main.GUI_CPU_SHARE)
+    assert behind(_pub(0.3, 0.5)) and behind(_pub(0.89, 1.0))
+    assert not behind(_pub(0.46, 0.5)) and not behind(_pub(1.2, 1.0))
+    assert not behind(replace(_pub(0.1, 1.0), playing=False)) and not behind(replace(_pub(0.1, 1.0), rtf=None))
