@@ -11,8 +11,9 @@ The scenario repeats (as in the app), and a step costs very different times in i
 phases (stage 3 renders the frame camera), so every figure is taken over whole
 scenario cycles, from one restart to a later one. For each case: the headless loop's
 real-time factor right before it, the app's (sim s per wall s), the GUI thread's push
-rate, per tab the DVS image updates per second the page actually received, and the
-CPU used by the app's process and by the browser. Runs are unpaced (as fast as
+rate, per tab the DVS image updates per second the page actually received, the
+CPU used by the app's process and by the browser, and the app process's resident memory (now and
+its peak: the browser's processes are not counted). Runs are unpaced (as fast as
 possible), to compare with headless; ``--paced`` runs at real time as the app does.
 The browser (software WebGL) shares this machine's CPUs with the simulation, which a
 viewer on another machine would not. Not a test: figures only.
@@ -137,6 +138,7 @@ def run_app(scenario: str, cycles: int, tabs: int, paced: bool, scene_every: int
             "app_cpu": (_cpu_seconds([me]) - own0) / wall,
             "browser_cpu": (_cpu_seconds(procs) - browser0) / wall,
             "wall_s": wall,
+            "rss_mib": me.memory_info().rss / 2**20,  # this process: the app (and the headless baseline before it)
         }
     finally:
         for page in pages:
@@ -146,6 +148,13 @@ def run_app(scenario: str, cycles: int, tabs: int, paced: bool, scene_every: int
         if pw is not None:
             pw.stop()
         app.stop()
+
+
+def _peak_rss_mib() -> float:
+    """This process's peak resident memory so far (MiB; Linux reports ``ru_maxrss`` in KiB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def main() -> None:
@@ -170,7 +179,7 @@ def main() -> None:
             f"{tabs} tab(s): headless RTF {h:.3f} | app RTF {r['rtf']:.3f} ({100 * (r['rtf'] / h - 1):+.0f}%) | "
             f"GUI pushes {r['gui_hz']:.1f} Hz | DVS image updates received per tab {tab} Hz | "
             f"CPU app {r['app_cpu']:.2f}, browser {r['browser_cpu']:.2f} cores | "
-            f"{r['wall_s']:.1f} s | load {os.getloadavg()[0]:.2f}",
+            f"RSS {r['rss_mib']:.0f} MiB (peak {_peak_rss_mib():.0f}) | {r['wall_s']:.1f} s | load {os.getloadavg()[0]:.2f}",
             flush=True,
         )
 

@@ -1,6 +1,7 @@
 """Race mode in a real browser (Debian chromium through playwright): ticking "Race mode" in the page
 starts two arms over the same sudden start; both arms move, both error curves of the race plot
-update in the page, both race columns' images change, and the verdict line appears. Screenshots of
+update in the page, both race columns' images change, the achieved real-time factor is shown (marked
+when it falls behind), and the verdict line appears. Screenshots of
 the race and of the tracker's clusters go to test-artifacts/ (docs/images/ with EVSERVO_DOCS_IMAGES=1).
 
 Select with ``-m browser``; without /usr/bin/chromium it skips (fails in CI), as tests/app/test_browser.py.
@@ -83,6 +84,13 @@ def test_race_mode_in_the_browser(browser, tmp_path):
                 )
 
             wait_for(lambda: moved() > 1e-3, 60, "both arms to move (1 mrad on some joint)")
+            # the achieved real-time factor of the race is on screen, marked when it falls behind real time
+            status = page.locator("p", has_text="Real-time factor:").first
+            shown = wait_for(lambda: re.search(r"Real-time factor: (\d+\.\d\d)×", status.inner_text()), 20, "the RTF")
+            rtf = float(shown.group(1))
+            assert 0.0 < rtf < 5.0, status.inner_text()
+            if rtf < 0.9:
+                assert "slower than real time" in status.inner_text(), status.inner_text()
             later = wait_for(
                 lambda: (d := page.evaluate(RACE_PLOT_JS, uuid)) and d["tmax"] > early["tmax"] + 0.2 and d,
                 30,
