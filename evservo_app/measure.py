@@ -179,7 +179,8 @@ def main() -> None:
             f"{tabs} tab(s): headless RTF {h:.3f} | app RTF {r['rtf']:.3f} ({100 * (r['rtf'] / h - 1):+.0f}%) | "
             f"GUI pushes {r['gui_hz']:.1f} Hz | DVS image updates received per tab {tab} Hz | "
             f"CPU app {r['app_cpu']:.2f}, browser {r['browser_cpu']:.2f} cores | "
-            f"RSS {r['rss_mib']:.0f} MiB (peak {_peak_rss_mib():.0f}) | {r['wall_s']:.1f} s | load {os.getloadavg()[0]:.2f}",
+            f"RSS {r['rss_mib']:.0f} MiB (peak {_peak_rss_mib():.0f}) | "
+            f"{r['wall_s']:.1f} s | load {os.getloadavg()[0]:.2f}",
             flush=True,
         )
 
