@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import bisect
 import collections
+import functools
 import threading
 from dataclasses import replace
 
@@ -69,36 +70,76 @@ class _Compactor:
 
     def __init__(self) -> None:
         self._done: dict[int, tuple[object, object]] = {}  # id(original) → (original, compact)
+        self._last: tuple[tuple, tuple | None] = ((), ())  # the last window and its compact results
 
     def clear(self) -> None:
         self._done.clear()
+        self._last = ((), ())
 
     def snapshot_and_window(self, snap, window: tuple) -> tuple[object, tuple]:
-        done, keep = self._done, {}
-        out = []
-        for r in (*window, getattr(snap, "pipeline_result", None)):
-            if r is None:
-                continue
-            pair = done.get(id(r))
-            if pair is None or pair[0] is not r:
-                pair = (r, compact_result(r))
-            keep[id(r)] = pair
-            out.append(pair[1])
-        self._done = keep  # only what the newest window holds: the originals stay alive while kept here
+        """``snap`` with its pipeline result compacted, and the window's results compacted: each result
+        once, the snapshot's the same compact object as the window's last."""
+        done = self._done
+        out = self._window_out(window)
         result = getattr(snap, "pipeline_result", None)
-        if result is not None and hasattr(snap, "__dataclass_fields__"):
-            snap = replace(snap, pipeline_result=keep[id(result)][1])
-        return snap, tuple(out[: len(window)])
+        if result is not None:
+            compact = self._compacted(result)
+            if hasattr(snap, "__dataclass_fields__"):
+                snap = replace(snap, pipeline_result=compact)
+        if len(done) > 2 * len(window) + 8:  # forget what left the window: its originals stay alive while kept
+            kept = {id(r) for r in window} | {id(result)}
+            self._done = {k: pair for k, pair in done.items() if k in kept}
+        return snap, out
+
+    def _window_out(self, window: tuple) -> tuple:
+        """The window's compact results. The runner's window slides (results appended at its end, the
+        oldest dropped at its start: evservo_app.logic.view.DisplayWindow), so when this window starts
+        inside the last one and holds its end, the overlap's compact results are the last ones'."""
+        prev, prev_out = self._last
+        self._last = (window, None)
+        k = self._start_in(prev, window)
+        if k is not None:
+            overlap = len(prev) - k
+            if overlap <= len(window) and window[overlap - 1] is prev[-1]:
+                out = prev_out[k:] + tuple(self._compacted(r) for r in window[overlap:])
+                self._last = (window, out)
+                return out
+        out = tuple(self._compacted(r) for r in window)
+        self._last = (window, out)
+        return out
+
+    @staticmethod
+    def _start_in(prev: tuple, window: tuple) -> int | None:
+        """The index in ``prev`` of ``window``'s first result (by identity), or None."""
+        if not prev or not window:
+            return None
+        first = window[0]
+        for k, r in enumerate(prev):  # the window's start moves a few results a step: found early
+            if r is first:
+                return k
+        return None
+
+    def _compacted(self, r):
+        pair = self._done.get(id(r))
+        if pair is None or pair[0] is not r:  # new (an id seen before belongs to an object gone since)
+            pair = self._done[id(r)] = (r, compact_result(r))
+        return pair[1]
 
 
 def _array_bytes(obj) -> int:
     """The bytes of ``obj``'s array fields but its frame camera image (counted once per frame)."""
     total = 0
-    for name in getattr(obj, "__dataclass_fields__", ()):
-        value = getattr(obj, name) if name != "rgb" else None
+    for name in _field_names(type(obj)):
+        value = getattr(obj, name)
         if isinstance(value, np.ndarray):
             total += value.nbytes
     return total
+
+
+@functools.cache
+def _field_names(cls) -> tuple[str, ...]:
+    """A dataclass's field names but ``rgb``; () for anything else."""
+    return tuple(name for name in getattr(cls, "__dataclass_fields__", ()) if name != "rgb")
 
 
 class Timeline:
