@@ -203,7 +203,8 @@ class ClosedLoop:
         self._frames = FrameSource(sc.frame_camera, self.dt_s)
         self._rgb_state = None  # (camera pose, robot poses) of the frame camera's last sub-render
         self._servo = Servo(self._kin, sc.arm_drive, self._q_start, self.dt_s)
-        self._arm = ArmMotion(w, self._servo.latch, chunk)
+        self._timer = StepTimer()
+        self._arm = ArmMotion(w, self._latch, chunk)
         self._k, self._path_t = 0, 0.0
         self._result = None
         self._band = None
@@ -223,7 +224,7 @@ class ClosedLoop:
             self._take(self._pending)
             self._pending = None
         s, dt = self.settings, self.dt_s
-        timer = StepTimer()
+        self._timer = timer = StepTimer()
 
         with timer.part("physics"):  # 1. the arm under the drive's command, the robots on their paths
             t0 = self._k * dt
@@ -272,6 +273,12 @@ class ClosedLoop:
         return self._snapshot
 
     # ------------------------------------------------------------------ helpers
+    def _latch(self, t_s: float):
+        """The servo's latch, for the arm's drive: timed as ``control`` (inside ``physics``), since it
+        solves the newest command when the drive reads it (:attr:`Servo.qdot_cmd`)."""
+        with self._timer.part("control"):
+            return self._servo.latch(t_s)
+
     def _place_robots(self, path_t: float) -> list[tuple[float, float, float]]:
         """Put every mobile robot in the world where its path is at path time ``path_t`` (s); their poses."""
         out = []
