@@ -96,7 +96,6 @@ class _Compactor:
         oldest dropped at its start: evservo_app.logic.view.DisplayWindow), so when this window starts
         inside the last one and holds its end, the overlap's compact results are the last ones'."""
         prev, prev_out = self._last
-        self._last = (window, None)
         k = self._start_in(prev, window)
         if k is not None:
             overlap = len(prev) - k
