@@ -64,9 +64,9 @@ GUI_CPU_SHARE = 0.25
 time scale (:func:`~evservo_app.logic.status.behind`; an assumption, no source: a quarter, so that the
 simulation keeps most of the interpreter they share). After an update that took ``c`` CPU seconds the next
 waits at least ``c (1/share − 1)``; a loop that keeps its pace leaves the GUI at ``gui_hz``. An update
-costs 12 ms of CPU alone (single loop, sudden start), about 20 ms beside the loop. Measured with one tab
-(software WebGL), figures in docs/results.md: the race's RTF in the app 0.22/0.18 → 0.40, the page
-receiving 2.0–2.3 → 4.8 image updates a second."""
+costs 12 ms of CPU alone (single loop, sudden start), about 20 ms beside the loop. The cap alone, measured
+with a race and one tab (software WebGL), three alternating rounds: the app's RTF 0.24/0.33/0.33 uncapped,
+0.35/0.37/0.40 capped, the page receiving 2.0–3.0 and 2.7–5.2 image updates a second (docs/results.md)."""
 
 
 def page_url(host: str, port: int) -> str:
