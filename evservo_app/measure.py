@@ -11,10 +11,10 @@ The scenario repeats (as in the app), and a step costs very different times in i
 phases (stage 3 renders the frame camera), so every figure is taken over whole
 scenario cycles, from one restart to a later one. For each case: the headless loop's
 real-time factor right before it, the app's (sim s per wall s), the GUI thread's push
-rate, per tab the DVS image updates per second the page actually received, the
-CPU used by the app's process and by the browser, and the app process's resident memory (now and
-its peak: the browser's processes are not counted). Runs are unpaced (as fast as
-possible), to compare with headless; ``--paced`` runs at real time as the app does.
+rate, per tab the DVS image updates per second the page actually received and the age of
+the snapshot it shows (:func:`snapshot_age_s`), the CPU used by the app's process and by the browser,
+and the app process's resident memory (now and its peak: the browser's processes are not counted).
+Runs are unpaced (as fast as possible), to compare with headless; ``--paced`` runs at real time as the app does.
 The browser (software WebGL) shares this machine's CPUs with the simulation, which a
 viewer on another machine would not. Not a test: figures only.
 """
@@ -84,15 +84,62 @@ def _cpu_seconds(procs) -> float:
     return total
 
 
-def _wait_restart(app, timeout_s: float = 120.0) -> None:
-    """Block until the scenario restarts (the step index drops)."""
+SHOWN_TIME_JS = r"""() => {
+  const m = document.body.innerText.match(/t = ([0-9.]+) s · error/);
+  return m ? parseFloat(m[1]) : null;
+}"""
+"""The sim time (s) the page's status line shows, or null before it shows one."""
+
+AGE_SAMPLE_S = 0.5
+"""How often (wall s) each tab's shown sim time is read for the snapshot's age: a few readings a second,
+so that reading them (a round trip to the page, a layout of its text) does not load the page itself."""
+
+
+def snapshot_age_s(history: list[tuple[float, float]], shown_t_s: float, wall_s: float) -> float | None:
+    """How old (wall s) the state a page shows was at wall time ``wall_s``: ``wall_s`` minus the wall time at
+    which the simulation last reached the sim time ``shown_t_s`` the page shows.
+
+    ``history``: ``(wall s, sim s)`` pairs the app's simulation was seen at, in wall order; its sim time
+    falls back to 0 where the scenario restarts, so the newest crossing of ``shown_t_s`` is taken (the page
+    may still show the last cycle right after a restart). The crossing's wall time is interpolated between
+    the two readings around it (0 when that puts it after ``wall_s``: the readings around a fresh state
+    can straddle ``wall_s``). None when no reading up to ``wall_s`` brackets ``shown_t_s``."""
+    for i in range(len(history) - 1, 0, -1):
+        (w0, t0), (w1, t1) = history[i - 1], history[i]
+        if w0 > wall_s:
+            continue
+        if t0 < shown_t_s <= t1:
+            return max(0.0, wall_s - (w0 + (w1 - w0) * (shown_t_s - t0) / (t1 - t0)))
+    return None
+
+
+def _wait_restart(
+    app, timeout_s: float = 120.0, pages=(), ages: list | None = None, history: list | None = None
+) -> None:
+    """Block until the scenario restarts (the step index drops). With ``pages``, read each one's shown sim
+    time every :data:`AGE_SAMPLE_S` meanwhile and append ``(age s, the reading's round trip s)`` to ``ages``
+    (the page read its text somewhere within the round trip: the age is known to ± half of it);
+    ``history`` keeps the ``(wall s, sim s)`` readings of the simulation across calls."""
+    history = [] if history is None else history
     last = app.runner.published.snapshot.step_index
     end = time.monotonic() + timeout_s
+    next_sample = time.perf_counter() + AGE_SAMPLE_S
     while time.monotonic() < end:
-        now = app.runner.published.snapshot.step_index
-        if now < last:
+        snap = app.runner.published.snapshot
+        history.append((time.perf_counter(), float(snap.sim_time_s)))
+        if snap.step_index < last:
             return
-        last = now
+        last = snap.step_index
+        if pages and history[-1][0] >= next_sample:
+            for page in pages:
+                before = time.perf_counter()
+                shown = page.evaluate(SHOWN_TIME_JS)
+                wall = 0.5 * (before + time.perf_counter())  # the page read its text within the round trip
+                history.append((time.perf_counter(), float(app.runner.published.snapshot.sim_time_s)))
+                age = None if shown is None else snapshot_age_s(history, shown, wall)
+                if age is not None and ages is not None:
+                    ages.append((age, time.perf_counter() - before))
+            next_sample = time.perf_counter() + AGE_SAMPLE_S
         time.sleep(0.002)
     raise TimeoutError("the scenario did not restart")
 
@@ -128,13 +175,16 @@ def run_app(scenario: str, cycles: int, tabs: int, paced: bool, scene_every: int
             page.evaluate(COUNT_UPDATES_JS, label)
         t0, n0, steps0 = time.perf_counter(), app.updates, app.runner.steps_done
         own0, browser0 = _cpu_seconds([me]), _cpu_seconds(procs)
+        ages: list[float] = []
+        history: list[tuple[float, float]] = []
         for _ in range(cycles):
-            _wait_restart(app)
+            _wait_restart(app, pages=pages, ages=ages, history=history)
         wall = time.perf_counter() - t0
         return {
             "rtf": (app.runner.steps_done - steps0) * app.runner.dt_s / wall,
             "gui_hz": (app.updates - n0) / wall,
             "tab_hz": [page.evaluate("window.__countUpdates()") / wall for page in pages],
+            "ages_s": ages,
             "app_cpu": (_cpu_seconds([me]) - own0) / wall,
             "browser_cpu": (_cpu_seconds(procs) - browser0) / wall,
             "wall_s": wall,
@@ -175,9 +225,18 @@ def main() -> None:
         h = headless_rtf(args.scenario, args.cycles, args.race)  # a fresh baseline right before each case
         r = run_app(args.scenario, args.cycles, tabs, args.paced, args.scene_every, args.race)
         tab = ", ".join(f"{x:.1f}" for x in r["tab_hz"]) or "–"
+        readings = sorted(r["ages_s"])  # (age s, round trip s): the page read its text within the round trip
+        age = "–"
+        if readings:
+            (mid, mid_trip), (worst, worst_trip) = readings[len(readings) // 2], readings[-1]
+            age = (
+                f"median {mid:.2f} ± {mid_trip / 2:.2f} s, worst {worst:.2f} ± {worst_trip / 2:.2f} s "
+                f"({len(readings)} readings)"
+            )
         print(
             f"{tabs} tab(s): headless RTF {h:.3f} | app RTF {r['rtf']:.3f} ({100 * (r['rtf'] / h - 1):+.0f}%) | "
             f"GUI pushes {r['gui_hz']:.1f} Hz | DVS image updates received per tab {tab} Hz | "
+            f"snapshot age at the browser {age} | "
             f"CPU app {r['app_cpu']:.2f}, browser {r['browser_cpu']:.2f} cores | "
             f"RSS {r['rss_mib']:.0f} MiB (peak {_peak_rss_mib():.0f}) | "
             f"{r['wall_s']:.1f} s | load {os.getloadavg()[0]:.2f}",
