@@ -50,8 +50,14 @@ COUNT_UPDATES_JS = """(label) => {
   const obs = new MutationObserver(() => { n += 1; });
   obs.observe(img, { attributes: true, attributeFilter: ['src'] });
   window.__countUpdates = () => { obs.disconnect(); return n; };
+  let frames = 0, counting = true;
+  const frame = () => { frames += 1; if (counting) requestAnimationFrame(frame); };
+  requestAnimationFrame(frame);
+  window.__countFrames = () => { counting = false; return frames; };
   return 0;
 }"""
+"""Counts, from now on, the changes of the <img> under ``label`` and the page's animation frames (the
+browser's paint rate, which bounds how soon a state it received is on screen)."""
 
 
 def headless_rtf(scenario: str, cycles: int, race: str | None = None) -> float:
@@ -184,6 +190,7 @@ def run_app(scenario: str, cycles: int, tabs: int, paced: bool, scene_every: int
             "rtf": (app.runner.steps_done - steps0) * app.runner.dt_s / wall,
             "gui_hz": (app.updates - n0) / wall,
             "tab_hz": [page.evaluate("window.__countUpdates()") / wall for page in pages],
+            "tab_fps": [page.evaluate("window.__countFrames()") / wall for page in pages],
             "ages_s": ages,
             "app_cpu": (_cpu_seconds([me]) - own0) / wall,
             "browser_cpu": (_cpu_seconds(procs) - browser0) / wall,
@@ -225,6 +232,7 @@ def main() -> None:
         h = headless_rtf(args.scenario, args.cycles, args.race)  # a fresh baseline right before each case
         r = run_app(args.scenario, args.cycles, tabs, args.paced, args.scene_every, args.race)
         tab = ", ".join(f"{x:.1f}" for x in r["tab_hz"]) or "–"
+        fps = ", ".join(f"{x:.1f}" for x in r["tab_fps"]) or "–"
         readings = sorted(r["ages_s"])  # (age s, round trip s): the page read its text within the round trip
         age = "–"
         if readings:
@@ -236,7 +244,7 @@ def main() -> None:
         print(
             f"{tabs} tab(s): headless RTF {h:.3f} | app RTF {r['rtf']:.3f} ({100 * (r['rtf'] / h - 1):+.0f}%) | "
             f"GUI pushes {r['gui_hz']:.1f} Hz | DVS image updates received per tab {tab} Hz | "
-            f"snapshot age at the browser {age} | "
+            f"page frames per second {fps} | snapshot age at the browser {age} | "
             f"CPU app {r['app_cpu']:.2f}, browser {r['browser_cpu']:.2f} cores | "
             f"RSS {r['rss_mib']:.0f} MiB (peak {_peak_rss_mib():.0f}) | "
             f"{r['wall_s']:.1f} s | load {os.getloadavg()[0]:.2f}",
