@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import bisect
 import collections
+import dataclasses
 import functools
 import threading
 from dataclasses import replace
@@ -62,7 +63,42 @@ def compact_result(result):
     small = np.empty(len(clusters), COMPACT_CLUSTER_DTYPE)
     for name in COMPACT_CLUSTER_DTYPE.names:
         small[name] = clusters[name]
-    return replace(result, clusters=small)
+    return copy_with(result, clusters=small)
+
+
+def copy_with(obj, **changes):
+    """``dataclasses.replace(obj, **changes)`` for the frozen records the timeline keeps (the snapshots, the
+    pipeline result, :class:`Published`, the race's state), at a fraction of its cost: a new instance whose
+    fields are ``obj``'s own but ``changes``, set directly instead of through ``__init__``. Only where that is
+    the same thing: a dataclass with no ``__post_init__``, no ``__slots__`` and no init-less or init-only
+    field (anything else goes through ``replace``). What ``obj`` caches beside its fields (a
+    ``cached_property``) is not carried over. The timeline makes three a step, in the sim thread."""
+    cls = type(obj)
+    names = _plain_fields(cls)
+    if names is None:
+        return replace(obj, **changes)
+    unknown = set(changes) - set(names)
+    if unknown:
+        raise TypeError(f"{cls.__name__} has no field(s) {sorted(unknown)}")
+    old = obj.__dict__
+    new = object.__new__(cls)
+    if len(old) == len(names):  # nothing but its fields
+        new.__dict__.update(old)
+    else:
+        new.__dict__.update({name: old[name] for name in names})
+    new.__dict__.update(changes)
+    return new
+
+
+@functools.cache
+def _plain_fields(cls) -> tuple[str, ...] | None:
+    """The field names of a dataclass that :func:`copy_with` may copy directly, or None."""
+    if not dataclasses.is_dataclass(cls) or hasattr(cls, "__post_init__") or "__slots__" in vars(cls):
+        return None
+    fields = dataclasses.fields(cls)
+    if len(fields) != len(cls.__dataclass_fields__) or not all(f.init for f in fields):
+        return None  # InitVar / ClassVar pseudo-fields, or a field __init__ does not set
+    return tuple(f.name for f in fields)
 
 
 class _Compactor:
@@ -85,7 +121,7 @@ class _Compactor:
         if result is not None:
             compact = self._compacted(result)
             if hasattr(snap, "__dataclass_fields__"):
-                snap = replace(snap, pipeline_result=compact)
+                snap = copy_with(snap, pipeline_result=compact)
         if len(done) > 2 * len(window) + 8:  # forget what left the window: its originals stay alive while kept
             kept = {id(r) for r in window} | {id(result)}
             self._done = {k: pair for k, pair in done.items() if k in kept}
@@ -127,12 +163,12 @@ class _Compactor:
 
 def _array_bytes(obj) -> int:
     """The bytes of ``obj``'s array fields but its frame camera image (counted once per frame)."""
-    total = 0
-    for name in _field_names(type(obj)):
-        value = getattr(obj, name)
-        if isinstance(value, np.ndarray):
-            total += value.nbytes
-    return total
+    names = _field_names(type(obj))
+    if not names:
+        return 0
+    d = getattr(obj, "__dict__", None)
+    values = (getattr(obj, name) for name in names) if d is None else (d[name] for name in names)
+    return sum(v.nbytes for v in values if isinstance(v, np.ndarray))
 
 
 @functools.cache
@@ -196,8 +232,8 @@ class Timeline:
         race = pub.race
         if race is not None and hasattr(race, "b_snapshot"):
             b_snap, b_window = self._b.snapshot_and_window(race.b_snapshot, race.b_window)
-            race = replace(race, b_snapshot=b_snap, b_window=b_window)
-        return replace(pub, snapshot=snap, window=window, race=race)
+            race = copy_with(race, b_snapshot=b_snap, b_window=b_window)
+        return copy_with(pub, snapshot=snap, window=window, race=race)
 
     @staticmethod
     def _snapshots(entry: Published) -> list:

@@ -20,7 +20,7 @@ from evservo_app.logic.markers import FIRST_COMMAND, ONSET, STAGE_SWITCH, render
 from evservo_app.logic.replay_source import Recording, ReplayLoop
 from evservo_app.logic.runner import REPLAY_TIME_SCALE_RANGE, TIME_SCALE_RANGE, SimRunner
 from evservo_app.logic.scenarios import default_settings
-from evservo_app.logic.timeline import COMPACT_CLUSTER_DTYPE, SPAN_S, Cursor, Timeline
+from evservo_app.logic.timeline import COMPACT_CLUSTER_DTYPE, SPAN_S, Cursor, Timeline, compact_result, copy_with
 from evservo_app.logic.view import view_of
 from evservo_app.race.plan import LoopPlan, make_loop_factory
 
@@ -289,3 +289,54 @@ def test_a_cursor_goes_live_when_the_timeline_starts_afresh():
     runner.reset()
     runner.run_steps(80)
     assert cursor.shown(runner.published) is runner.published and cursor.live  # 0.05 s is of the old run
+
+
+# -------------------------------------------------------------- the records' copies
+def _same_fields(a, b) -> bool:
+    return type(a) is type(b) and all(getattr(a, f.name) is getattr(b, f.name) for f in fields(a))
+
+
+def test_copy_with_gives_what_dataclasses_replace_gives(single):
+    """The timeline's cheap copy of a record against the standard library's: the same type, every field the
+    same object, the record itself untouched; a field the record lacks is refused as replace refuses it."""
+    _, _, published = single
+    pub = published[-1]
+    snap, result = pub.snapshot, pub.snapshot.pipeline_result
+    small = compact_result(result)
+    for obj, changes in (
+        (result, {"clusters": small.clusters}),
+        (snap, {"pipeline_result": small}),
+        (pub, {"snapshot": snap, "window": (small,), "race": None}),
+    ):
+        before = {f.name: getattr(obj, f.name) for f in fields(obj)}
+        assert _same_fields(copy_with(obj, **changes), replace(obj, **changes))
+        assert {f.name: getattr(obj, f.name) for f in fields(obj)} == before
+    with pytest.raises(TypeError, match="no_such_field"):
+        copy_with(snap, no_such_field=1)
+
+
+def test_copy_with_leaves_a_cached_property_behind_and_runs_post_init_where_there_is_one():
+    from dataclasses import dataclass
+    from functools import cached_property
+
+    @dataclass(frozen=True)
+    class Cached:
+        x: int
+
+        @cached_property
+        def doubled(self) -> int:
+            return 2 * self.x
+
+    a = Cached(1)
+    assert a.doubled == 2 and copy_with(a, x=5).doubled == 10  # not the copied 2
+
+    @dataclass(frozen=True)
+    class Checked:
+        x: int
+
+        def __post_init__(self):
+            if self.x < 0:
+                raise ValueError("x must be >= 0")
+
+    with pytest.raises(ValueError, match="x must be >= 0"):
+        copy_with(Checked(1), x=-1)  # through replace, so through __post_init__
