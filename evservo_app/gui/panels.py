@@ -3,13 +3,15 @@ images themselves are drawn by :mod:`evservo_app.logic.images`).
 
 All panels are server-wide handles, so every open tab shows the same pictures and a
 tab that connects later gets the current ones. :meth:`Panels.update` is called by the
-GUI thread only; the images are encoded once per update, whatever the number of tabs.
+GUI thread only; the images are encoded once per update, whatever the number of tabs, and only
+when their pixels changed (:class:`ImageSlot`).
 Plots are refreshed at a lower rate than images (``plot_every``), because a uPlot
 update re-sends all its points.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import viser
 
 from ..logic import drawing, plots
@@ -21,6 +23,28 @@ LABEL_CLUSTERS = "Transitions by class (fast red, band green, slow grey) · clus
 LABEL_RGB = "Conventional camera · classical four points"
 TITLE_HIST = "Δt histogram (ms, log) with τ1, τ2, τ_b"
 TITLE_ERROR = "Image error (px) over time; stages shaded"
+
+
+class ImageSlot:
+    """One image panel that is sent a new image only when its pixels differ from the last one sent: a
+    panel that stands still (the frame camera before its first frame, every panel while paused) costs no
+    encoding, no message and no decoding in the page. Comparing the pixels costs tens of µs; encoding and
+    sending them, about a millisecond."""
+
+    def __init__(self, handle) -> None:
+        self.handle = handle
+        self._last: np.ndarray | None = None
+        self.sent = 0
+
+    def show(self, image: np.ndarray) -> bool:
+        """Send ``image`` unless it is the last one sent, pixel for pixel; whether it was sent."""
+        last = self._last
+        if last is not None and last.shape == image.shape and last.dtype == image.dtype and np.array_equal(last, image):
+            return False
+        self.handle.image = image
+        self._last = image
+        self.sent += 1
+        return True
 
 
 class Panels:
@@ -38,6 +62,7 @@ class Panels:
             self.clusters = gui.add_image(empty, label=LABEL_CLUSTERS, format="png")
         with frame_tab:
             self._add_frame_and_plots(gui)
+        self._slots = {name: ImageSlot(getattr(self, name)) for name in ("events", "clusters", "rgb")}
 
     def _add_frame_and_plots(self, gui: viser.GuiApi) -> None:
         self.rgb = gui.add_image(
@@ -69,9 +94,9 @@ class Panels:
         self._n += 1
         if errors is None:
             self.errors.add(view.sim_time_s, view.error_px, view.stage)
-        self.events.image = render_events(view)
-        self.clusters.image = render_clusters(view)
-        self.rgb.image = render_rgb(view)
+        self._slots["events"].show(render_events(view))
+        self._slots["clusters"].show(render_clusters(view))
+        self._slots["rgb"].show(render_rgb(view))
         if errors is not None or self._n % self._plot_every == 0:
             taus = (view.tau1_us, view.tau2_us, view.tau_b_us)
             self.histogram.data = plots.histogram_data(view.hist_counts, view.hist_edges_us, taus)

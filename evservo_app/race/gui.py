@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 import viser
 
+from ..gui.panels import ImageSlot
 from ..gui.scene import Scene3D
 from ..logic import drawing
 from ..logic.images import EVENT_SCALE, render_events, render_rgb
@@ -164,6 +165,7 @@ class RaceGUI:
                     self.plot = self._add_plot(gui)
             panel.dock_left()
             self.columns[arm] = panel
+        self._image_slots = {arm: ImageSlot(handle) for arm, handle in self.images.items()}  # sent when changed
         for panel in self.columns.values():  # once both are docked, so that the two columns match
             panel.set_width(PANEL_W + 16)
         self._b_root = server.scene.add_frame("/race_b", show_axes=False, position=(0.0, B_OFFSET_Y_M, 0.0))
@@ -280,7 +282,7 @@ class RaceGUI:
         view_b = view_of(race.b_snapshot, race.b_window, race.b_settings)
         worst = race.max_errors_px()
         for i, (arm, view) in enumerate((("A", view_a), ("B", view_b))):
-            self.images[arm].image = render_arm(view, race.sides[i], arm)
+            self._image_slots[arm].show(render_arm(view, race.sides[i], arm))
             self.texts[arm].content = arm_markdown(view, race.first_s[i], arm, race.sides[i], worst[i])
         self.verdict.content = race.verdict
         self.verdict_column.content = race.verdict

@@ -22,10 +22,11 @@ from evservo.events import EVENT_DTYPE
 from evservo.loop import LoopSettings
 from evservo_app.logic import drawing, plots
 from evservo_app.logic import settings_map as sm
+from evservo_app.logic.images import render_events
 from evservo_app.logic.runner import SimRunner
 from evservo_app.logic.text import md_text
 from evservo_app.logic.view import view_of
-from evservo_app.main import App, default_app
+from evservo_app.main import App, default_app, shown_view
 
 pytestmark = pytest.mark.slow  # closed-loop runs of simulated seconds
 
@@ -71,6 +72,23 @@ def test_app_builds_and_steps_without_a_browser(app):
     assert "Stage" in app.status.content and "Real-time factor" in app.status.content
     assert app.panels.events.image.shape == (384, 384, 3)
     assert len(pub.window) >= 1  # the display window holds the last packets
+
+
+def test_a_panel_whose_pixels_did_not_change_is_not_sent_again(app):
+    """The same published step drawn twice sends no image the second time; a new step sends the event
+    panels again (their caption's sim time moved) and not the frame camera's while it has no frame."""
+    pub = app.runner.run_steps(1)
+    slots = app.panels._slots
+    app.update_once(pub)
+    sent = {name: slot.sent for name, slot in slots.items()}
+    app.update_once(pub)
+    assert {name: slot.sent for name, slot in slots.items()} == sent
+    pub = app.runner.run_steps(1)
+    app.update_once(pub)
+    assert slots["events"].sent == sent["events"] + 1 and slots["clusters"].sent >= sent["clusters"]
+    if pub.snapshot.rgb is None:  # stage 1 or 2 of a sudden start: "no frame yet", the same pixels
+        assert slots["rgb"].sent == sent["rgb"]
+    assert np.array_equal(app.panels.events.image, render_events(shown_view(pub)))
 
 
 def test_slider_change_reaches_the_core_at_the_next_step(app):
