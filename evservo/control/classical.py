@@ -113,6 +113,13 @@ def _intensity(image: np.ndarray) -> np.ndarray:
 
 def segment_robot(image: np.ndarray, cfg: ClassicalConfig = ClassicalConfig()) -> tuple[np.ndarray, np.ndarray] | None:
     """The robot's mask (H, W) bool and the image intensity (H, W) float in [0, 1], or None."""
+    seg = _segment(image, cfg)
+    return None if seg is None else seg[:2]
+
+
+def _segment(image: np.ndarray, cfg: ClassicalConfig) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """:func:`segment_robot` and the table's intensity level it thresholded against (the image's median
+    unless ``cfg.table_level`` fixes it), which the features use again."""
     intensity = _intensity(image)
     table = float(np.median(intensity)) if cfg.table_level is None else cfg.table_level
     binary = (np.abs(intensity - table) > cfg.threshold).astype(np.uint8)
@@ -125,7 +132,7 @@ def segment_robot(image: np.ndarray, cfg: ClassicalConfig = ClassicalConfig()) -
     if count <= 1 or not usable.any():
         return None
     label = 1 + int(np.argmax(np.where(usable, areas, -1)))
-    return labels == label, intensity
+    return labels == label, intensity, table
 
 
 def _front_sign(mask, intensity, table, centre, axis, cfg) -> float:
@@ -141,10 +148,10 @@ def classical_features(
     image: np.ndarray, cfg: ClassicalConfig = ClassicalConfig(), previous_orientation_rad: float | None = None
 ) -> ClassicalFeatures | None:
     """Features of the robot in an RGB(A) uint8 image, or None when nothing is segmented."""
-    seg = segment_robot(image, cfg)
+    seg = _segment(image, cfg)
     if seg is None:
         return None
-    mask, intensity = seg
+    mask, intensity, table = seg
     mom = cv2.moments(mask.astype(np.uint8), binaryImage=True)
     area = mom["m00"]
     centre = np.array([mom["m10"] / area, mom["m01"] / area])
@@ -152,7 +159,6 @@ def classical_features(
     theta = 0.5 * np.arctan2(2.0 * mu11, mu20 - mu02)
     lam_max = 0.5 * (mu20 + mu02) + np.sqrt(0.25 * (mu20 - mu02) ** 2 + mu11**2)
     axis = np.array([np.cos(theta), np.sin(theta)])
-    table = float(np.median(intensity)) if cfg.table_level is None else cfg.table_level
     sign = _front_sign(mask, intensity, table, centre, axis, cfg)
     if sign == 0.0 and previous_orientation_rad is not None:
         sign = 1.0 if np.cos(theta - previous_orientation_rad) >= 0 else -1.0

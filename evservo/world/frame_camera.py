@@ -156,7 +156,10 @@ class FrameExposure:
         bounds = np.concatenate(([start], 0.5 * (times[1:] + times[:-1]), [end]))
         weights = np.clip(np.diff(bounds), 0.0, None)
         weights = weights / weights.sum() if weights.sum() > 0 else np.full(times.size, 1.0 / times.size)
-        mean = sum(w * img for w, (_, img) in zip(weights, self._samples))
-        image = np.clip(np.rint(mean), 0, 255).astype(np.uint8)
+        mean = weights[0] * self._samples[0][1]  # float64: the weights' type; summed in place, in order
+        for w, (_, img) in zip(weights[1:], self._samples[1:]):
+            mean += w * img
+        np.rint(mean, out=mean)
+        image = np.clip(mean, 0, 255, out=mean).astype(np.uint8)
         mid = 0.5 * (start + end)
         return Frame(self._k, image, mid, mid + self.config.delay_s, len(self._samples))
