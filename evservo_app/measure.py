@@ -181,7 +181,7 @@ def run_app(scenario: str, cycles: int, tabs: int, paced: bool, scene_every: int
             page.evaluate(COUNT_UPDATES_JS, label)
         t0, n0, steps0 = time.perf_counter(), app.updates, app.runner.steps_done
         own0, browser0 = _cpu_seconds([me]), _cpu_seconds(procs)
-        ages: list[float] = []
+        ages: list[tuple[float, float]] = []  # (age s, round trip s) per reading
         history: list[tuple[float, float]] = []
         for _ in range(cycles):
             _wait_restart(app, pages=pages, ages=ages, history=history)
