@@ -74,12 +74,12 @@ def copy_with(obj, **changes):
     field (anything else goes through ``replace``). What ``obj`` caches beside its fields (a
     ``cached_property``) is not carried over. The timeline makes three a step, in the sim thread."""
     cls = type(obj)
-    names = _plain_fields(cls)
-    if names is None:
+    plain = _plain_fields(cls)
+    if plain is None:
         return replace(obj, **changes)
-    unknown = set(changes) - set(names)
-    if unknown:
-        raise TypeError(f"{cls.__name__} has no field(s) {sorted(unknown)}")
+    names, known = plain
+    if not known.issuperset(changes):
+        raise TypeError(f"{cls.__name__} has no field(s) {sorted(set(changes) - known)}")
     old = obj.__dict__
     new = object.__new__(cls)
     if len(old) == len(names):  # nothing but its fields
@@ -91,14 +91,16 @@ def copy_with(obj, **changes):
 
 
 @functools.cache
-def _plain_fields(cls) -> tuple[str, ...] | None:
-    """The field names of a dataclass that :func:`copy_with` may copy directly, or None."""
+def _plain_fields(cls) -> tuple[tuple[str, ...], frozenset[str]] | None:
+    """The field names of a dataclass that :func:`copy_with` may copy directly (in order, and as a set to
+    check a change against without building one per call), or None."""
     if not dataclasses.is_dataclass(cls) or hasattr(cls, "__post_init__") or "__slots__" in vars(cls):
         return None
     fields = dataclasses.fields(cls)
     if len(fields) != len(cls.__dataclass_fields__) or not all(f.init for f in fields):
         return None  # InitVar / ClassVar pseudo-fields, or a field __init__ does not set
-    return tuple(f.name for f in fields)
+    names = tuple(f.name for f in fields)
+    return names, frozenset(names)
 
 
 class _Compactor:
