@@ -46,9 +46,11 @@ from .safety import (
     SavedElsewhere,
     Terminated,
     check_outputs,
+    raise_if_terminated,
     save_or_fallback,
     system_fault,
     terminate_cleanly,
+    was_terminated,
 )
 from .sweep import add_dashboard_argument, add_sweep_parsers, main_sweep, main_sweep_plot
 
@@ -389,6 +391,7 @@ def cmd_run(args) -> int:
     )
 
     def progress(t, total):
+        raise_if_terminated()  # a SIGTERM whose exception a kernel's call lost stops the run at this step
         bar.update(min(t, total) - bar.n)  # tqdm redraws at most every mininterval
 
     result = run_scenario(
@@ -484,8 +487,13 @@ def main(argv: list[str] | None = None, extra_commands=()) -> int:
     }
     handlers.update({name: handler for name, _add, handler in extra_commands})
     try:
-        with terminate_cleanly():
-            return handlers[args.command](args)
+        try:
+            with terminate_cleanly():
+                return handlers[args.command](args)
+        except Exception as exc:
+            if was_terminated(exc):  # e.g. numba's SystemError wrapping the handler's Terminated
+                raise Terminated("terminated by SIGTERM") from exc
+            raise
     except ValueError as exc:
         print(f"evservo {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -13,6 +13,13 @@
   ``except Exception`` swallows it): every ``finally`` and ``with`` block runs, temporary files are
   removed, child processes are stopped, and the command exits with 143 (128 + SIGTERM, the shell's
   convention).
+- An exception raised from a signal handler can be lost: Python runs the handler at whatever bytecode
+  the main thread is on, and when that is a ``__del__``, a finalizer, or a Python function that C code
+  calls and then clears its error (numba's dispatcher does both when it boxes a kernel's results), the
+  ``Terminated`` is printed as unraisable, swallowed, or wrapped in a ``SystemError``. So the handler
+  also records that SIGTERM came: :func:`raise_if_terminated` (called by long loops at each step)
+  raises it again, :func:`terminate_cleanly` raises it on the way out, and :func:`was_terminated`
+  finds a wrapped one in an exception's chain.
 """
 
 from __future__ import annotations
@@ -56,19 +63,48 @@ class Terminated(BaseException):
     """Raised in the main thread when the process receives SIGTERM."""
 
 
+_sigterm_received = threading.Event()
+"""Set by the handler of :func:`terminate_cleanly`, cleared when it is installed."""
+
+
 def _raise_terminated(signum, frame) -> None:
+    _sigterm_received.set()
     raise Terminated(f"terminated by signal {signum}")
+
+
+def raise_if_terminated() -> None:
+    """Raise :class:`Terminated` if SIGTERM came inside :func:`terminate_cleanly` and its exception was lost
+    on the way (see the module's docstring). Cheap (one flag read): call it at each step of a long loop."""
+    if _sigterm_received.is_set():
+        raise Terminated("terminated by SIGTERM (raised again: the handler's exception was lost)")
+
+
+def was_terminated(exc: BaseException) -> bool:
+    """Whether ``exc`` is, or was caused by, a :class:`Terminated` (``__cause__`` and ``__context__``
+    followed), or SIGTERM came while it was raised: a ``SystemError`` of numba's that wraps the
+    handler's exception is an end by SIGTERM, not a fault."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    while link is not None and id(link) not in seen:
+        if isinstance(link, Terminated):
+            return True
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    return _sigterm_received.is_set()
 
 
 @contextmanager
 def terminate_cleanly() -> Iterator[None]:
-    """While inside, SIGTERM raises :class:`Terminated` in the main thread (elsewhere: no change)."""
+    """While inside, SIGTERM raises :class:`Terminated` in the main thread (elsewhere: no change). A SIGTERM
+    whose exception was lost (see the module's docstring) raises it again when the block ends."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    _sigterm_received.clear()
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         yield
+        raise_if_terminated()
     finally:
         signal.signal(signal.SIGTERM, previous)
 

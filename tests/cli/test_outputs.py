@@ -287,7 +287,7 @@ def test_sigterm_during_evservo_run_exits_143_and_leaves_no_output(tmp_path):
     time.sleep(0.5)
     proc.send_signal(signal.SIGTERM)
     err = proc.stderr.read()
-    assert proc.wait(60) == 143
+    assert proc.wait(60) == 143, err
     assert "evservo run: terminated (SIGTERM); no output was left half-written" in err
     assert everything_under(tmp_path) == []
     assert not any(".partial" in name for name in os.listdir(tmp_path))
