@@ -22,6 +22,8 @@ import threading
 import time
 from pathlib import Path
 
+from evservo.cli.safety import raise_if_stopped, stop_handled
+
 from .logic.data_folder import DataFolder, default_data_dir
 from .logic.replay_source import UPLOAD_LIMIT_BYTES
 
@@ -123,13 +125,14 @@ def serve(host: str = "127.0.0.1", port: int = 8080, scenario: str | None = None
     folder = f"; server files from {data.root}" if data.enabled else "; server-path replay off (no --data-dir)"
     try:
         while not stop.is_set() and not app.wait_ready(0.2):
-            pass  # the page says "warming up" meanwhile; the URL is printed once it shows the simulation
+            raise_if_stopped()  # the page says "warming up" meanwhile; the URL is printed once it shows the sim
         if not stop.is_set():
             print(f"evservo app running at {app.url}  (Ctrl-C to stop){folder}", flush=True)
         while not stop.is_set():
             time.sleep(0.2)
+            raise_if_stopped()  # a Ctrl-C whose exception a callback's C code lost
     except KeyboardInterrupt:
-        pass
+        stop_handled()  # Ctrl-C is how the app is meant to stop: exit code 0
     finally:
         app.stop()
     return 0

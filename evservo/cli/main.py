@@ -46,11 +46,11 @@ from .safety import (
     SavedElsewhere,
     Terminated,
     check_outputs,
-    raise_if_terminated,
+    raise_if_stopped,
     save_or_fallback,
+    stopped_by,
     system_fault,
     terminate_cleanly,
-    was_terminated,
 )
 from .sweep import add_dashboard_argument, add_sweep_parsers, main_sweep, main_sweep_plot
 
@@ -391,7 +391,7 @@ def cmd_run(args) -> int:
     )
 
     def progress(t, total):
-        raise_if_terminated()  # a SIGTERM whose exception a kernel's call lost stops the run at this step
+        raise_if_stopped()  # a SIGTERM or Ctrl-C whose exception a kernel's call lost stops the run here
         bar.update(min(t, total) - bar.n)  # tqdm redraws at most every mininterval
 
     result = run_scenario(
@@ -487,13 +487,14 @@ def main(argv: list[str] | None = None, extra_commands=()) -> int:
     }
     handlers.update({name: handler for name, _add, handler in extra_commands})
     try:
-        try:
-            with terminate_cleanly():
+        with terminate_cleanly():
+            try:
                 return handlers[args.command](args)
-        except Exception as exc:
-            if was_terminated(exc):  # e.g. numba's SystemError wrapping the handler's Terminated
-                raise Terminated("terminated by SIGTERM") from exc
-            raise
+            except Exception as exc:
+                stop = stopped_by(exc)  # e.g. numba's SystemError wrapping the handler's exception
+                if stop is None:
+                    raise
+                raise type(stop)(str(stop)) from exc
     except ValueError as exc:
         print(f"evservo {args.command}: error: {exc}", file=sys.stderr)
         return 2

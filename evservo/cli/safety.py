@@ -16,10 +16,11 @@
 - An exception raised from a signal handler can be lost: Python runs the handler at whatever bytecode
   the main thread is on, and when that is a ``__del__``, a finalizer, or a Python function that C code
   calls and then clears its error (numba's dispatcher does both when it boxes a kernel's results), the
-  ``Terminated`` is printed as unraisable, swallowed, or wrapped in a ``SystemError``. So the handler
-  also records that SIGTERM came: :func:`raise_if_terminated` (called by long loops at each step)
-  raises it again, :func:`terminate_cleanly` raises it on the way out, and :func:`was_terminated`
-  finds a wrapped one in an exception's chain.
+  ``Terminated`` is printed as unraisable, swallowed, or wrapped in a ``SystemError``; Python's own
+  ``KeyboardInterrupt`` for Ctrl-C is lost the same way. So inside the block both signals have a
+  handler that also records that they came: :func:`raise_if_stopped` (called by long loops at each
+  step) raises the stop again, :func:`terminate_cleanly` raises it on the way out, and
+  :func:`stopped_by` finds a wrapped one in an exception's chain.
 """
 
 from __future__ import annotations
@@ -63,50 +64,74 @@ class Terminated(BaseException):
     """Raised in the main thread when the process receives SIGTERM."""
 
 
-_sigterm_received = threading.Event()
-"""Set by the handler of :func:`terminate_cleanly`, cleared when it is installed."""
+_STOPS = {signal.SIGTERM: Terminated, signal.SIGINT: KeyboardInterrupt}
+"""The exception each stopping signal raises inside :func:`terminate_cleanly`."""
+_received: list[int] = []
+"""The stopping signals that came inside the current :func:`terminate_cleanly` block, in order."""
 
 
-def _raise_terminated(signum, frame) -> None:
-    _sigterm_received.set()
-    raise Terminated(f"terminated by signal {signum}")
+def _raise_stop(signum, frame) -> None:
+    _received.append(signum)
+    raise _STOPS[signum](f"stopped by signal {signum}")
 
 
-def raise_if_terminated() -> None:
-    """Raise :class:`Terminated` if SIGTERM came inside :func:`terminate_cleanly` and its exception was lost
-    on the way (see the module's docstring). Cheap (one flag read): call it at each step of a long loop."""
-    if _sigterm_received.is_set():
-        raise Terminated("terminated by SIGTERM (raised again: the handler's exception was lost)")
+def _stop_exception() -> BaseException | None:
+    """A new exception for the first stopping signal that came inside the block, or None."""
+    if not _received:
+        return None
+    what = "SIGTERM" if _received[0] == signal.SIGTERM else "Ctrl-C"
+    return _STOPS[_received[0]](f"stopped by {what} (raised again: the handler's exception was lost)")
 
 
-def was_terminated(exc: BaseException) -> bool:
-    """Whether ``exc`` is, or was caused by, a :class:`Terminated` (``__cause__`` and ``__context__``
-    followed), or SIGTERM came while it was raised: a ``SystemError`` of numba's that wraps the
-    handler's exception is an end by SIGTERM, not a fault."""
+def raise_if_stopped() -> None:
+    """Raise :class:`Terminated` (SIGTERM) or ``KeyboardInterrupt`` (Ctrl-C) if that signal came inside
+    :func:`terminate_cleanly` and its exception was lost on the way (see the module's docstring).
+    Cheap (one list read): call it at each step of a long loop."""
+    stop = _stop_exception()
+    if stop is not None:
+        raise stop
+
+
+def stop_handled() -> None:
+    """Say that the command caught the stop itself and ends as it should (``evservo sweep`` keeps its
+    finished runs and returns 130): the block's end then does not raise it again."""
+    _received.clear()
+
+
+def stopped_by(exc: BaseException) -> BaseException | None:
+    """The stop behind ``exc``: a :class:`Terminated` or ``KeyboardInterrupt`` in its chain (``__cause__``
+    and ``__context__`` followed), or else a new one for a stopping signal that came inside the block;
+    None for a fault of its own. A ``SystemError`` of numba's that wraps the handler's exception is a
+    stop, not a fault."""
     seen: set[int] = set()
     link: BaseException | None = exc
     while link is not None and id(link) not in seen:
-        if isinstance(link, Terminated):
-            return True
+        if isinstance(link, (Terminated, KeyboardInterrupt)):
+            return link
         seen.add(id(link))
         link = link.__cause__ or link.__context__
-    return _sigterm_received.is_set()
+    return _stop_exception()
 
 
 @contextmanager
 def terminate_cleanly() -> Iterator[None]:
-    """While inside, SIGTERM raises :class:`Terminated` in the main thread (elsewhere: no change). A SIGTERM
-    whose exception was lost (see the module's docstring) raises it again when the block ends."""
+    """While inside, SIGTERM raises :class:`Terminated` and Ctrl-C ``KeyboardInterrupt`` in the main thread
+    (elsewhere: no change; an ignored Ctrl-C stays ignored). A stop whose exception was lost (see the
+    module's docstring) is raised again when the block ends."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    _sigterm_received.clear()
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    _received.clear()
+    previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, _raise_stop)}
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not when started with it ignored
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, _raise_stop)
     try:
         yield
-        raise_if_terminated()
+        raise_if_stopped()
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        _received.clear()  # outside a block, no stop is pending
 
 
 def check_outputs(out_dir: Path, record: Path | None = None, need_bytes: int = 0, replaceable=None) -> None:

@@ -61,7 +61,7 @@ def main_sweep(args) -> int:
     from ..runs.grid import load_grid
     from ..runs.store import sweep_lock
     from ..runs.sweep import run_sweep
-    from .safety import EXIT_SYSTEM, system_fault
+    from .safety import EXIT_SYSTEM, stop_handled, system_fault
 
     out = args.out or Path("runs") / f"sweep-{args.grid.stem}"
     try:
@@ -92,6 +92,7 @@ def main_sweep(args) -> int:
         print(system_fault("sweep", exc) + f"; finished runs are kept in {out}/records", file=sys.stderr)
         return EXIT_SYSTEM
     except KeyboardInterrupt:
+        stop_handled()
         print(
             f"evservo sweep: interrupted; finished runs are kept in {out}; run the same command to resume",
             file=sys.stderr,
