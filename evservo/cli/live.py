@@ -174,7 +174,7 @@ def main_live(args) -> int:
         write_replay,
     )
     from .replay import pipeline_config_from_args
-    from .safety import check_outputs, save_or_fallback
+    from .safety import check_outputs, raise_if_stopped, save_or_fallback
 
     if not 0 < args.duration < float("inf"):
         raise ValueError(f"--duration must be a number of seconds > 0, got {args.duration}")
@@ -199,6 +199,7 @@ def main_live(args) -> int:
 
         def chunks():
             for ev in source.chunks(args.duration):
+                raise_if_stopped()  # a Ctrl-C or SIGTERM whose exception a kernel's call lost ends it here
                 if args.record is not None:
                     recorded.append(ev)
                 show()

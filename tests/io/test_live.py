@@ -9,9 +9,12 @@ References: the recording itself (every event sent arrives, in order, with the r
 from __future__ import annotations
 
 import json
+import os
+import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -209,3 +212,35 @@ def test_a_stream_without_events_is_one_clear_line(capsys):
         proc.wait(HANG_S)
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "sends no event stream" in err
+
+
+def test_a_stop_lost_inside_a_chunk_ends_evservo_live_at_the_next_chunk(cut, tmp_path, monkeypatch, capsys):
+    """A SIGTERM whose exception is lost (as in a kernel's call: tests/cli/test_sigterm_lost.py) while the
+    first chunk is handled ends the command with 143 at the next one, with nothing written."""
+    from evservo.cli.safety import Terminated
+    from evservo.io.live import LiveSource
+
+    real_chunks, taken = LiveSource.chunks, []
+
+    def chunks(self, duration_s):
+        for ev in real_chunks(self, duration_s):
+            if not taken:
+                try:  # the handler's exception, lost
+                    os.kill(os.getpid(), signal.SIGTERM)
+                    time.sleep(5)
+                except Terminated:
+                    pass
+            taken.append(ev.size)
+            yield ev
+
+    monkeypatch.setattr(LiveSource, "chunks", chunks)
+    port = _free_port()
+    proc = start_stream(cut, port)
+    try:
+        code = main(["live", "--stream", f"127.0.0.1:{port}", "--duration", str(HANG_S), "--reconnects", "0",
+                     "--out", str(tmp_path / "live"), "--no-plots", "--no-progress"])  # fmt: skip
+    finally:
+        stop_stream(proc)
+    assert code == 143 and len(taken) == 1, (code, taken)
+    assert "evservo live: terminated (SIGTERM); no output was left half-written" in capsys.readouterr().err
+    assert not (tmp_path / "live").exists()
