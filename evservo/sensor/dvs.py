@@ -91,10 +91,7 @@ class DVSSensor:
             )
         flat = np.ascontiguousarray(img, dtype=np.float64).ravel()
         if not all_finite_non_negative(flat):
-            raise ValueError(
-                f"{name} must hold finite linear intensities >= 0, got values down to {np.nanmin(flat)} "
-                f"(NaN or inf: {not np.all(np.isfinite(flat))})"
-            )
+            raise ValueError(f"{name} must hold finite linear intensities >= 0; {_bad_values(flat)}")
         return flat
 
     @staticmethod
@@ -159,3 +156,14 @@ def simulate(
         else:
             packets.append(sensor.step(t_us, image))
     return np.concatenate(packets) if packets else empty_events()
+
+
+def _bad_values(flat: np.ndarray) -> str:
+    """What is wrong in a flat image that fails :func:`all_finite_non_negative`: how many pixels are NaN,
+    infinite or negative (with the lowest), out of how many."""
+    nan, inf = np.isnan(flat), np.isinf(flat)
+    negative = flat < 0  # NaN compares False; -inf counts as infinite and negative
+    parts = [f"{int(n):,} {what}" for n, what in ((nan.sum(), "NaN"), (inf.sum(), "infinite")) if n]
+    if negative.any():
+        parts.append(f"{int(negative.sum()):,} negative (the lowest {flat[negative].min():g})")
+    return f"{', '.join(parts)} of its {flat.size:,} pixels"

@@ -290,10 +290,14 @@ def test_bad_inputs_raise_clear_errors():
     sensor.reset(0, good)
     with pytest.raises(ValueError, match=r"\(4, 6\)"):
         sensor.step(10, np.zeros((4, 6, 3)))
-    with pytest.raises(ValueError, match=">= 0"):
+    with pytest.raises(ValueError, match=r">= 0; 24 negative \(the lowest -0.1\) of its 24 pixels"):
         sensor.step(10, np.full(size.shape, -0.1))
-    with pytest.raises(ValueError, match="finite"):
-        sensor.step(10, np.full(size.shape, np.nan))
+    with pytest.raises(ValueError, match="finite linear intensities >= 0; 24 NaN of its 24 pixels"):
+        sensor.step(10, np.full(size.shape, np.nan))  # no RuntimeWarning of numpy's on the way
+    mixed = np.ones(size.shape)
+    mixed[0, :3] = [np.nan, np.inf, -2.0]
+    with pytest.raises(ValueError, match=r"1 NaN, 1 infinite, 1 negative \(the lowest -2\) of its 24 pixels"):
+        sensor.step(10, mixed)
     with pytest.raises(ValueError, match="t_us must increase"):
         sensor.step(0, good)
     with pytest.raises(ValueError, match="t_us must be an integer"):
