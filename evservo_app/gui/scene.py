@@ -118,17 +118,15 @@ class Scene3D:
         self._last_state: np.ndarray | None = None
 
     def _ensure_robots(self, n: int, robot_top: str = "two_tone") -> None:
-        if robot_top != self._robot_top:  # another top: reload the meshes under the same frames
-            for urdf in self.robots:
-                if urdf is not None:
-                    urdf.remove()
+        """At least ``n`` robots of ``robot_top`` in the scene, the first ``n`` visible."""
+        make = n
+        if robot_top != self._robot_top:  # another top: new frames and meshes, as many robots as before
+            make = max(n, len(self._robot_roots))
+            for root in self._robot_roots:
+                root.remove()  # with everything under it (ViserUrdf.remove removes meshes twice, and warns)
+            self._robot_roots, self.robots = [], []
             self._robot_top = robot_top
-            name = assets.mobile_robot_top_urdf(robot_top).name
-            self.robots = [
-                _load_urdf(self._server, name, f"{self._prefix}/mobile_robot_{i}")
-                for i in range(len(self._robot_roots))
-            ]
-        while len(self._robot_roots) < n:
+        while len(self._robot_roots) < make:
             i = len(self._robot_roots)
             self._robot_roots.append(self._server.scene.add_frame(f"{self._prefix}/mobile_robot_{i}", show_axes=False))
             name = assets.mobile_robot_top_urdf(self._robot_top).name

@@ -586,19 +586,33 @@ def test_the_real_recording_replays_to_its_end_and_loops(app, short_recording):
 
 def test_the_3d_view_shows_the_scenarios_robot_top(app):
     """The 3D view loads the mobile robot URDF of the scenario's top (textured, not two-tone)."""
+    import warnings
+
     from evservo.world import assets
 
-    set_from_page(app, app.controls.scenario, "sudden-start-textured")
-    pub = app.runner.run_steps(1)
-    assert pub.scenario_obj.robot_top == "textured"
-    app.scene.update(view_of(pub.snapshot, pub.window, pub.settings), pub.scenario_obj)
-    assert app.scene._robot_top == "textured"
-    assert assets.mobile_robot_top_urdf("textured").name == "mobile_robot_textured.urdf"
-    assert all(r is not None for r in app.scene.robots)
-    set_from_page(app, app.controls.scenario, "sudden-start")
-    pub = app.runner.run_steps(1)
-    app.scene.update(view_of(pub.snapshot, pub.window, pub.settings), pub.scenario_obj)
+    nodes = app.server.scene._handle_from_node_name  # viser's registry of the scene's live nodes
+
+    def robot_meshes() -> list[str]:
+        return sorted(name for name in nodes if name.startswith("/mobile_robot_0/") and "geometry" in name)
+
+    two_tone = robot_meshes()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # viser warns when a node is removed twice
+        set_from_page(app, app.controls.scenario, "sudden-start-textured")
+        pub = app.runner.run_steps(1)
+        assert pub.scenario_obj.robot_top == "textured"
+        app.scene.update(view_of(pub.snapshot, pub.window, pub.settings), pub.scenario_obj)
+        assert app.scene._robot_top == "textured"
+        assert assets.mobile_robot_top_urdf("textured").name == "mobile_robot_textured.urdf"
+        assert all(r is not None for r in app.scene.robots)
+        textured = robot_meshes()
+        assert textured and textured != two_tone  # the textured top's meshes replaced the two-tone's
+        assert app.scene._robot_roots[0].visible
+        set_from_page(app, app.controls.scenario, "sudden-start")
+        pub = app.runner.run_steps(1)
+        app.scene.update(view_of(pub.snapshot, pub.window, pub.settings), pub.scenario_obj)
     assert app.scene._robot_top == "two_tone"
+    assert robot_meshes() == two_tone
 
 
 def test_the_time_scale_slider_reaches_the_runner_and_a_bad_one_is_a_notification(app):
