@@ -70,7 +70,11 @@ def plot_run(result, out_dir: Path | str) -> list[Path]:
     ax.set_xscale("log")
     ax.set_xlabel("transition time Δt (µs)")
     ax.set_ylabel("transitions")
-    ax.legend(fontsize=8)
+    if dt.size:
+        ax.legend(fontsize=8)
+    else:  # a classical run reads no events: say so rather than leave an empty frame
+        ax.set_xlim(edges[0], edges[-1])
+        ax.text(0.5, 0.5, "no transitions in this run", ha="center", va="center", transform=ax.transAxes)
     fig.tight_layout()
     paths.append(save_figure(fig, out / "dt_histograms.png"))
     return paths

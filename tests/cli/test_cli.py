@@ -11,6 +11,7 @@ from evservo.cli import main
 from evservo.runs.compare import format_table
 
 
+@pytest.mark.filterwarnings("error::UserWarning")  # a classical run has no transitions: no empty legend
 def test_run_writes_trace_summary_and_plots(tmp_path, capsys):
     out = tmp_path / "r"
     code = main(
