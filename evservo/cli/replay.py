@@ -159,9 +159,32 @@ def pipeline_config_from_args(args):
     )
 
 
+def _stop_checked(source):
+    """``source`` (a :class:`~evservo.runs.replay.ChunkSource`) with a check before each chunk: a Ctrl-C or
+    SIGTERM whose exception a kernel's call lost ends the replay there (:func:`.safety.raise_if_stopped`)."""
+    from dataclasses import replace
+
+    from .safety import raise_if_stopped
+
+    def chunks():
+        for events in source.chunks():
+            raise_if_stopped()
+            yield events
+
+    return replace(source, chunks=chunks)
+
+
 def _run(args) -> int:
     from ..io.atomic import check_writable_dir, earlier_outputs
-    from ..runs.replay import REPLAY_OUTPUT_BYTES, REPLAY_OUTPUTS, ReplayConfig, replay, summary_dict, write_replay
+    from ..runs.replay import (
+        REPLAY_OUTPUT_BYTES,
+        REPLAY_OUTPUTS,
+        ReplayConfig,
+        _open,
+        replay_source,
+        summary_dict,
+        write_replay,
+    )
     from .safety import save_or_fallback
 
     cfg = pipeline_config_from_args(args)
@@ -173,7 +196,7 @@ def _run(args) -> int:
     out = args.out or Path("runs") / f"replay-{args.file.stem}"
     need = REPLAY_OUTPUT_BYTES if not args.no_plots else 100_000
     check_writable_dir(out, "--out", need, earlier_outputs(REPLAY_OUTPUTS))  # before the replay, not after
-    result = replay(args.file, cfg, rc, progress=not args.no_progress)
+    result = replay_source(_stop_checked(_open(args.file)), cfg, rc, progress=not args.no_progress)
     written = save_or_fallback(lambda dest: write_replay(result, dest, plots=not args.no_plots), out)
     s = summary_dict(result)
     t = s["transitions"]

@@ -141,3 +141,40 @@ def test_a_fault_of_a_command_is_not_taken_for_a_stop(monkeypatch):
     run_command(monkeypatch, command)
     with pytest.raises(SystemError, match="a fault of its own"):
         main(["run", "sudden-start"])
+
+
+def test_a_stop_lost_inside_a_chunk_ends_evservo_replay_at_the_next_chunk(monkeypatch, capsys, tmp_path):
+    """A replay of three chunks given a SIGTERM whose exception is lost in the first ends before the second
+    (``evservo live`` is checked the same way in tests/io/test_live.py), with nothing written."""
+    import numpy as np
+
+    from evservo.events import DVS128, make_events
+    from evservo.io import write_events
+    from evservo.runs import replay as replay_module
+
+    rng = np.random.default_rng(0)
+    n = 250_000  # three chunks of the replay's 100,000 events
+    t = np.sort(rng.integers(0, 500_000, n))
+    path = write_events(tmp_path / "noise.npz", make_events(t, rng.integers(0, 128, n), rng.integers(0, 128, n),
+                                                           rng.integers(0, 2, n), DVS128), DVS128)  # fmt: skip
+    real_open, taken = replay_module._open, []
+
+    def opened(p, *args):
+        source = real_open(p, *args)
+        inner = source.chunks
+
+        def chunks():
+            for events in inner():
+                if not taken:
+                    swallowed(signal.SIGTERM)
+                taken.append(events.size)
+                yield events
+
+        return type(source)(source.path, source.format, source.sensor_size, source.n_events, chunks)
+
+    monkeypatch.setattr(replay_module, "_open", opened)
+    out = tmp_path / "replay"
+    assert main(["replay", str(path), "--out", str(out), "--no-plots", "--no-progress"]) == EXIT_TERMINATED
+    assert taken == [100_000]  # the check before handing the first chunk on ended it
+    assert "evservo replay: terminated (SIGTERM)" in capsys.readouterr().err
+    assert not out.exists()
