@@ -1,10 +1,10 @@
 """``evservo reproduce --quick``: the report's structure, and that its numbers come from the runs.
 
 One quick run (short versions of every experiment: 82 runs, 117 s alone on two cores at 79103ce,
-3–4 minutes beside the suite's other worker) is shared by the tests. They check that every section is there, that every image the index references exists
-and is a PNG that decodes, that every number in a table can be found in ``results.json``, and
-that figures of ``results.json`` can be computed again, independently, from the saved traces and
-the recording itself (so none of them is a constant).
+3–4 minutes beside the suite's other worker) is shared by the tests. They check that every section
+is there, that every image the index references exists and is a PNG that decodes, that every number
+in a table can be found in ``results.json``, and that figures of ``results.json`` can be computed
+again, independently, from the saved traces and the recording itself (so none of them is a constant).
 """
 
 from __future__ import annotations
