@@ -39,20 +39,24 @@ __all__ = ["RENDERERS", "WorldConfig", "World", "project_points"]
 @contextlib.contextmanager
 def _quiet_c_stdout():
     """Send what C code writes to file descriptor 1 to /dev/null for the duration (Python's own
-    stdout is flushed first, so nothing of ours is lost or reordered)."""
+    stdout is flushed first, so nothing of ours is lost or reordered).
+
+    C writes to descriptor 1 whatever ``sys.stdout`` is: a Python stream captured into a ``StringIO``
+    (``contextlib.redirect_stdout``, a notebook's) does not catch it, so descriptor 1 is the one hidden."""
     try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, ValueError, OSError):  # no real stdout (captured, closed): nothing to hide
+        saved = os.dup(1)
+    except OSError:  # no descriptor 1 (closed): nothing to hide
         yield
         return
-    sys.stdout.flush()
-    saved = os.dup(fd)
+    for stream in (sys.stdout, sys.__stdout__):  # the captured one and the one on descriptor 1
+        with contextlib.suppress(AttributeError, ValueError, OSError):  # None or closed
+            stream.flush()
     try:
         with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), fd)
+            os.dup2(devnull.fileno(), 1)
             yield
     finally:
-        os.dup2(saved, fd)
+        os.dup2(saved, 1)
         os.close(saved)
 
 

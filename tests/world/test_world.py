@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 import re
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 
 import cv2
@@ -314,3 +316,27 @@ def test_robot_pose_speaks_of_the_link_frame_for_a_turned_offset_inertial_frame(
                 assert np.allclose(
                     R, [[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]], atol=1e-9
                 )
+
+
+QUIET_WORLD = """
+import contextlib, io, sys
+from evservo.world.sim import World
+mode = sys.argv[1]
+print("before", flush=True)
+captured = io.StringIO()
+with contextlib.redirect_stdout(captured) if mode == "captured" else contextlib.nullcontext():
+    World().close()
+    print("ours, captured" if mode == "captured" else "ours")
+print("after" + (f" ({captured.getvalue().strip()})" if mode == "captured" else ""))
+"""
+
+
+@pytest.mark.parametrize("mode", ["real", "captured"])
+def test_pybullets_solver_lines_stay_off_stdout_and_ours_stay_in_order(mode):
+    """pybullet prints 'switched solver' from C at every world: hidden on descriptor 1, also when Python's
+    stdout is captured (a notebook, ``contextlib.redirect_stdout``), which C does not write to."""
+    proc = subprocess.run([sys.executable, "-c", QUIET_WORLD, mode], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = [line for line in proc.stdout.splitlines() if not line.startswith("pybullet build time")]
+    expected = ["before", "after (ours, captured)"] if mode == "captured" else ["before", "ours", "after"]
+    assert lines == expected, proc.stdout
