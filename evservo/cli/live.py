@@ -173,8 +173,8 @@ def main_live(args) -> int:
         summary_dict,
         write_replay,
     )
-    from .replay import pipeline_config_from_args
-    from .safety import check_outputs, raise_if_stopped, save_or_fallback
+    from .replay import _stop_checked, pipeline_config_from_args
+    from .safety import check_outputs, save_or_fallback
 
     if not 0 < args.duration < float("inf"):
         raise ValueError(f"--duration must be a number of seconds > 0, got {args.duration}")
@@ -199,14 +199,14 @@ def main_live(args) -> int:
 
         def chunks():
             for ev in source.chunks(args.duration):
-                raise_if_stopped()  # a Ctrl-C or SIGTERM whose exception a kernel's call lost ends it here
                 if args.record is not None:
                     recorded.append(ev)
                 show()
                 yield ev
 
         fmt = "dv-network" if live_cfg.stream is not None else "camera"
-        result = replay_source(ChunkSource(live_cfg.name, fmt, size, None, chunks), cfg, rc, progress=False)
+        live_chunks = _stop_checked(ChunkSource(live_cfg.name, fmt, size, None, chunks))  # as evservo replay
+        result = replay_source(live_chunks, cfg, rc, progress=False)
         show(force=True)
     result.extra["live"] = {"source": live_cfg.name, "camera_name": source.camera_name, **source.counters.as_dict()}
     written = save_or_fallback(lambda dest: write_replay(result, dest, plots=not args.no_plots), out)
